@@ -1,0 +1,147 @@
+//! The Lyapunov functions of the paper: `V1` (sliding variable and parameter error) and `V2`
+//! (observer error), evaluated along trajectories.
+
+use crate::error::Result;
+use crate::laplacian::{laplacian_dense, Block};
+use crate::lyapunov::{is_hurwitz, solve_continuous_lyapunov};
+use crate::models::{ElModel, Model};
+use crate::scenario::Scenario;
+use nalgebra::DMatrix;
+
+/// Above this many followers `V2` is not evaluated: it needs the eigenvectors of `L_ff`
+/// (`n_f^2` memory) and `n_f^2 w` work per sample.
+pub const V2_FOLLOWER_LIMIT: usize = 2000;
+
+/// `V1 = sum_i s_i^T M_i(q_i) s_i + theta_tilde_i^T Lambda_theta_i^{-1} theta_tilde_i`.
+#[derive(Debug, Clone)]
+pub struct V1 {
+    models: Vec<Model>,
+    k_theta_inv: Vec<DMatrix<f64>>,
+    theta_true: Vec<f64>,
+    mass: Vec<f64>,
+}
+
+impl V1 {
+    /// Prepares `V1` for a scenario.
+    pub fn new(sc: &Scenario) -> Self {
+        let k_theta_inv = sc
+            .controller
+            .k_theta()
+            .iter()
+            .map(|k| {
+                k.clone()
+                    .cholesky()
+                    .expect("gains were checked positive definite")
+                    .inverse()
+            })
+            .collect();
+        let d = sc.formation.dim();
+        V1 {
+            models: sc.models.clone(),
+            k_theta_inv,
+            theta_true: sc.models.iter().flat_map(|m| m.theta().to_vec()).collect(),
+            mass: vec![0.0; d * d],
+        }
+    }
+
+    /// `V1` from follower positions `q_f`, sliding variables `s_f` (row-major `n_f x d`) and
+    /// the concatenated parameter estimates.
+    pub fn evaluate(&mut self, q: &[f64], s: &[f64], theta_hat: &[f64]) -> f64 {
+        let d = self.mass.len().isqrt();
+        let mut total = 0.0;
+        let mut off = 0;
+        for (i, m) in self.models.iter().enumerate() {
+            m.inertia(&q[i * d..(i + 1) * d], &mut self.mass);
+            let si = &s[i * d..(i + 1) * d];
+            for a in 0..d {
+                for b in 0..d {
+                    total += si[a] * self.mass[a * d + b] * si[b];
+                }
+            }
+            let r = m.n_params();
+            let kinv = &self.k_theta_inv[i];
+            for a in 0..r {
+                let ta = theta_hat[off + a] - self.theta_true[off + a];
+                for b in 0..r {
+                    let tb = theta_hat[off + b] - self.theta_true[off + b];
+                    total += ta * kinv[(a, b)] * tb;
+                }
+            }
+            off += r;
+        }
+        total
+    }
+}
+
+/// `V2 = eta_tilde_f^T P_f eta_tilde_f` with `S_f^T P_f + P_f S_f = -I`, computed in the
+/// eigenbasis of `L_ff` where `S_f` is block diagonal with blocks
+/// `A_k = S - mu lambda_k(L_ff) P F^T F`, so no `(w n_f)`-sized Lyapunov equation is solved.
+#[derive(Debug, Clone)]
+pub struct V2 {
+    w: usize,
+    /// Orthonormal eigenvectors of `L_ff` (columns).
+    basis: DMatrix<f64>,
+    /// `P_k` of every eigenvalue.
+    blocks: Vec<DMatrix<f64>>,
+    xi: Vec<f64>,
+}
+
+impl V2 {
+    /// Prepares `V2`, or `None` when it is not defined (`S_f` not Hurwitz) or too large.
+    pub fn new(sc: &Scenario, p: &DMatrix<f64>) -> Result<Option<Self>> {
+        let nf = sc.formation.n_followers();
+        if nf > V2_FOLLOWER_LIMIT {
+            return Ok(None);
+        }
+        let lff = laplacian_dense(&sc.formation, Block::Followers, Block::Followers);
+        let eig = lff.symmetric_eigen();
+        let f = sc.leader.f();
+        let lf = p * f.transpose() * f;
+        let w = sc.leader.w();
+        let mut blocks = Vec::with_capacity(nf);
+        for &lambda in eig.eigenvalues.iter() {
+            let a = sc.leader.s() - &lf * (sc.controller.observer_gain() * lambda);
+            if !is_hurwitz(&a) {
+                return Ok(None);
+            }
+            blocks.push(solve_continuous_lyapunov(&a, &DMatrix::identity(w, w))?);
+        }
+        Ok(Some(V2 {
+            w,
+            basis: eig.eigenvectors,
+            blocks,
+            xi: vec![0.0; w],
+        }))
+    }
+
+    /// Least eigenvalue of `P_f` (the least over the blocks).
+    pub fn lambda_min_pf(&self) -> f64 {
+        self.blocks
+            .iter()
+            .map(|b| b.clone().symmetric_eigenvalues().min())
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// `V2` from `eta_tilde_f`, row-major `n_f x w`.
+    pub fn evaluate(&mut self, eta_tilde: &[f64]) -> f64 {
+        let w = self.w;
+        let nf = self.blocks.len();
+        let mut total = 0.0;
+        for k in 0..nf {
+            self.xi.fill(0.0);
+            for i in 0..nf {
+                let t = self.basis[(i, k)];
+                for a in 0..w {
+                    self.xi[a] += t * eta_tilde[i * w + a];
+                }
+            }
+            let pk = &self.blocks[k];
+            for a in 0..w {
+                for b in 0..w {
+                    total += self.xi[a] * pk[(a, b)] * self.xi[b];
+                }
+            }
+        }
+        total
+    }
+}

@@ -1,0 +1,83 @@
+//! Structured errors of the core; the bindings map each variant to one Python exception.
+
+use crate::trajectory::Trajectory;
+use thiserror::Error;
+
+/// Every way a core computation can refuse or fail.
+#[derive(Debug, Clone, Error)]
+pub enum CoreError {
+    /// An input is malformed: wrong size, non-finite, out of range, inconsistent.
+    #[error("{field}: {message}")]
+    InvalidInput {
+        /// The argument (with index where it applies), e.g. `bearings[3]`.
+        field: String,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// One of the paper's assumptions fails, so the design does not apply.
+    #[error("{assumption}: {message}")]
+    AssumptionViolated {
+        /// Which assumption, e.g. `Assumption 1 (B_ff nonsingular)`.
+        assumption: String,
+        /// The number that fails and why.
+        message: String,
+    },
+    /// The Riccati equation `P S^T + S P - P F^T F P + I = 0` has no acceptable solution.
+    #[error("Riccati equation: {message}")]
+    Riccati {
+        /// What failed (detectability, residual, definiteness).
+        message: String,
+    },
+    /// A state became non-finite during a simulation; `partial` holds the samples so far.
+    #[error(
+        "simulation diverged at t = {time}: the state of follower {follower} is not finite; \
+         a step of dt <= {suggested_dt:.3e} should be stable"
+    )]
+    Diverged {
+        /// Time of the step at which the state stopped being finite.
+        time: f64,
+        /// The first follower (user numbering) with a non-finite state.
+        follower: usize,
+        /// A step size estimated to be stable for this scenario.
+        suggested_dt: f64,
+        /// The samples computed before the divergence.
+        partial: Box<Trajectory>,
+    },
+    /// The caller asked the simulation to stop (e.g. Ctrl-C); `partial` holds the samples.
+    #[error("simulation interrupted at t = {time}")]
+    Interrupted {
+        /// Time reached.
+        time: f64,
+        /// The samples computed before the interruption.
+        partial: Box<Trajectory>,
+    },
+    /// A linear-algebra routine failed (singular system, no convergence within its bound).
+    #[error("{routine}: {message}")]
+    Numerical {
+        /// The routine that failed.
+        routine: String,
+        /// Why.
+        message: String,
+    },
+}
+
+impl CoreError {
+    /// Shorthand for [`CoreError::InvalidInput`].
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        CoreError::InvalidInput {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// Shorthand for [`CoreError::Numerical`].
+    pub fn numerical(routine: impl Into<String>, message: impl Into<String>) -> Self {
+        CoreError::Numerical {
+            routine: routine.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Result alias of the core.
+pub type Result<T> = std::result::Result<T, CoreError>;

@@ -1,0 +1,348 @@
+//! The formation: agents, undirected edges with desired bearings, leaders and followers.
+
+use crate::error::{CoreError, Result};
+
+/// Relative tolerance within which a bearing vector is accepted as unit and normalised.
+/// Beyond it the vector is refused: a bearing of length 0.9 is far more likely a wrong entry
+/// than a rounding error.
+pub const BEARING_UNIT_TOLERANCE: f64 = 1e-6;
+
+/// A formation `(G, g*)`: `n` agents in `R^dim`, undirected edges `(i, j)` each with the
+/// desired bearing `g*_ij` (unit vector, `g*_ji = -g*_ij`), and the set of leaders.
+///
+/// Agents keep the user's numbering `0..n`. Followers are the non-leaders in ascending order;
+/// leaders are kept in ascending order too.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Formation {
+    n: usize,
+    dim: usize,
+    edges: Vec<(usize, usize)>,
+    /// `edges.len() * dim` entries, `g*_ij` of edge `k` at `k * dim..(k + 1) * dim`.
+    bearings: Vec<f64>,
+    leaders: Vec<usize>,
+    followers: Vec<usize>,
+    /// For agent `a`: `Some(k)` if it is the `k`-th leader.
+    leader_slot: Vec<Option<usize>>,
+    /// For agent `a`: `Some(k)` if it is the `k`-th follower.
+    follower_slot: Vec<Option<usize>>,
+}
+
+impl Formation {
+    /// Builds a formation from explicit bearings, checking every input.
+    ///
+    /// `n` is the number of agents (every agent must lie on at least one edge), `edges` the
+    /// undirected pairs, `bearings` the row-major `edges.len() x dim` array of `g*_ij`, and
+    /// `leaders` a non-empty proper subset of the agents.
+    pub fn new(
+        n: usize,
+        dim: usize,
+        edges: &[(usize, usize)],
+        bearings: &[f64],
+        leaders: &[usize],
+    ) -> Result<Self> {
+        if dim < 2 {
+            return Err(CoreError::invalid(
+                "dim",
+                format!("the dimension is {dim}; expected d >= 2"),
+            ));
+        }
+        if n < 3 {
+            return Err(CoreError::invalid(
+                "n",
+                format!("the formation has {n} agents; the design needs n >= 3"),
+            ));
+        }
+        if edges.is_empty() {
+            return Err(CoreError::invalid(
+                "edges",
+                "no edges; expected at least one",
+            ));
+        }
+        if bearings.len() != edges.len() * dim {
+            return Err(CoreError::invalid(
+                "bearings",
+                format!(
+                    "{} values for {} edges in dimension {dim}; expected shape ({}, {dim})",
+                    bearings.len(),
+                    edges.len(),
+                    edges.len()
+                ),
+            ));
+        }
+        let mut seen = std::collections::HashMap::with_capacity(edges.len());
+        let mut degree = vec![0usize; n];
+        for (k, &(i, j)) in edges.iter().enumerate() {
+            if i >= n || j >= n {
+                return Err(CoreError::invalid(
+                    format!("edges[{k}]"),
+                    format!("edge ({i}, {j}) names an agent outside 0..{n}"),
+                ));
+            }
+            if i == j {
+                return Err(CoreError::invalid(
+                    format!("edges[{k}]"),
+                    format!("edge ({i}, {j}) is a self-loop"),
+                ));
+            }
+            let key = (i.min(j), i.max(j));
+            if let Some(first) = seen.insert(key, k) {
+                return Err(CoreError::invalid(
+                    format!("edges[{k}]"),
+                    format!(
+                        "edge ({i}, {j}) repeats edges[{first}]; give each undirected edge once \
+                         (g*_ji = -g*_ij is implied)"
+                    ),
+                ));
+            }
+            degree[i] += 1;
+            degree[j] += 1;
+        }
+        if let Some(a) = degree.iter().position(|&d| d == 0) {
+            return Err(CoreError::invalid(
+                "edges",
+                format!("agent {a} lies on no edge; every agent needs a neighbour"),
+            ));
+        }
+        let mut unit = bearings.to_vec();
+        for (k, g) in unit.chunks_exact_mut(dim).enumerate() {
+            let (i, j) = edges[k];
+            if g.iter().any(|x| !x.is_finite()) {
+                return Err(CoreError::invalid(
+                    format!("bearings[{k}]"),
+                    format!("bearing for edge ({i}, {j}) is not finite: {g:?}"),
+                ));
+            }
+            let norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if (norm - 1.0).abs() > BEARING_UNIT_TOLERANCE {
+                return Err(CoreError::invalid(
+                    format!("bearings[{k}]"),
+                    format!(
+                        "bearing for edge ({i}, {j}) has length {norm:.6}; expected a unit \
+                         vector of length {dim} (within {BEARING_UNIT_TOLERANCE:e})"
+                    ),
+                ));
+            }
+            g.iter_mut().for_each(|x| *x /= norm);
+        }
+        let mut leader_list = leaders.to_vec();
+        leader_list.sort_unstable();
+        for (k, &l) in leaders.iter().enumerate() {
+            if l >= n {
+                return Err(CoreError::invalid(
+                    format!("leaders[{k}]"),
+                    format!("leader {l} is outside 0..{n}"),
+                ));
+            }
+        }
+        if let Some(w) = leader_list.windows(2).find(|w| w[0] == w[1]) {
+            return Err(CoreError::invalid(
+                "leaders",
+                format!("leader {} is listed twice", w[0]),
+            ));
+        }
+        if leader_list.is_empty() {
+            return Err(CoreError::invalid(
+                "leaders",
+                "no leaders; expected a non-empty proper subset of the agents",
+            ));
+        }
+        if leader_list.len() == n {
+            return Err(CoreError::invalid(
+                "leaders",
+                "every agent is a leader; at least one follower is needed",
+            ));
+        }
+        let mut leader_slot = vec![None; n];
+        for (k, &l) in leader_list.iter().enumerate() {
+            leader_slot[l] = Some(k);
+        }
+        let followers: Vec<usize> = (0..n).filter(|a| leader_slot[*a].is_none()).collect();
+        let mut follower_slot = vec![None; n];
+        for (k, &f) in followers.iter().enumerate() {
+            follower_slot[f] = Some(k);
+        }
+        Ok(Formation {
+            n,
+            dim,
+            edges: edges.to_vec(),
+            bearings: unit,
+            leaders: leader_list,
+            followers,
+            leader_slot,
+            follower_slot,
+        })
+    }
+
+    /// Builds a formation whose bearings are those of a nominal configuration:
+    /// `g*_ij = (p_i - p_j) / |p_i - p_j|` (the paper's definition), `positions` row-major
+    /// `n x dim`.
+    pub fn from_positions(
+        positions: &[f64],
+        dim: usize,
+        edges: &[(usize, usize)],
+        leaders: &[usize],
+    ) -> Result<Self> {
+        if dim < 2 {
+            return Err(CoreError::invalid(
+                "positions",
+                format!("the dimension is {dim}; expected d >= 2"),
+            ));
+        }
+        if positions.len() % dim != 0 {
+            return Err(CoreError::invalid(
+                "positions",
+                format!(
+                    "{} values do not form rows of length {dim}",
+                    positions.len()
+                ),
+            ));
+        }
+        let n = positions.len() / dim;
+        if let Some(k) = positions.iter().position(|x| !x.is_finite()) {
+            return Err(CoreError::invalid(
+                format!("positions[{}]", k / dim),
+                "position is not finite",
+            ));
+        }
+        let mut bearings = Vec::with_capacity(edges.len() * dim);
+        for (k, &(i, j)) in edges.iter().enumerate() {
+            if i >= n || j >= n {
+                return Err(CoreError::invalid(
+                    format!("edges[{k}]"),
+                    format!("edge ({i}, {j}) names an agent outside 0..{n}"),
+                ));
+            }
+            let pi = &positions[i * dim..(i + 1) * dim];
+            let pj = &positions[j * dim..(j + 1) * dim];
+            let norm = pi
+                .iter()
+                .zip(pj)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt();
+            let scale = pi.iter().chain(pj).fold(0.0f64, |m, x| m.max(x.abs()));
+            if i != j && norm <= 1e-12 * scale.max(1.0) {
+                return Err(CoreError::invalid(
+                    format!("positions[{i}]"),
+                    format!(
+                        "agents {i} and {j} of edges[{k}] coincide in the nominal \
+                         configuration, so their bearing is undefined"
+                    ),
+                ));
+            }
+            let inv = if norm > 0.0 { 1.0 / norm } else { 0.0 };
+            bearings.extend(pi.iter().zip(pj).map(|(a, b)| (a - b) * inv));
+        }
+        Formation::new(n, dim, edges, &bearings, leaders)
+    }
+
+    /// Number of agents.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+    /// Dimension `d` of the space.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+    /// The undirected edges `(i, j)` as given.
+    pub fn edges(&self) -> &[(usize, usize)] {
+        &self.edges
+    }
+    /// Unit bearings `g*_ij`, row-major `edges().len() x dim`.
+    pub fn bearings(&self) -> &[f64] {
+        &self.bearings
+    }
+    /// Bearing `g*_ij` of edge `k` (oriented as the edge was given).
+    pub fn bearing(&self, k: usize) -> &[f64] {
+        &self.bearings[k * self.dim..(k + 1) * self.dim]
+    }
+    /// Leaders, ascending.
+    pub fn leaders(&self) -> &[usize] {
+        &self.leaders
+    }
+    /// Followers, ascending.
+    pub fn followers(&self) -> &[usize] {
+        &self.followers
+    }
+    /// Number of leaders `n_l`.
+    pub fn n_leaders(&self) -> usize {
+        self.leaders.len()
+    }
+    /// Number of followers `n_f`.
+    pub fn n_followers(&self) -> usize {
+        self.followers.len()
+    }
+    /// Position of agent `a` in [`Formation::leaders`], if it is a leader.
+    pub fn leader_slot(&self, a: usize) -> Option<usize> {
+        self.leader_slot[a]
+    }
+    /// Position of agent `a` in [`Formation::followers`], if it is a follower.
+    pub fn follower_slot(&self, a: usize) -> Option<usize> {
+        self.follower_slot[a]
+    }
+
+    /// For every agent, its incident edges as `(neighbour, edge index)`, in edge order.
+    pub fn adjacency(&self) -> Vec<Vec<(usize, usize)>> {
+        let mut adj = vec![Vec::new(); self.n];
+        for (k, &(i, j)) in self.edges.iter().enumerate() {
+            adj[i].push((j, k));
+            adj[j].push((i, k));
+        }
+        adj
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square() -> (Vec<f64>, Vec<(usize, usize)>) {
+        let p = vec![0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0];
+        let e = vec![(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)];
+        (p, e)
+    }
+
+    #[test]
+    fn bearings_from_positions_point_from_j_to_i() {
+        let (p, e) = square();
+        let f = Formation::from_positions(&p, 2, &e, &[0, 1]).unwrap();
+        // g*_01 = (p0 - p1)/|p0 - p1| = (-1, 0)
+        assert_eq!(f.bearing(0), &[-1.0, 0.0]);
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        let g = f.bearing(4);
+        assert!((g[0] + s).abs() < 1e-15 && (g[1] + s).abs() < 1e-15);
+        assert_eq!(f.followers(), &[2, 3]);
+        assert_eq!(f.follower_slot(3), Some(1));
+        assert_eq!(f.leader_slot(3), None);
+    }
+
+    #[test]
+    fn refuses_bad_edges_and_leaders() {
+        let (_, e) = square();
+        let g = [1.0, 0.0].repeat(e.len());
+        let dup = [e.clone(), vec![(2, 1)]].concat();
+        let gd = [1.0, 0.0].repeat(dup.len());
+        let err = Formation::new(4, 2, &dup, &gd, &[0]).unwrap_err();
+        assert!(err.to_string().contains("edges[5]"), "{err}");
+        let err = Formation::new(4, 2, &[(0, 0)], &[1.0, 0.0], &[0]).unwrap_err();
+        assert!(err.to_string().contains("self-loop"));
+        let err = Formation::new(4, 2, &e, &g, &[]).unwrap_err();
+        assert!(err.to_string().starts_with("leaders"));
+        let err = Formation::new(4, 2, &e, &g, &[0, 1, 2, 3]).unwrap_err();
+        assert!(err.to_string().contains("every agent is a leader"));
+        let err = Formation::new(5, 2, &e, &[1.0, 0.0].repeat(5), &[0]).unwrap_err();
+        assert!(err.to_string().contains("agent 4 lies on no edge"));
+    }
+
+    #[test]
+    fn normalises_within_tolerance_and_refuses_beyond() {
+        let e = vec![(0, 1), (1, 2), (2, 0)];
+        let mut g = vec![1.0 + 1e-9, 0.0, 0.0, 1.0, 0.6, 0.8];
+        let f = Formation::new(3, 2, &e, &g, &[0]).unwrap();
+        assert_eq!(f.bearing(0), &[1.0, 0.0]);
+        g[0] = 0.0;
+        let err = Formation::new(3, 2, &e, &g, &[0]).unwrap_err();
+        assert!(err.to_string().contains("bearings[0]"), "{err}");
+        assert!(err.to_string().contains("length 0.000000"), "{err}");
+    }
+}

@@ -1,0 +1,481 @@
+//! Continuous Lyapunov equations `A^T X + X A + Q = 0` and eigenvalue-based stability tests.
+
+use nalgebra::{Complex, ComplexField, DMatrix, Dyn, Schur};
+
+use crate::error::{CoreError, Result};
+
+const ROUTINE: &str = "solve_continuous_lyapunov";
+
+/// Solves the continuous Lyapunov equation `A^T X + X A + Q = 0` for `X`.
+///
+/// The transpose sits on the *left* factor: this is the observability form used by
+/// Newton–Kleinman steps for `A^T P + P A - P B B^T P + Q = 0`. For the controllability form
+/// `A X + X A^T + Q = 0`, pass `A^T` as `a`. When `A` is Hurwitz,
+/// `X = ∫_0^∞ exp(A^T t) Q exp(A t) dt`, so a symmetric positive (semi)definite `Q` gives a
+/// symmetric positive (semi)definite `X`. `A` need not be Hurwitz: the solution exists and is
+/// unique exactly when no two eigenvalues of `A` sum to zero (`A` and `-A` share no
+/// eigenvalue). `Q` need not be symmetric; when it is, `X` is returned exactly symmetric.
+///
+/// Method: Bartels–Stewart on the complex Schur form `A = U T U^H`, which turns the equation
+/// into `T^H Y + Y T + U^H Q U = 0`, solved entry by entry by substitution; then one step of
+/// iterative refinement on the residual. Cost `O(w^3)`; meant for small dense `A`
+/// (`w` up to a few hundred).
+///
+/// # Errors
+///
+/// * [`CoreError::InvalidInput`] (fields `A`, `Q`) if `A` is empty or not square, `Q` does not
+///   have the shape of `A`, or an entry is NaN or infinite.
+/// * [`CoreError::Numerical`] (routine `solve_continuous_lyapunov`) if `A` and `-A` share an
+///   eigenvalue (the equation is singular), or the Schur decomposition does not converge.
+pub fn solve_continuous_lyapunov(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    let n = a.nrows();
+    if n == 0 || a.ncols() != n {
+        return Err(CoreError::invalid(
+            "A",
+            format!(
+                "has shape {}x{}; expected a non-empty square matrix",
+                a.nrows(),
+                a.ncols()
+            ),
+        ));
+    }
+    if q.shape() != a.shape() {
+        return Err(CoreError::invalid(
+            "Q",
+            format!(
+                "has shape {}x{}; expected {n}x{n}, the shape of A",
+                q.nrows(),
+                q.ncols()
+            ),
+        ));
+    }
+    ensure_finite("A", a)?;
+    ensure_finite("Q", q)?;
+
+    let schur = ComplexSchur::new(a)?;
+    let mut x = schur.solve(q)?;
+    // Substitution is backward stable, but one refinement step on the true residual removes
+    // what rounding in the two unitary transformations left behind; keep it only if it helps.
+    let r = lyapunov_residual(a, &x, q);
+    let r_norm = r.norm();
+    if r_norm > 0.0 {
+        let refined = &x + schur.solve(&r)?;
+        if lyapunov_residual(a, &refined, q).norm() < r_norm {
+            x = refined;
+        }
+    }
+    // The antisymmetric part of X solves the equation with the antisymmetric part of Q, so
+    // for symmetric Q it is pure rounding and dropping it cannot increase the residual.
+    if is_symmetric(q) {
+        x = (&x + x.transpose()) * 0.5;
+    }
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(CoreError::numerical(
+            ROUTINE,
+            "the solution overflowed; A and -A nearly share an eigenvalue",
+        ));
+    }
+    Ok(x)
+}
+
+/// Whether every eigenvalue of the square matrix `a` has a strictly negative real part.
+///
+/// Returns `false` for a non-square matrix, a matrix with a NaN or infinite entry, or one
+/// whose eigenvalues cannot be computed; an empty matrix is (vacuously) Hurwitz.
+pub fn is_hurwitz(a: &DMatrix<f64>) -> bool {
+    spectral_abscissa(a) < 0.0
+}
+
+/// The spectral abscissa of the square matrix `a`: the largest real part of its eigenvalues.
+///
+/// Returns `-inf` for an empty matrix and NaN for a non-square matrix, a matrix with a NaN or
+/// infinite entry, or one whose eigenvalues cannot be computed (so that `< 0.0` is false).
+pub fn spectral_abscissa(a: &DMatrix<f64>) -> f64 {
+    match eigenvalues(a) {
+        Some(eig) => eig.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max),
+        None => f64::NAN,
+    }
+}
+
+/// The (complex) eigenvalues of a real square matrix, from its real Schur form.
+///
+/// `None` if `a` is not square, has a non-finite entry, or the QR iteration exceeds its
+/// bound: nalgebra's unbounded variant can loop forever, and no caller may hang.
+pub(crate) fn eigenvalues(a: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
+    let n = a.nrows();
+    if a.ncols() != n || a.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    if n == 0 {
+        return Some(Vec::new());
+    }
+    // Eigenvalues are invariant under the similarity a retry may apply.
+    schur_retrying(a).map(|r| r.schur.complex_eigenvalues().iter().copied().collect())
+}
+
+/// Refuses a matrix with a NaN or infinite entry, naming the first one.
+pub(crate) fn ensure_finite(field: &str, m: &DMatrix<f64>) -> Result<()> {
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            let v = m[(i, j)];
+            if !v.is_finite() {
+                return Err(CoreError::invalid(
+                    field,
+                    format!("entry ({i}, {j}) is {v}; expected a finite number"),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Generous bound on total QR sweeps: a few per eigenvalue is typical.
+fn max_qr_iterations(n: usize) -> usize {
+    100 * n.max(10)
+}
+
+/// Schur decomposition with a bounded number of QR sweeps, retried on orthogonally similar
+/// copies `Q A Q^T` when the sweeps stall.
+///
+/// nalgebra's shifted QR has no exceptional shifts, so structured matrices can trap it
+/// forever (the 6 x 6 cyclic permutation does); a fixed pseudo-random orthogonal similarity
+/// keeps the spectrum and the conditioning but breaks the structure.
+fn schur_retrying<T>(a: &DMatrix<T>) -> Option<RestartedSchur<T>>
+where
+    T: ComplexField<RealField = f64>,
+{
+    let n = a.nrows();
+    if let Some(schur) = Schur::try_new(a.clone(), f64::EPSILON, max_qr_iterations(n)) {
+        return Some(RestartedSchur {
+            schur,
+            similarity: None,
+        });
+    }
+    for seed in 1..=3 {
+        let q = pseudo_random_orthogonal(n, seed);
+        let qt = q.map(T::from_real);
+        let similar = &qt * a * qt.transpose();
+        if let Some(schur) = Schur::try_new(similar, f64::EPSILON, max_qr_iterations(n)) {
+            return Some(RestartedSchur {
+                schur,
+                similarity: Some(q),
+            });
+        }
+    }
+    None
+}
+
+/// The Schur form of `A` or of `Q A Q^T`; in the second case `A = Q^T U T U^H Q`.
+struct RestartedSchur<T: ComplexField> {
+    schur: Schur<T, Dyn>,
+    similarity: Option<DMatrix<f64>>,
+}
+
+/// A deterministic orthogonal matrix: the Q factor of a xorshift-filled matrix.
+fn pseudo_random_orthogonal(n: usize, seed: u64) -> DMatrix<f64> {
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64.wrapping_mul(seed) | 1;
+    let m = DMatrix::from_fn(n, n, |_, _| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    });
+    m.qr().q()
+}
+
+/// `A^T X + X A + Q`.
+fn lyapunov_residual(a: &DMatrix<f64>, x: &DMatrix<f64>, q: &DMatrix<f64>) -> DMatrix<f64> {
+    a.tr_mul(x) + x * a + q
+}
+
+/// Symmetric up to rounding: a relative tolerance so that `Q + P G P` computed in floating
+/// point still counts.
+fn is_symmetric(m: &DMatrix<f64>) -> bool {
+    let asym = (m - m.transpose()).norm();
+    asym <= 1e3 * f64::EPSILON * m.norm()
+}
+
+/// `A = U T U^H` with `T` upper triangular, kept to solve several right-hand sides.
+struct ComplexSchur {
+    u: DMatrix<Complex<f64>>,
+    t: DMatrix<Complex<f64>>,
+    /// Below this, `conj(t_ii) + t_jj` is treated as zero.
+    singular_tol: f64,
+}
+
+impl ComplexSchur {
+    fn new(a: &DMatrix<f64>) -> Result<Self> {
+        let n = a.nrows();
+        let ac = a.map(|v| Complex::new(v, 0.0));
+        let RestartedSchur { schur, similarity } = schur_retrying(&ac).ok_or_else(|| {
+            CoreError::numerical(
+                ROUTINE,
+                format!(
+                    "the Schur decomposition of A did not converge within {} QR sweeps, \
+                     even after orthogonal restarts",
+                    max_qr_iterations(n)
+                ),
+            )
+        })?;
+        let (mut u, t) = schur.unpack();
+        if let Some(q) = similarity {
+            u = q.map(|v| Complex::new(v, 0.0)).tr_mul(&u);
+        }
+        // Computed eigenvalues carry errors of order eps * ||A||; a sum below a small multiple
+        // of that is indistinguishable from an exact zero.
+        let singular_tol = 100.0 * (n as f64) * f64::EPSILON * a.norm();
+        Ok(Self { u, t, singular_tol })
+    }
+
+    /// Solves `A^T X + X A + C = 0` for real `C`.
+    fn solve(&self, c: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+        let n = self.t.nrows();
+        let t = &self.t;
+        let cc = c.map(|v| Complex::new(v, 0.0));
+        // For real A, A^T = A^H = U T^H U^H, so Y = U^H X U solves T^H Y + Y T = -U^H C U.
+        let mut y = self.u.ad_mul(&cc) * &self.u;
+        // Entry (i, j) needs Y[k, j] for k < i and Y[i, k] for k < j: sweep columns left to
+        // right and each column top to bottom.
+        for j in 0..n {
+            for i in 0..n {
+                let mut rhs = -y[(i, j)];
+                for k in 0..i {
+                    rhs -= t[(k, i)].conj() * y[(k, j)];
+                }
+                for k in 0..j {
+                    rhs -= y[(i, k)] * t[(k, j)];
+                }
+                let denom = t[(i, i)].conj() + t[(j, j)];
+                if denom.norm() <= self.singular_tol {
+                    let lambda = t[(j, j)];
+                    return Err(CoreError::numerical(
+                        ROUTINE,
+                        format!(
+                            "A and -A share the eigenvalue {:.6}{:+.6}i, so A^T X + X A + Q = 0 \
+                             has no unique solution",
+                            lambda.re, lambda.im
+                        ),
+                    ));
+                }
+                y[(i, j)] = rhs / denom;
+            }
+        }
+        let x = &self.u * y * self.u.adjoint();
+        Ok(x.map(|z| z.re))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Small deterministic xorshift generator in [-1, 1).
+    struct XorShift(u64);
+
+    impl XorShift {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+
+        fn matrix(&mut self, r: usize, c: usize) -> DMatrix<f64> {
+            DMatrix::from_fn(r, c, |_, _| self.next())
+        }
+    }
+
+    fn relative_residual(a: &DMatrix<f64>, x: &DMatrix<f64>, q: &DMatrix<f64>) -> f64 {
+        lyapunov_residual(a, x, q).norm() / (2.0 * a.norm() * x.norm() + q.norm())
+    }
+
+    /// A random matrix shifted so its spectral abscissa is exactly `-margin`.
+    fn random_stable(rng: &mut XorShift, n: usize, margin: f64) -> DMatrix<f64> {
+        let m = rng.matrix(n, n);
+        let shift = spectral_abscissa(&m) + margin;
+        m - DMatrix::identity(n, n) * shift
+    }
+
+    /// Independent truth: the Kronecker system `(I ⊗ A^T + A^T ⊗ I) vec X = -vec Q` by LU.
+    fn kronecker_solution(a: &DMatrix<f64>, q: &DMatrix<f64>) -> DMatrix<f64> {
+        let n = a.nrows();
+        let at = a.transpose();
+        let eye = DMatrix::<f64>::identity(n, n);
+        let k = eye.kronecker(&at) + at.kronecker(&eye);
+        let rhs = -DMatrix::from_column_slice(n * n, 1, q.as_slice());
+        let v = k.lu().solve(&rhs).expect("Kronecker system is nonsingular");
+        DMatrix::from_column_slice(n, n, v.as_slice())
+    }
+
+    #[test]
+    fn scalar_closed_form() {
+        // a x + x a + q = 0 gives x = -q / (2 a), whatever the sign of a.
+        for &(a, q) in &[(-1.0, 1.0), (-0.25, 3.0), (2.0, -5.0), (-1e-3, 1e-3)] {
+            let x = solve_continuous_lyapunov(
+                &DMatrix::from_element(1, 1, a),
+                &DMatrix::from_element(1, 1, q),
+            )
+            .unwrap();
+            let exact = -q / (2.0 * a);
+            assert!(
+                (x[(0, 0)] - exact).abs() <= 1e-15 * exact.abs(),
+                "a={a} q={q}"
+            );
+        }
+    }
+
+    #[test]
+    fn random_stable_residual_and_kronecker_agreement() {
+        let mut rng = XorShift(0x9e37_79b9_7f4a_7c15);
+        let mut worst = 0.0_f64;
+        for &n in &[1, 2, 3, 5, 8, 13, 20] {
+            for _ in 0..5 {
+                let a = random_stable(&mut rng, n, 0.1);
+                let c = rng.matrix(n, n);
+                let q = &c * c.transpose() + DMatrix::identity(n, n);
+                let x = solve_continuous_lyapunov(&a, &q).unwrap();
+                let res = relative_residual(&a, &x, &q);
+                worst = worst.max(res);
+                assert!(res < 1e-14, "n={n}: residual {res:e}");
+                assert_eq!(x, x.transpose(), "symmetric Q gives exactly symmetric X");
+                // Hurwitz A and Q > 0 give X > 0 (the integral representation).
+                assert!(
+                    x.clone().cholesky().is_some(),
+                    "n={n}: X not positive definite"
+                );
+                let xk = kronecker_solution(&a, &q);
+                let diff = (&x - &xk).norm() / xk.norm();
+                assert!(diff < 1e-10, "n={n}: Kronecker disagreement {diff:e}");
+            }
+        }
+        eprintln!("worst relative Lyapunov residual: {worst:e}");
+    }
+
+    #[test]
+    fn unstable_and_nonsymmetric_cases() {
+        // A need not be Hurwitz, and Q need not be symmetric: only lambda_i + lambda_j != 0.
+        let mut rng = XorShift(12345);
+        for &n in &[2, 4, 7] {
+            let a = rng.matrix(n, n) * 2.0 + DMatrix::identity(n, n) * 3.0;
+            let q = rng.matrix(n, n);
+            let x = solve_continuous_lyapunov(&a, &q).unwrap();
+            let res = relative_residual(&a, &x, &q);
+            assert!(res < 1e-13, "n={n}: residual {res:e}");
+            let xk = kronecker_solution(&a, &q);
+            assert!((&x - &xk).norm() <= 1e-9 * xk.norm());
+        }
+    }
+
+    #[test]
+    fn rotation_block_closed_form() {
+        // A = [[-s, w], [-w, -s]]: for Q = I the solution is X = I / (2 s), because
+        // A^T + A = -2 s I.
+        let (s, w) = (0.3, 5.0);
+        let a = DMatrix::from_row_slice(2, 2, &[-s, w, -w, -s]);
+        let x = solve_continuous_lyapunov(&a, &DMatrix::identity(2, 2)).unwrap();
+        let exact = DMatrix::<f64>::identity(2, 2) / (2.0 * s);
+        assert!((&x - &exact).norm() < 1e-14 * exact.norm());
+    }
+
+    #[test]
+    fn singular_equation_is_refused() {
+        // Eigenvalues 1 and -1 sum to zero; so do i and -i.
+        for a in [
+            DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -1.0]),
+            DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.0, 0.0]),
+            DMatrix::zeros(3, 3),
+        ] {
+            let err = solve_continuous_lyapunov(&a, &DMatrix::identity(a.nrows(), a.nrows()))
+                .unwrap_err();
+            match err {
+                CoreError::Numerical { routine, message } => {
+                    assert_eq!(routine, ROUTINE);
+                    assert!(message.contains("share the eigenvalue"), "{message}");
+                }
+                other => panic!("expected Numerical, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_refused() {
+        let a = DMatrix::<f64>::identity(2, 2) * -1.0;
+        let cases = [
+            (DMatrix::zeros(2, 3), DMatrix::zeros(2, 3), "A"),
+            (DMatrix::zeros(0, 0), DMatrix::zeros(0, 0), "A"),
+            (a.clone(), DMatrix::zeros(3, 3), "Q"),
+            (
+                DMatrix::from_row_slice(2, 2, &[-1.0, f64::NAN, 0.0, -1.0]),
+                DMatrix::identity(2, 2),
+                "A",
+            ),
+            (
+                a.clone(),
+                DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, f64::INFINITY]),
+                "Q",
+            ),
+        ];
+        for (a, q, name) in cases {
+            match solve_continuous_lyapunov(&a, &q).unwrap_err() {
+                CoreError::InvalidInput { field, .. } => assert_eq!(field, name),
+                other => panic!("expected InvalidInput for {name}, got {other:?}"),
+            }
+        }
+    }
+
+    fn cyclic_shift(n: usize) -> DMatrix<f64> {
+        let mut p = DMatrix::zeros(n, n);
+        for i in 0..n {
+            p[((i + 1) % n, i)] = 1.0;
+        }
+        p
+    }
+
+    #[test]
+    fn stalled_qr_is_restarted() {
+        // Even cyclic shifts stall nalgebra's QR; the orthogonal restart must give a correct
+        // Schur form A = Q^T U T U^H Q and the n-th roots of unity as eigenvalues.
+        for n in [6, 8, 12] {
+            let a = cyclic_shift(n);
+            assert!(Schur::try_new(a.clone(), f64::EPSILON, max_qr_iterations(n)).is_none());
+            let eig = eigenvalues(&a).expect("restart converges");
+            assert_eq!(eig.len(), n);
+            for z in &eig {
+                assert!(
+                    (z.powu(n as u32) - Complex::new(1.0, 0.0)).norm() < 1e-12,
+                    "{z}"
+                );
+            }
+            assert!((spectral_abscissa(&a) - 1.0).abs() < 1e-12);
+
+            let ac = a.map(|v| Complex::new(v, 0.0));
+            let RestartedSchur { schur, similarity } = schur_retrying(&ac).unwrap();
+            let q = similarity.expect("the plain iteration stalls, so a similarity was used");
+            let (u, t) = schur.unpack();
+            let qc = q.map(|v| Complex::new(v, 0.0));
+            let rebuilt = qc.tr_mul(&u) * t * u.adjoint() * qc;
+            assert!((rebuilt - ac).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn stability_tests() {
+        let stable = DMatrix::from_row_slice(2, 2, &[-1.0, 100.0, 0.0, -2.0]);
+        assert!(is_hurwitz(&stable));
+        assert!((spectral_abscissa(&stable) + 1.0).abs() < 1e-12);
+        // Eigenvalues -0.5 +- 2i.
+        let focus = DMatrix::from_row_slice(2, 2, &[-0.5, 2.0, -2.0, -0.5]);
+        assert!((spectral_abscissa(&focus) + 0.5).abs() < 1e-12);
+        let rotation = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.0, 0.0]);
+        assert!(!is_hurwitz(&rotation));
+        assert!(spectral_abscissa(&rotation).abs() < 1e-12);
+        // Triangular: the eigenvalues are the diagonal.
+        let tri = DMatrix::from_row_slice(3, 3, &[-3.0, 1.0, 4.0, 0.0, 0.25, 2.0, 0.0, 0.0, -1.0]);
+        assert!((spectral_abscissa(&tri) - 0.25).abs() < 1e-12);
+        assert!(!is_hurwitz(&tri));
+        assert!(!is_hurwitz(&DMatrix::zeros(2, 3)));
+        assert!(spectral_abscissa(&DMatrix::zeros(2, 3)).is_nan());
+        assert!(!is_hurwitz(&DMatrix::from_element(1, 1, f64::NAN)));
+        assert_eq!(spectral_abscissa(&DMatrix::zeros(0, 0)), f64::NEG_INFINITY);
+    }
+}

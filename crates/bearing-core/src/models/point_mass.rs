@@ -1,0 +1,92 @@
+//! A point mass with linear damping in any dimension: the simplest Euler-Lagrange agent.
+
+use super::{check_damping, ElModel};
+use crate::error::{CoreError, Result};
+
+/// `M = m I`, `C = 0`, `D = c I` in dimension `d`; `theta = (m, c)` and
+/// `Y = [zeta_dot, qd]` (`d x 2`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointMass {
+    dim: usize,
+    theta: [f64; 2],
+}
+
+impl PointMass {
+    /// Builds a point mass of mass `mass > 0` and damping `damping >= 0` in `R^dim`.
+    pub fn new(dim: usize, mass: f64, damping: f64) -> Result<Self> {
+        if dim == 0 {
+            return Err(CoreError::invalid("dim", "dimension 0; expected >= 1"));
+        }
+        if !(mass.is_finite() && mass > 0.0) {
+            return Err(CoreError::invalid(
+                "mass",
+                format!("mass {mass}; expected a finite positive number (Property 2.1)"),
+            ));
+        }
+        if !damping.is_finite() {
+            return Err(CoreError::invalid("damping", "damping is not finite"));
+        }
+        check_damping(damping, 1).map_err(|_| {
+            CoreError::invalid(
+                "damping",
+                format!("damping {damping} is negative; expected >= 0"),
+            )
+        })?;
+        Ok(PointMass {
+            dim,
+            theta: [mass, damping],
+        })
+    }
+}
+
+impl ElModel for PointMass {
+    fn dim(&self) -> usize {
+        self.dim
+    }
+    fn theta(&self) -> &[f64] {
+        &self.theta
+    }
+    fn inertia(&self, _q: &[f64], out: &mut [f64]) {
+        diagonal(self.dim, self.theta[0], out);
+    }
+    fn inertia_rate(&self, _q: &[f64], _qdot: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+    }
+    fn coriolis(&self, _q: &[f64], _qdot: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+    }
+    fn damping(&self, _q: &[f64], out: &mut [f64]) {
+        diagonal(self.dim, self.theta[1], out);
+    }
+    #[inline]
+    fn regressor(
+        &self,
+        _q: &[f64],
+        qdot: &[f64],
+        _zeta: &[f64],
+        zeta_dot: &[f64],
+        out: &mut [f64],
+    ) {
+        for k in 0..self.dim {
+            out[2 * k] = zeta_dot[k];
+            out[2 * k + 1] = qdot[k];
+        }
+    }
+    #[inline]
+    fn acceleration(&self, _q: &[f64], qdot: &[f64], tau: &[f64], out: &mut [f64]) {
+        let inv_m = 1.0 / self.theta[0];
+        for k in 0..self.dim {
+            out[k] = (tau[k] - self.theta[1] * qdot[k]) * inv_m;
+        }
+    }
+    fn inertia_lower_bound(&self) -> f64 {
+        self.theta[0]
+    }
+}
+
+fn diagonal(dim: usize, value: f64, out: &mut [f64]) {
+    out.fill(0.0);
+    for k in 0..dim {
+        out[k * dim + k] = value;
+    }
+}

@@ -1,0 +1,193 @@
+//! Identities of the Euler-Lagrange models checked at random states against independent
+//! computations (finite differences, Christoffel symbols), not against printed outputs.
+
+use super::*;
+use crate::testing::Rng;
+
+fn models() -> Vec<Model> {
+    vec![
+        Model::SeedPlanar(SeedPlanar::default()),
+        Model::ConsistentPlanar(ConsistentPlanar::default()),
+        Model::ConsistentPlanar(ConsistentPlanar::new(&[1.0, -0.7, 0.0, 2.0, 3.0]).unwrap()),
+        Model::PointMass(PointMass::new(3, 1.7, 0.4).unwrap()),
+        Model::PointMass(PointMass::new(2, 0.5, 0.0).unwrap()),
+    ]
+}
+
+fn matvec(m: &[f64], v: &[f64], d: usize) -> Vec<f64> {
+    (0..d)
+        .map(|r| (0..v.len()).map(|c| m[r * v.len() + c] * v[c]).sum())
+        .collect()
+}
+
+#[test]
+fn property_2_2_regressor_reproduces_the_dynamics() {
+    let mut rng = Rng::new(7);
+    for model in models() {
+        let d = model.dim();
+        let r = model.n_params();
+        let (mut m, mut c, mut dm, mut y) = (
+            vec![0.0; d * d],
+            vec![0.0; d * d],
+            vec![0.0; d * d],
+            vec![0.0; d * r],
+        );
+        for _ in 0..1000 {
+            let q = rng.vec(d, 10.0);
+            let qd = rng.vec(d, 5.0);
+            let z = rng.vec(d, 5.0);
+            let zd = rng.vec(d, 5.0);
+            model.inertia(&q, &mut m);
+            model.coriolis(&q, &qd, &mut c);
+            model.damping(&q, &mut dm);
+            model.regressor(&q, &qd, &z, &zd, &mut y);
+            let lhs: Vec<f64> = (0..d)
+                .map(|k| matvec(&m, &zd, d)[k] + matvec(&c, &z, d)[k] + matvec(&dm, &qd, d)[k])
+                .collect();
+            let rhs = matvec(&y, model.theta(), d);
+            for k in 0..d {
+                assert!(
+                    (lhs[k] - rhs[k]).abs() <= 1e-12 * (1.0 + lhs[k].abs()),
+                    "{}: {lhs:?} vs {rhs:?}",
+                    model.kind()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn acceleration_solves_the_equation_of_motion() {
+    let mut rng = Rng::new(11);
+    for model in models() {
+        let d = model.dim();
+        let (mut m, mut c, mut dm, mut qdd) = (
+            vec![0.0; d * d],
+            vec![0.0; d * d],
+            vec![0.0; d * d],
+            vec![0.0; d],
+        );
+        for _ in 0..200 {
+            let q = rng.vec(d, 10.0);
+            let qd = rng.vec(d, 5.0);
+            let tau = rng.vec(d, 5.0);
+            model.acceleration(&q, &qd, &tau, &mut qdd);
+            model.inertia(&q, &mut m);
+            model.coriolis(&q, &qd, &mut c);
+            model.damping(&q, &mut dm);
+            for k in 0..d {
+                let lhs = matvec(&m, &qdd, d)[k] + matvec(&c, &qd, d)[k] + matvec(&dm, &qd, d)[k];
+                assert!(
+                    (lhs - tau[k]).abs() < 1e-12 * (1.0 + tau[k].abs()),
+                    "{}: {lhs} vs {}",
+                    model.kind(),
+                    tau[k]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn inertia_rate_matches_central_differences_and_bounds_hold() {
+    let mut rng = Rng::new(3);
+    for model in models() {
+        let d = model.dim();
+        let (mut rate, mut mp, mut mm) = (vec![0.0; d * d], vec![0.0; d * d], vec![0.0; d * d]);
+        for _ in 0..200 {
+            let q = rng.vec(d, 10.0);
+            let qd = rng.vec(d, 2.0);
+            let h = 1e-6;
+            let qp: Vec<f64> = q.iter().zip(&qd).map(|(a, b)| a + h * b).collect();
+            let qm: Vec<f64> = q.iter().zip(&qd).map(|(a, b)| a - h * b).collect();
+            model.inertia(&qp, &mut mp);
+            model.inertia(&qm, &mut mm);
+            model.inertia_rate(&q, &qd, &mut rate);
+            for k in 0..d * d {
+                assert!((rate[k] - (mp[k] - mm[k]) / (2.0 * h)).abs() < 1e-7);
+            }
+            // lambda_min(M(q)) >= inertia_lower_bound (both models have diagonal M)
+            model.inertia(&q, &mut mp);
+            for k in 0..d {
+                assert!(mp[k * d + k] >= model.inertia_lower_bound() - 1e-15);
+            }
+        }
+    }
+}
+
+/// `C_ij = sum_k c_ijk qd_k` with `c_ijk = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2`, by
+/// central differences of `M`.
+fn christoffel_coriolis(model: &Model, q: &[f64], qd: &[f64]) -> Vec<f64> {
+    let d = model.dim();
+    let h = 1e-6;
+    let dmdq: Vec<Vec<f64>> = (0..d)
+        .map(|k| {
+            let (mut p, mut m) = (q.to_vec(), q.to_vec());
+            p[k] += h;
+            m[k] -= h;
+            let (mut mp, mut mm) = (vec![0.0; d * d], vec![0.0; d * d]);
+            model.inertia(&p, &mut mp);
+            model.inertia(&m, &mut mm);
+            mp.iter()
+                .zip(&mm)
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect()
+        })
+        .collect();
+    let mut c = vec![0.0; d * d];
+    for i in 0..d {
+        for j in 0..d {
+            for k in 0..d {
+                let cijk = 0.5 * (dmdq[k][i * d + j] + dmdq[j][i * d + k] - dmdq[i][j * d + k]);
+                c[i * d + j] += cijk * qd[k];
+            }
+        }
+    }
+    c
+}
+
+#[test]
+fn property_2_3_holds_for_christoffel_models_and_fails_for_the_printed_one() {
+    let mut rng = Rng::new(5);
+    for model in models() {
+        let d = model.dim();
+        let (mut rate, mut c) = (vec![0.0; d * d], vec![0.0; d * d]);
+        let mut worst: f64 = 0.0;
+        for _ in 0..200 {
+            let q = rng.vec(d, 10.0);
+            let qd = rng.vec(d, 2.0);
+            model.inertia_rate(&q, &qd, &mut rate);
+            model.coriolis(&q, &qd, &mut c);
+            for i in 0..d {
+                for j in 0..d {
+                    let n_ij = rate[i * d + j] - 2.0 * c[i * d + j];
+                    let n_ji = rate[j * d + i] - 2.0 * c[j * d + i];
+                    worst = worst.max((n_ij + n_ji).abs());
+                }
+            }
+            if !matches!(model, Model::SeedPlanar(_)) {
+                let cc = christoffel_coriolis(&model, &q, &qd);
+                for k in 0..d * d {
+                    assert!((cc[k] - c[k]).abs() < 1e-7, "{}", model.kind());
+                }
+            }
+        }
+        match model {
+            Model::SeedPlanar(_) => assert!(worst > 0.1, "printed C should break skew-symmetry"),
+            _ => assert!(worst < 1e-14, "{}: {worst}", model.kind()),
+        }
+    }
+}
+
+#[test]
+fn non_physical_parameters_are_refused() {
+    let err = SeedPlanar::new(&[0.1, 0.16, -0.16, -0.08, 0.3, 0.1, 0.08, 0.5]).unwrap_err();
+    assert!(err.to_string().starts_with("theta[0]"), "{err}");
+    let err = ConsistentPlanar::new(&[2.35, 0.16, 0.3, 0.0, 0.5]).unwrap_err();
+    assert!(err.to_string().starts_with("theta[3]"), "{err}");
+    let err = ConsistentPlanar::new(&[2.35, 0.16]).unwrap_err();
+    assert!(err.to_string().contains("5 parameters"), "{err}");
+    assert!(PointMass::new(2, -1.0, 0.0).is_err());
+    assert!(PointMass::new(2, 1.0, -0.1).is_err());
+    assert!(Model::from_kind("quadrotor", 2, &[]).is_err());
+}

@@ -1,0 +1,356 @@
+//! Fixed-step RK4 simulation of the closed loop with sampling, Lyapunov functions and
+//! divergence detection.
+
+use crate::closed_loop::{ClosedLoop, Layout};
+use crate::distance::min_pairwise_distance;
+use crate::energy::{V1, V2};
+use crate::error::{CoreError, Result};
+use crate::integrate::{jacobian_spectral_radius, Rk4};
+use crate::laplacian::{laplacian_dense, Block};
+use crate::models::ElModel;
+use crate::scenario::Scenario;
+use crate::target::target_followers;
+use crate::trajectory::Trajectory;
+use nalgebra::DMatrix;
+
+/// RK4's stability region reaches about 2.78 along the negative real axis and 2.83 along
+/// the imaginary axis; a margin below both.
+const RK4_STABILITY_RADIUS: f64 = 2.5;
+
+/// Default bound on the memory the samples may take: 8 GiB.
+pub const DEFAULT_MAX_OUTPUT_BYTES: usize = 8 << 30;
+
+/// How to run a simulation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimOptions {
+    /// Final time (`>= 0`).
+    pub t_final: f64,
+    /// Step size (`> 0`).
+    pub dt: f64,
+    /// Record every `sample_every`-th step (`>= 1`); the last step is always recorded.
+    pub sample_every: usize,
+    /// Refuse runs whose samples would take more memory than this.
+    pub max_output_bytes: usize,
+}
+
+impl SimOptions {
+    /// Options with the default memory bound.
+    pub fn new(t_final: f64, dt: f64, sample_every: usize) -> Self {
+        SimOptions {
+            t_final,
+            dt,
+            sample_every,
+            max_output_bytes: DEFAULT_MAX_OUTPUT_BYTES,
+        }
+    }
+
+    /// Number of RK4 steps: `ceil(t_final / dt)`, forgiving rounding of `t_final / dt`.
+    pub fn n_steps(&self) -> usize {
+        (self.t_final / self.dt - 1e-9).ceil().max(0.0) as usize
+    }
+
+    /// Number of samples including the initial state.
+    pub fn n_samples(&self) -> usize {
+        let n = self.n_steps();
+        n / self.sample_every + 1 + usize::from(n % self.sample_every != 0)
+    }
+
+    fn check(&self) -> Result<()> {
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(CoreError::invalid(
+                "dt",
+                format!("{}; expected a finite dt > 0", self.dt),
+            ));
+        }
+        if !(self.t_final.is_finite() && self.t_final >= 0.0) {
+            return Err(CoreError::invalid(
+                "t_final",
+                format!("{}; expected a finite t_final >= 0", self.t_final),
+            ));
+        }
+        if self.sample_every < 1 {
+            return Err(CoreError::invalid("sample_every", "0; expected >= 1"));
+        }
+        if self.t_final / self.dt > 1e12 {
+            return Err(CoreError::invalid(
+                "dt",
+                format!(
+                    "t_final / dt = {:.3e} steps; expected at most 1e12",
+                    self.t_final / self.dt
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What a progress callback is told; it returns `false` to stop the run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Steps done.
+    pub step: usize,
+    /// Steps in all.
+    pub total: usize,
+}
+
+/// Everything a run needs besides the state, prepared once.
+struct Recorder {
+    v1: V1,
+    v2: Option<V2>,
+    target0: Vec<f64>,
+    order: Vec<usize>,
+    qf_buf: Vec<f64>,
+    leader_buf: Vec<f64>,
+    eta_tilde: Vec<f64>,
+    all_pos: Vec<f64>,
+}
+
+fn record(
+    traj: &mut Trajectory,
+    rec: &mut Recorder,
+    sys: &mut ClosedLoop,
+    sc: &Scenario,
+    y: &[f64],
+    t: f64,
+) {
+    let l: Layout = sys.layout();
+    let (d, w, nf) = (l.d, l.w, l.nf);
+    let fm = &sc.formation;
+    let n = fm.n();
+    sys.leader_positions(y, &mut rec.leader_buf);
+    let diag = sys.diagnostics(y).clone();
+    let eta = &y[l.eta..l.eta + w];
+    let mut vc = vec![0.0; d];
+    for p in 0..d {
+        vc[p] = (0..w).map(|c| sc.leader.f()[(p, c)] * eta[c]).sum();
+    }
+    traj.t.push(t);
+    let base = traj.q.len();
+    traj.q.resize(base + n * d, 0.0);
+    traj.qdot.resize(base + n * d, 0.0);
+    traj.target.resize(base + n * d, 0.0);
+    let delta = &y[l.delta..l.delta + d];
+    rec.all_pos.resize(n * d, 0.0);
+    for (k, &a) in fm.leaders().iter().enumerate() {
+        let lp = &rec.leader_buf[k * d..(k + 1) * d];
+        traj.q[base + a * d..base + (a + 1) * d].copy_from_slice(lp);
+        traj.target[base + a * d..base + (a + 1) * d].copy_from_slice(lp);
+        traj.qdot[base + a * d..base + (a + 1) * d].copy_from_slice(&vc);
+    }
+    for (i, &a) in fm.followers().iter().enumerate() {
+        let qi = &y[l.q + i * d..l.q + (i + 1) * d];
+        traj.q[base + a * d..base + (a + 1) * d].copy_from_slice(qi);
+        traj.qdot[base + a * d..base + (a + 1) * d]
+            .copy_from_slice(&y[l.qd + i * d..l.qd + (i + 1) * d]);
+        let mut err2 = 0.0;
+        for p in 0..d {
+            // The target translates rigidly with the leaders: q*_f(t) = q*_f(0) + delta(t).
+            let tp = rec.target0[i * d + p] + delta[p];
+            traj.target[base + a * d + p] = tp;
+            err2 += (qi[p] - tp) * (qi[p] - tp);
+        }
+        traj.position_error.push(err2.sqrt());
+    }
+    traj.min_distance.push(min_pairwise_distance(
+        &traj.q[base..base + n * d],
+        d,
+        &mut rec.order,
+    ));
+    traj.eta.extend_from_slice(eta);
+    let eh = &y[l.eta_hat..l.eta_hat + nf * w];
+    traj.eta_hat.extend_from_slice(eh);
+    traj.s.extend_from_slice(&diag.s);
+    traj.tau.extend_from_slice(&diag.tau);
+    let th = &y[l.theta_hat..l.len];
+    traj.theta_hat.extend_from_slice(th);
+    rec.qf_buf.copy_from_slice(&y[l.q..l.q + nf * d]);
+    traj.v1.push(rec.v1.evaluate(&rec.qf_buf, &diag.s, th));
+    let v2 = match rec.v2.as_mut() {
+        Some(v2) => {
+            for i in 0..nf {
+                for a in 0..w {
+                    rec.eta_tilde[i * w + a] = eh[i * w + a] - eta[a];
+                }
+            }
+            v2.evaluate(&rec.eta_tilde)
+        }
+        None => f64::NAN,
+    };
+    traj.v2.push(v2);
+}
+
+/// A step size estimated to keep RK4 stable: RK4's real stability interval is about 2.78,
+/// divided by the fastest rate of the linear part of the closed loop (formation, observer,
+/// sliding-variable damping, leader system).
+pub fn suggested_step(sc: &Scenario, p: &DMatrix<f64>) -> f64 {
+    let fm = &sc.formation;
+    let max_degree = fm.adjacency().iter().map(|a| a.len()).max().unwrap_or(1) as f64;
+    // Gershgorin: lambda_max(B_ff), lambda_max(L_ff) <= 2 max degree.
+    let formation_rate = 2.0 * max_degree;
+    let lf = p * sc.leader.f().transpose() * sc.leader.f();
+    let observer_rate =
+        sc.controller.observer_gain() * 2.0 * max_degree * lf.norm() + sc.leader.s().norm();
+    let sliding_rate = sc
+        .controller
+        .k_s()
+        .iter()
+        .zip(&sc.models)
+        .map(|(k, m)| k.norm() / m.inertia_lower_bound())
+        .fold(0.0, f64::max);
+    RK4_STABILITY_RADIUS
+        / formation_rate
+            .max(observer_rate)
+            .max(sliding_rate)
+            .max(1e-12)
+}
+
+/// Simulates the closed loop with fixed-step RK4. `progress` is called every few thousand
+/// follower-steps and may return `false` to stop (the run then ends with
+/// [`CoreError::Interrupted`], keeping the samples).
+pub fn simulate(
+    sc: &Scenario,
+    opts: &SimOptions,
+    progress: &mut dyn FnMut(Progress) -> bool,
+) -> Result<Trajectory> {
+    opts.check()?;
+    let fm = &sc.formation;
+    let (n, d, nf, w) = (fm.n(), fm.dim(), fm.n_followers(), sc.leader.w());
+    let r_total: usize = sc.models.iter().map(|m| m.n_params()).sum();
+    let k = opts.n_samples();
+    let per = Trajectory::bytes_per_sample(n, nf, d, w, r_total);
+    if k.saturating_mul(per) > opts.max_output_bytes {
+        return Err(CoreError::invalid(
+            "sample_every",
+            format!(
+                "{k} samples of {per} bytes need {:.2} GB, over the budget of {:.2} GB; \
+                 raise sample_every or the memory budget",
+                (k as f64) * (per as f64) / 1e9,
+                opts.max_output_bytes as f64 / 1e9
+            ),
+        ));
+    }
+    let riccati = sc.leader.riccati()?;
+    let p = riccati.p.clone();
+    let target0 = target_followers(fm, &sc.initial.leader_positions)?;
+    let p_flat: Vec<f64> = (0..w * w).map(|i| p[(i / w, i % w)]).collect();
+    let mut sys = ClosedLoop::new(sc, &p_flat);
+    let mut y = sys.initial_state(sc)?;
+    let mut rec = Recorder {
+        v1: V1::new(sc),
+        v2: V2::new(sc, &p)?,
+        target0,
+        order: Vec::with_capacity(n),
+        qf_buf: vec![0.0; nf * d],
+        leader_buf: vec![0.0; fm.n_leaders() * d],
+        eta_tilde: vec![0.0; nf * w],
+        all_pos: Vec::new(),
+    };
+    let mut traj = Trajectory {
+        n,
+        dim: d,
+        n_followers: nf,
+        w,
+        n_params: sc.models.iter().map(|m| m.n_params()).collect(),
+        ..Default::default()
+    };
+    reserve(&mut traj, k, n, nf, d, w, r_total);
+    record(&mut traj, &mut rec, &mut sys, sc, &y, 0.0);
+    let n_steps = opts.n_steps();
+    let report_every = (20_000 / nf.max(1)).max(1);
+    let y0 = y.clone();
+    let mut rk = Rk4::new(y.len());
+    let mut next = vec![0.0; y.len()];
+    let layout = sys.layout();
+    for step in 1..=n_steps {
+        let t = step as f64 * opts.dt;
+        if !rk.step_into(&mut sys, &y, &mut next, opts.dt) {
+            let bad = next.iter().position(|v| !v.is_finite()).unwrap_or(0);
+            let follower = follower_of(&layout, sc, bad);
+            // The last finite state is usually already blowing up, its Jacobian meaningless;
+            // the initial state's stiffness is the one a stable step must resolve.
+            let rho = jacobian_spectral_radius(&mut sys, &y0, 60);
+            let by_jacobian = if rho.is_finite() && rho > 0.0 {
+                RK4_STABILITY_RADIUS / rho
+            } else {
+                f64::INFINITY
+            };
+            return Err(CoreError::Diverged {
+                time: t,
+                follower,
+                suggested_dt: by_jacobian.min(suggested_step(sc, &p)).min(0.5 * opts.dt),
+                partial: Box::new(traj),
+            });
+        }
+        std::mem::swap(&mut y, &mut next);
+        if step % opts.sample_every == 0 || step == n_steps {
+            record(&mut traj, &mut rec, &mut sys, sc, &y, t);
+        }
+        if step % report_every == 0
+            && !progress(Progress {
+                step,
+                total: n_steps,
+            })
+        {
+            return Err(CoreError::Interrupted {
+                time: t,
+                partial: Box::new(traj),
+            });
+        }
+    }
+    progress(Progress {
+        step: n_steps,
+        total: n_steps,
+    });
+    Ok(traj)
+}
+
+fn reserve(traj: &mut Trajectory, k: usize, n: usize, nf: usize, d: usize, w: usize, r: usize) {
+    traj.t.reserve_exact(k);
+    traj.q.reserve_exact(k * n * d);
+    traj.qdot.reserve_exact(k * n * d);
+    traj.target.reserve_exact(k * n * d);
+    traj.eta.reserve_exact(k * w);
+    traj.eta_hat.reserve_exact(k * nf * w);
+    traj.s.reserve_exact(k * nf * d);
+    traj.tau.reserve_exact(k * nf * d);
+    traj.theta_hat.reserve_exact(k * r);
+    traj.position_error.reserve_exact(k * nf);
+    traj.min_distance.reserve_exact(k);
+    traj.v1.reserve_exact(k);
+    traj.v2.reserve_exact(k);
+}
+
+/// The follower (user numbering) owning entry `index` of the state; the leader system's
+/// entries are attributed to the first follower, whose observer they drive.
+fn follower_of(l: &Layout, sc: &Scenario, index: usize) -> usize {
+    let followers = sc.formation.followers();
+    let slot = if index < l.q {
+        0
+    } else if index < l.qd {
+        (index - l.q) / l.d
+    } else if index < l.eta_hat {
+        (index - l.qd) / l.d
+    } else if index < l.theta_hat {
+        (index - l.eta_hat) / l.w
+    } else {
+        let off = index - l.theta_hat;
+        let mut acc = 0;
+        let mut slot = 0;
+        for (i, m) in sc.models.iter().enumerate() {
+            acc += m.n_params();
+            if off < acc {
+                slot = i;
+                break;
+            }
+        }
+        slot
+    };
+    followers[slot]
+}
+
+/// `lambda_min(L_ff)`, dense (used by checks and tests on small formations).
+pub fn lambda_min_laplacian_ff(sc: &Scenario) -> f64 {
+    laplacian_dense(&sc.formation, Block::Followers, Block::Followers)
+        .symmetric_eigenvalues()
+        .min()
+}
