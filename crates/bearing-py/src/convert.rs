@@ -1,0 +1,124 @@
+//! Conversions between numpy arrays and the core's flat row-major buffers.
+
+use bearing_core::{CoreError, Trajectory};
+use nalgebra::DMatrix;
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+/// Row-major copy of a 2-D array view (any strides or memory order).
+pub fn flat2(a: &PyReadonlyArray2<'_, f64>) -> (Vec<f64>, usize, usize) {
+    let v = a.as_array();
+    let (r, c) = v.dim();
+    (v.iter().copied().collect(), r, c)
+}
+
+/// Copy of a 1-D array view.
+pub fn flat1(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+    a.as_array().iter().copied().collect()
+}
+
+/// A 2-D array as a dense matrix.
+pub fn matrix(a: &PyReadonlyArray2<'_, f64>) -> DMatrix<f64> {
+    let (v, r, c) = flat2(a);
+    DMatrix::from_row_slice(r, c, &v)
+}
+
+/// An `(m, 2)` integer array of edges, refusing negative indices.
+pub fn edges(a: &PyReadonlyArray2<'_, i64>) -> bearing_core::Result<Vec<(usize, usize)>> {
+    let v = a.as_array();
+    if v.ncols() != 2 {
+        return Err(CoreError::invalid(
+            "edges",
+            format!("shape ({}, {}); expected (m, 2)", v.nrows(), v.ncols()),
+        ));
+    }
+    v.rows()
+        .into_iter()
+        .enumerate()
+        .map(|(k, row)| {
+            let (i, j) = (row[0], row[1]);
+            if i < 0 || j < 0 {
+                Err(CoreError::invalid(
+                    format!("edges[{k}]"),
+                    format!("edge ({i}, {j}) has a negative agent index"),
+                ))
+            } else {
+                Ok((i as usize, j as usize))
+            }
+        })
+        .collect()
+}
+
+/// Agent indices, refusing negative ones.
+pub fn indices(field: &str, v: &[i64]) -> bearing_core::Result<Vec<usize>> {
+    v.iter()
+        .enumerate()
+        .map(|(k, &a)| {
+            usize::try_from(a).map_err(|_| {
+                CoreError::invalid(
+                    format!("{field}[{k}]"),
+                    format!("agent index {a} is negative"),
+                )
+            })
+        })
+        .collect()
+}
+
+/// Dense matrix to a numpy array.
+pub fn to_py2<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyAny> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(r, c)| m[(r, c)])
+        .into_pyarray(py)
+        .into_any()
+}
+
+/// A flat buffer reshaped to `(rows, cols)`.
+pub fn shaped2<'py>(py: Python<'py>, v: Vec<f64>, rows: usize, cols: usize) -> Bound<'py, PyAny> {
+    Array2::from_shape_vec((rows, cols), v)
+        .expect("buffer matches its shape")
+        .into_pyarray(py)
+        .into_any()
+}
+
+fn shaped3<'py>(py: Python<'py>, v: Vec<f64>, a: usize, b: usize, c: usize) -> Bound<'py, PyAny> {
+    Array3::from_shape_vec((a, b, c), v)
+        .expect("buffer matches its shape")
+        .into_pyarray(py)
+        .into_any()
+}
+
+/// Every array of a trajectory, shaped as the Python `Result` expects.
+pub fn trajectory_dict<'py>(py: Python<'py>, tr: &Trajectory) -> PyResult<Bound<'py, PyDict>> {
+    let k = tr.len();
+    let (n, d, nf, w) = (tr.n, tr.dim, tr.n_followers, tr.w);
+    let out = PyDict::new(py);
+    out.set_item("t", Array1::from(tr.t.clone()).into_pyarray(py))?;
+    out.set_item("q", shaped3(py, tr.q.clone(), k, n, d))?;
+    out.set_item("qdot", shaped3(py, tr.qdot.clone(), k, n, d))?;
+    out.set_item("target", shaped3(py, tr.target.clone(), k, n, d))?;
+    out.set_item("eta", shaped2(py, tr.eta.clone(), k, w))?;
+    out.set_item("eta_hat", shaped3(py, tr.eta_hat.clone(), k, nf, w))?;
+    out.set_item("s", shaped3(py, tr.s.clone(), k, nf, d))?;
+    out.set_item("tau", shaped3(py, tr.tau.clone(), k, nf, d))?;
+    let r_total: usize = tr.n_params.iter().sum();
+    let list = PyList::empty(py);
+    let mut off = 0;
+    for &r in &tr.n_params {
+        let a = Array2::from_shape_fn((k, r), |(s, c)| tr.theta_hat[s * r_total + off + c]);
+        list.append(a.into_pyarray(py))?;
+        off += r;
+    }
+    out.set_item("theta_hat", list)?;
+    out.set_item(
+        "position_error",
+        shaped2(py, tr.position_error.clone(), k, nf),
+    )?;
+    out.set_item(
+        "min_distance",
+        Array1::from(tr.min_distance.clone()).into_pyarray(py),
+    )?;
+    out.set_item("V1", Array1::from(tr.v1.clone()).into_pyarray(py))?;
+    out.set_item("V2", Array1::from(tr.v2.clone()).into_pyarray(py))?;
+    Ok(out)
+}

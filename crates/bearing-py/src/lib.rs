@@ -1,0 +1,23 @@
+//! Python bindings of bearing-core: conversion, validation of shapes and error mapping only.
+
+mod convert;
+mod errors;
+mod formation;
+mod leader;
+mod models;
+mod simulate;
+
+use pyo3::prelude::*;
+
+/// The compiled core of bearingrs.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<formation::PyFormation>()?;
+    m.add_class::<leader::PyLeaderSystem>()?;
+    m.add_class::<models::PyModel>()?;
+    m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::seed_example_data, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::canonical_problem, m)?)?;
+    Ok(())
+}

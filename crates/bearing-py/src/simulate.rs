@@ -1,0 +1,297 @@
+//! `bearingrs._core.simulate` and the scenario it is built from.
+
+use crate::convert::{flat1, flat2, matrix, shaped2, to_py2, trajectory_dict};
+use crate::errors::{guard, internal_error, run, to_pyerr};
+use crate::formation::PyFormation;
+use crate::leader::PyLeaderSystem;
+use crate::models::PyModel;
+use bearing_core::scenario::{InitialObserver, InitialParameters, InitialVelocity};
+use bearing_core::{
+    simulate as core_simulate, Controller, CoreError, Initial, Progress, Scenario, SimOptions,
+};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::time::{Duration, Instant};
+
+fn at_most_one<T>(
+    field: &str,
+    a: Option<T>,
+    b: Option<T>,
+    names: (&str, &str),
+) -> bearing_core::Result<Option<(bool, T)>> {
+    match (a, b) {
+        (Some(_), Some(_)) => Err(CoreError::invalid(
+            field,
+            format!(
+                "both {} and {} were given; give at most one",
+                names.0, names.1
+            ),
+        )),
+        (Some(x), None) => Ok(Some((true, x))),
+        (None, Some(x)) => Ok(Some((false, x))),
+        (None, None) => Ok(None),
+    }
+}
+
+/// Builds and checks the core scenario from Python-side parts.
+#[allow(clippy::too_many_arguments)]
+fn build(
+    formation: &PyFormation,
+    leader: &PyLeaderSystem,
+    models: &[PyRef<'_, PyModel>],
+    observer_gain: f64,
+    k_s: &[PyReadonlyArray2<'_, f64>],
+    k_theta: &[PyReadonlyArray2<'_, f64>],
+    leader_positions: &PyReadonlyArray2<'_, f64>,
+    follower_positions: &PyReadonlyArray2<'_, f64>,
+    follower_velocities: Option<&PyReadonlyArray2<'_, f64>>,
+    s: Option<&PyReadonlyArray2<'_, f64>>,
+    eta_hat: Option<&PyReadonlyArray2<'_, f64>>,
+    eta_tilde: Option<&PyReadonlyArray2<'_, f64>>,
+    theta_hat: Option<&Vec<PyReadonlyArray1<'_, f64>>>,
+    theta_tilde: Option<&Vec<PyReadonlyArray1<'_, f64>>>,
+) -> bearing_core::Result<Scenario> {
+    let fm = formation.inner.clone();
+    let nf = fm.n_followers();
+    let (w, d) = (leader.inner.w(), fm.dim());
+    let controller = Controller::new(
+        observer_gain,
+        k_s.iter().map(matrix).collect(),
+        k_theta.iter().map(matrix).collect(),
+    )?;
+    let velocity = match at_most_one(
+        "initial",
+        follower_velocities.map(|a| flat2(a).0),
+        s.map(|a| flat2(a).0),
+        ("follower_velocities", "s"),
+    )? {
+        Some((true, v)) => InitialVelocity::Velocities(v),
+        Some((false, v)) => InitialVelocity::Sliding(v),
+        None => InitialVelocity::Sliding(vec![0.0; nf * d]),
+    };
+    let observer = match at_most_one(
+        "initial",
+        eta_hat.map(|a| flat2(a).0),
+        eta_tilde.map(|a| flat2(a).0),
+        ("eta_hat", "eta_tilde"),
+    )? {
+        Some((true, v)) => InitialObserver::EtaHat(v),
+        Some((false, v)) => InitialObserver::EtaTilde(v),
+        None => InitialObserver::EtaTilde(vec![0.0; nf * w]),
+    };
+    let to_vecs = |v: &Vec<PyReadonlyArray1<'_, f64>>| v.iter().map(flat1).collect::<Vec<_>>();
+    let parameters = match at_most_one(
+        "initial",
+        theta_hat.map(to_vecs),
+        theta_tilde.map(to_vecs),
+        ("theta_hat", "theta_tilde"),
+    )? {
+        Some((true, v)) => InitialParameters::ThetaHat(v),
+        Some((false, v)) => InitialParameters::ThetaTilde(v),
+        None => InitialParameters::ThetaHat(
+            models
+                .iter()
+                .map(|m| vec![0.0; m.inner.n_params_()])
+                .collect(),
+        ),
+    };
+    let initial = Initial {
+        leader_positions: flat2(leader_positions).0,
+        follower_positions: flat2(follower_positions).0,
+        velocity,
+        observer,
+        parameters,
+    };
+    Scenario::new(
+        fm,
+        leader.inner.clone(),
+        models.iter().map(|m| m.inner.clone()).collect(),
+        controller,
+        initial,
+    )
+}
+
+trait NParams {
+    fn n_params_(&self) -> usize;
+}
+impl NParams for bearing_core::Model {
+    fn n_params_(&self) -> usize {
+        bearing_core::ElModel::n_params(self)
+    }
+}
+
+/// Simulates the closed loop with fixed-step RK4 and returns every sampled array in a dict.
+///
+/// `progress(step, total)` is called from time to time with the GIL held; Ctrl-C stops the
+/// run with `SimulationInterrupted` (carrying the samples so far).
+#[pyfunction]
+#[pyo3(signature = (formation, leader, models, observer_gain, k_s, k_theta, leader_positions,
+    follower_positions, follower_velocities, s, eta_hat, eta_tilde, theta_hat, theta_tilde,
+    t_final, dt, sample_every=1, max_output_bytes=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    formation: PyRef<'py, PyFormation>,
+    leader: PyRef<'py, PyLeaderSystem>,
+    models: Vec<PyRef<'py, PyModel>>,
+    observer_gain: f64,
+    k_s: Vec<PyReadonlyArray2<'py, f64>>,
+    k_theta: Vec<PyReadonlyArray2<'py, f64>>,
+    leader_positions: PyReadonlyArray2<'py, f64>,
+    follower_positions: PyReadonlyArray2<'py, f64>,
+    follower_velocities: Option<PyReadonlyArray2<'py, f64>>,
+    s: Option<PyReadonlyArray2<'py, f64>>,
+    eta_hat: Option<PyReadonlyArray2<'py, f64>>,
+    eta_tilde: Option<PyReadonlyArray2<'py, f64>>,
+    theta_hat: Option<Vec<PyReadonlyArray1<'py, f64>>>,
+    theta_tilde: Option<Vec<PyReadonlyArray1<'py, f64>>>,
+    t_final: f64,
+    dt: f64,
+    sample_every: i64,
+    max_output_bytes: Option<usize>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let built = guard(|| {
+        build(
+            &formation,
+            &leader,
+            &models,
+            observer_gain,
+            &k_s,
+            &k_theta,
+            &leader_positions,
+            &follower_positions,
+            follower_velocities.as_ref(),
+            s.as_ref(),
+            eta_hat.as_ref(),
+            eta_tilde.as_ref(),
+            theta_hat.as_ref(),
+            theta_tilde.as_ref(),
+        )
+    })
+    .map_err(|m| internal_error(py, m))?;
+    let sc = built.map_err(|e| to_pyerr(py, e))?;
+    if sample_every < 1 {
+        return Err(to_pyerr(
+            py,
+            CoreError::invalid("sample_every", format!("{sample_every}; expected >= 1")),
+        ));
+    }
+    let mut opts = SimOptions::new(t_final, dt, sample_every as usize);
+    if let Some(b) = max_output_bytes {
+        opts.max_output_bytes = b;
+    }
+    let traj = run(py, move || {
+        let mut last = Instant::now();
+        let mut callback = |p: Progress| {
+            // Re-take the GIL at most ten times a second: for Ctrl-C and the progress bar.
+            if last.elapsed() < Duration::from_millis(100) && p.step < p.total {
+                return true;
+            }
+            last = Instant::now();
+            Python::attach(|py| {
+                if py.check_signals().is_err() {
+                    return false;
+                }
+                match &progress {
+                    Some(cb) => cb.call1(py, (p.step, p.total)).is_ok(),
+                    None => true,
+                }
+            })
+        };
+        core_simulate(&sc, &opts, &mut callback)
+    })?;
+    trajectory_dict(py, &traj)
+}
+
+/// The seed example's data, from the core's canonical problem, as plain arrays.
+#[pyfunction]
+pub fn seed_example_data(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let sc = run(py, bearing_core::problems::seed_example)?;
+    scenario_dict(py, &sc)
+}
+
+/// A canonical problem's data by name (`seed_example`, `heterogeneous_planar`,
+/// `lattice_3d`).
+#[pyfunction]
+pub fn canonical_problem<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+    let name = name.to_string();
+    let sc = run(py, move || match name.as_str() {
+        "seed_example" => bearing_core::problems::seed_example(),
+        "heterogeneous_planar" => bearing_core::problems::heterogeneous_planar(),
+        "lattice_3d" => bearing_core::problems::lattice_3d(3, 3, 2, 4),
+        other => Err(CoreError::invalid(
+            "name",
+            format!("unknown problem {other:?}"),
+        )),
+    })?;
+    scenario_dict(py, &sc)
+}
+
+fn scenario_dict<'py>(py: Python<'py>, sc: &Scenario) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    let fm = &sc.formation;
+    let (d, nf, nl, w) = (fm.dim(), fm.n_followers(), fm.n_leaders(), sc.leader.w());
+    out.set_item("n", fm.n())?;
+    out.set_item(
+        "edges",
+        fm.edges()
+            .iter()
+            .map(|e| vec![e.0, e.1])
+            .collect::<Vec<_>>(),
+    )?;
+    out.set_item(
+        "bearings",
+        shaped2(py, fm.bearings().to_vec(), fm.edges().len(), d),
+    )?;
+    out.set_item("leaders", fm.leaders().to_vec())?;
+    out.set_item("S", to_py2(py, sc.leader.s()))?;
+    out.set_item("F", to_py2(py, sc.leader.f()))?;
+    out.set_item("eta0", sc.leader.eta0().as_slice().to_vec())?;
+    let models: Vec<(String, Vec<f64>)> = sc
+        .models
+        .iter()
+        .map(|m| {
+            (
+                m.kind().to_string(),
+                bearing_core::ElModel::theta(m).to_vec(),
+            )
+        })
+        .collect();
+    out.set_item("models", models)?;
+    out.set_item("observer_gain", sc.controller.observer_gain())?;
+    let ks: Vec<Bound<'py, PyAny>> = sc.controller.k_s().iter().map(|m| to_py2(py, m)).collect();
+    let kt: Vec<Bound<'py, PyAny>> = sc
+        .controller
+        .k_theta()
+        .iter()
+        .map(|m| to_py2(py, m))
+        .collect();
+    out.set_item("k_s", ks)?;
+    out.set_item("k_theta", kt)?;
+    let i = &sc.initial;
+    out.set_item(
+        "leader_positions",
+        shaped2(py, i.leader_positions.clone(), nl, d),
+    )?;
+    out.set_item(
+        "follower_positions",
+        shaped2(py, i.follower_positions.clone(), nf, d),
+    )?;
+    match &i.velocity {
+        InitialVelocity::Velocities(v) => {
+            out.set_item("follower_velocities", shaped2(py, v.clone(), nf, d))?
+        }
+        InitialVelocity::Sliding(v) => out.set_item("s", shaped2(py, v.clone(), nf, d))?,
+    }
+    match &i.observer {
+        InitialObserver::EtaHat(v) => out.set_item("eta_hat", shaped2(py, v.clone(), nf, w))?,
+        InitialObserver::EtaTilde(v) => out.set_item("eta_tilde", shaped2(py, v.clone(), nf, w))?,
+    }
+    match &i.parameters {
+        InitialParameters::ThetaHat(v) => out.set_item("theta_hat", v.clone())?,
+        InitialParameters::ThetaTilde(v) => out.set_item("theta_tilde", v.clone())?,
+    }
+    Ok(out)
+}
