@@ -1,0 +1,51 @@
+"""bearingrs: collision-free bearing-driven formation tracking for heterogeneous
+Euler-Lagrange multi-agent systems, with a Rust core.
+
+>>> import bearingrs as br
+>>> sc = br.scenarios.seed_example()
+>>> res = sc.simulate(t_final=1.0, dt=1e-3, sample_every=100, progress=False)
+>>> res.q.shape
+(11, 6, 2)
+"""
+
+from __future__ import annotations
+
+from . import errors, models, reference, scenarios
+from ._core import __version__
+from .errors import (
+    AssumptionViolated,
+    BearingError,
+    InternalError,
+    InvalidInput,
+    NumericalError,
+    RiccatiError,
+    SimulationDiverged,
+    SimulationInterrupted,
+)
+from .formation import Formation
+from .leader import LeaderSystem
+from .result import Result
+from .scenario import Controller, Initial, Scenario, simulate
+
+__all__ = [
+    "AssumptionViolated",
+    "BearingError",
+    "Controller",
+    "Formation",
+    "Initial",
+    "InternalError",
+    "InvalidInput",
+    "LeaderSystem",
+    "NumericalError",
+    "Result",
+    "RiccatiError",
+    "Scenario",
+    "SimulationDiverged",
+    "SimulationInterrupted",
+    "__version__",
+    "errors",
+    "models",
+    "reference",
+    "scenarios",
+    "simulate",
+]

@@ -1,0 +1,74 @@
+"""Exceptions raised by bearingrs.
+
+Every error the library raises derives from :class:`BearingError`; each specific error
+also derives from the matching built-in, so ``except ValueError`` keeps working.
+The Rust core's structured errors map one-to-one onto these classes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class BearingError(Exception):
+    """Base class of every bearingrs error."""
+
+
+class InvalidInput(BearingError, ValueError):
+    """An argument is malformed. ``field`` names it (with an index where it applies)."""
+
+    field: str = ""
+
+
+class AssumptionViolated(BearingError, ValueError):
+    """One of the paper's assumptions fails, so the design does not apply."""
+
+    assumption: str = ""
+
+
+class RiccatiError(BearingError, ValueError):
+    """``P S^T + S P - P F^T F P + I = 0`` has no acceptable solution."""
+
+
+class NumericalError(BearingError, ArithmeticError):
+    """A linear-algebra routine failed or hit its iteration bound."""
+
+    routine: str = ""
+
+
+class SimulationDiverged(BearingError, ArithmeticError):
+    """The state became non-finite.
+
+    Attributes: ``time``, ``follower`` (user numbering), ``suggested_dt`` and ``result``,
+    the :class:`bearingrs.Result` with the samples computed before the divergence.
+    """
+
+    time: float = float("nan")
+    follower: int = -1
+    suggested_dt: float = float("nan")
+    partial: Any = None
+    result: Any = None
+
+
+class SimulationInterrupted(BearingError, KeyboardInterrupt):
+    """The run was stopped (Ctrl-C); ``result`` holds the samples computed so far."""
+
+    time: float = float("nan")
+    partial: Any = None
+    result: Any = None
+
+
+class InternalError(BearingError, RuntimeError):
+    """A bug in bearingrs (a Rust panic caught at the boundary). Please report it."""
+
+
+__all__ = [
+    "AssumptionViolated",
+    "BearingError",
+    "InternalError",
+    "InvalidInput",
+    "NumericalError",
+    "RiccatiError",
+    "SimulationDiverged",
+    "SimulationInterrupted",
+]

@@ -1,0 +1,154 @@
+"""Formations: the graph, the desired bearings and the leaders."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import _core
+from ._arrays import float_array, index_array
+from .errors import InvalidInput
+
+_PARTS = {
+    "ff": ("followers", "followers"),
+    "fl": ("followers", "leaders"),
+    "lf": ("leaders", "followers"),
+    "ll": ("leaders", "leaders"),
+    None: ("all", "all"),
+}
+
+
+def _leaders(value: Any) -> list[int]:
+    arr = index_array("leaders", np.atleast_1d(np.asarray(value)), 1)
+    return [int(a) for a in arr]
+
+
+def _edges(value: Any) -> np.ndarray:
+    arr = index_array("edges", value, 2)
+    if arr.shape[1] != 2:
+        raise InvalidInput(f"edges: shape {arr.shape}; expected (m, 2) pairs of agent indices")
+    return arr
+
+
+class Formation:
+    """A formation ``(G, g*)``: undirected edges ``(i, j)`` with desired bearings ``g*_ij``
+    (unit vectors, ``g*_ji = -g*_ij``) and a non-empty proper subset of leaders.
+
+    Agents keep the user's numbering ``0 .. n-1``; followers are the other agents in
+    ascending order. Bearings within 1e-6 of unit length are normalised; others are refused.
+
+    Parameters
+    ----------
+    edges : (m, 2) array-like of int
+        Each undirected edge once.
+    bearings : (m, d) array-like of float
+        ``g*_ij`` for each listed ``(i, j)``, with the paper's orientation
+        ``g_ij = (q_i - q_j) / |q_i - q_j|``.
+    leaders : sequence of int
+    n : int, optional
+        Number of agents (default: one more than the largest index in ``edges``).
+    """
+
+    def __init__(self, edges: Any, bearings: Any, leaders: Sequence[int], n: int | None = None):
+        e = _edges(edges)
+        g = float_array("bearings", bearings, 2, (e.shape[0], None))
+        if n is None:
+            n = int(e.max()) + 1 if e.size else 0
+        self._core = _core.Formation(int(n), e, g, _leaders(leaders))
+
+    @classmethod
+    def from_positions(cls, positions: Any, edges: Any, leaders: Sequence[int]) -> Formation:
+        """The formation whose bearings are those of the nominal ``positions`` ``(n, d)``."""
+        p = float_array("positions", positions, 2)
+        self = cls.__new__(cls)
+        self._core = _core.Formation.from_positions(p, _edges(edges), _leaders(leaders))
+        return self
+
+    @classmethod
+    def _wrap(cls, core: Any) -> Formation:
+        self = cls.__new__(cls)
+        self._core = core
+        return self
+
+    @property
+    def n(self) -> int:
+        """Number of agents."""
+        return self._core.n
+
+    @property
+    def dim(self) -> int:
+        """Dimension ``d``."""
+        return self._core.dim
+
+    @property
+    def leaders(self) -> list[int]:
+        """Leaders, ascending."""
+        return self._core.leaders
+
+    @property
+    def followers(self) -> list[int]:
+        """Followers, ascending."""
+        return self._core.followers
+
+    @property
+    def n_followers(self) -> int:
+        """Number of followers ``n_f``."""
+        return len(self._core.followers)
+
+    @property
+    def edges(self) -> np.ndarray:
+        """``(m, 2)`` edges as given."""
+        return self._core.edges
+
+    @property
+    def bearings(self) -> np.ndarray:
+        """``(m, d)`` unit bearings ``g*_ij``."""
+        return self._core.bearings
+
+    def _matrix(self, kind: str, sparse: bool, part: str | None):
+        if part not in _PARTS:
+            raise InvalidInput(f"part: {part!r}; expected None, 'ff', 'fl', 'lf' or 'll'")
+        rows, cols = _PARTS[part]
+        if not sparse:
+            return getattr(self._core, kind)(rows, cols)
+        try:
+            import scipy.sparse
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError("sparse=True returns a scipy.sparse matrix; install scipy") from exc
+        r, c, v = getattr(self._core, kind + "_triplets")(rows, cols)
+        scale = self.dim if kind == "bearing_laplacian" else 1
+        size = {"all": self.n, "followers": self.n_followers, "leaders": len(self.leaders)}
+        shape = (size[rows] * scale, size[cols] * scale)
+        return scipy.sparse.csr_array((v, (r, c)), shape=shape)
+
+    def bearing_laplacian(self, sparse: bool = False, part: str | None = None):
+        """The bearing Laplacian ``B`` (positive semidefinite): ``B_ij = -P(g*_ij)`` for an
+        edge, ``B_ii = sum_j P(g*_ij)``; agents in the user's order, or the block ``part``
+        (``'ff'``, ``'fl'``, ``'lf'``, ``'ll'``) with followers/leaders ascending.
+        ``sparse=True`` returns a ``scipy.sparse.csr_array``."""
+        return self._matrix("bearing_laplacian", sparse, part)
+
+    def laplacian(self, sparse: bool = False, part: str | None = None):
+        """The graph Laplacian ``L`` (degree minus adjacency), as :meth:`bearing_laplacian`."""
+        return self._matrix("laplacian", sparse, part)
+
+    def target(self, leader_positions: Any) -> np.ndarray:
+        """Target positions ``(n, d)``: leaders where given, followers at
+        ``q*_f = -B_ff^{-1} B_fl q_l``."""
+        lp = float_array("leader_positions", leader_positions, 2, (len(self.leaders), self.dim))
+        return self._core.target(lp)
+
+    def lambda_min_bearing_ff(self) -> float:
+        """``lambda_min(B_ff)``; Assumption 1 holds iff it is positive."""
+        return self._core.lambda_min_bearing_ff()
+
+    def lambda_min_laplacian_ff(self) -> float:
+        """``lambda_min(L_ff)``, which sets the least admissible observer gain."""
+        return self._core.laplacian_ff_extremes()[0]
+
+    def __repr__(self) -> str:
+        return (
+            f"Formation(n={self.n}, dim={self.dim}, edges={len(self.edges)}, "
+            f"leaders={self.leaders})"
+        )

@@ -1,0 +1,159 @@
+"""Euler-Lagrange follower models, evaluated by the Rust core.
+
+Every model has ``theta`` (true parameters), ``dim``, ``n_params`` and the matrices of
+``M(q) qdd + C(q, qd) qd + D qd = tau`` with the regressor of Property 2.2,
+``Y(q, qd, zeta, zeta_dot) theta = M zeta_dot + C zeta + D qd``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import _core
+from ._arrays import float_array
+
+SEED_THETA = (2.35, 0.16, -0.16, -0.08, 0.3, 0.1, 0.08, 0.5)
+CONSISTENT_THETA = (2.35, 0.16, 0.3, 0.1, 0.5)
+
+
+class Model:
+    """Base of the follower models; use a subclass."""
+
+    kind: str = ""
+
+    def __init__(self, dim: int, theta: Sequence[float]):
+        t = float_array("theta", np.atleast_1d(np.asarray(theta, dtype=float)), 1)
+        self._core = _core.Model(self.kind, int(dim), [float(x) for x in t])
+
+    @property
+    def theta(self) -> np.ndarray:
+        """True parameters."""
+        return np.array(self._core.theta)
+
+    @property
+    def dim(self) -> int:
+        """Configuration dimension ``d``."""
+        return self._core.dim
+
+    @property
+    def n_params(self) -> int:
+        """Number of parameters ``r``."""
+        return self._core.n_params
+
+    @property
+    def inertia_lower_bound(self) -> float:
+        """``inf_q lambda_min(M(q))`` (the paper's ``m_i``)."""
+        return self._core.inertia_lower_bound
+
+    def _v(self, name: str, x: Any) -> np.ndarray:
+        return float_array(name, x, 1, (self.dim,))
+
+    def inertia(self, q: Any) -> np.ndarray:
+        """``M(q)``."""
+        return self._core.inertia(self._v("q", q))
+
+    def inertia_rate(self, q: Any, qdot: Any) -> np.ndarray:
+        """``dM/dt`` along ``qdot``."""
+        return self._core.inertia_rate(self._v("q", q), self._v("qdot", qdot))
+
+    def coriolis(self, q: Any, qdot: Any) -> np.ndarray:
+        """``C(q, qdot)``."""
+        return self._core.coriolis(self._v("q", q), self._v("qdot", qdot))
+
+    def damping(self, q: Any) -> np.ndarray:
+        """``D(q)``."""
+        return self._core.damping(self._v("q", q))
+
+    def regressor(self, q: Any, qdot: Any, zeta: Any, zeta_dot: Any) -> np.ndarray:
+        """``Y(q, qdot, zeta, zeta_dot)``, shape ``(d, r)``."""
+        return self._core.regressor(
+            self._v("q", q),
+            self._v("qdot", qdot),
+            self._v("zeta", zeta),
+            self._v("zeta_dot", zeta_dot),
+        )
+
+    def acceleration(self, q: Any, qdot: Any, tau: Any) -> np.ndarray:
+        """``qdd = M^{-1} (tau - C qdot - D qdot)``."""
+        return self._core.acceleration(self._v("q", q), self._v("qdot", qdot), self._v("tau", tau))[
+            :, 0
+        ]
+
+    def _spec(self) -> tuple[str, list[float]]:
+        return self.kind, list(self._core.theta)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(theta={list(np.round(self.theta, 6))})"
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, Model)
+            and self.kind == other.kind
+            and self.dim == other.dim
+            and np.array_equal(self.theta, other.theta)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.kind, self.dim, tuple(self.theta)))
+
+
+class SeedPlanar(Model):
+    """The seed paper's planar model (d = 2) with ``M``, ``C``, ``D`` exactly as printed:
+
+    ``M = [[a + b cos q2, 0], [0, m2]]``, ``C = [[c11 sin q2 qd2, c12 sin q2 qd1],
+    [c21 sin q2 qd1, 0]]``, ``D = diag(d1, d2)``, with
+    ``theta = (a, b, c11, c12, d1, m2, c21, d2)`` in the seed's order, default
+    ``(2.35, 0.16, -0.16, -0.08, 0.3, 0.1, 0.08, 0.5)``.
+
+    The printed ``C_11`` is twice the Christoffel value, so ``dM/dt - 2C`` is not
+    skew-symmetric (Property 2.3 fails); the regressor uses ``zeta`` where the seed prints
+    ``zeta_dot`` in its Coriolis columns (see docs/seed-errata.md).
+    """
+
+    kind = "seed_planar"
+
+    def __init__(self, theta: Sequence[float] | None = None):
+        super().__init__(2, SEED_THETA if theta is None else theta)
+
+
+class ConsistentPlanar(Model):
+    """The seed's planar inertia with the Christoffel Coriolis matrix (d = 2):
+    ``C = (b/2) sin q2 [[-qd2, -qd1], [qd1, 0]]``, so every EL property holds.
+    ``theta = (a, b, d1, m2, d2)``, default ``(2.35, 0.16, 0.3, 0.1, 0.5)``."""
+
+    kind = "consistent_planar"
+
+    def __init__(self, theta: Sequence[float] | None = None):
+        super().__init__(2, CONSISTENT_THETA if theta is None else theta)
+
+
+class PointMass(Model):
+    """A point mass in any dimension: ``M = m I``, ``C = 0``, ``D = c I``,
+    ``theta = (m, c)``, ``Y = [zeta_dot, qdot]``."""
+
+    kind = "point_mass"
+
+    def __init__(self, dim: int, mass: float, damping: float = 0.0):
+        super().__init__(dim, (mass, damping))
+
+
+def from_spec(kind: str, theta: Sequence[float], dim: int | None = None) -> Model:
+    """A model from its kind name and parameters (used by scenario files)."""
+    if kind == "seed_planar":
+        return SeedPlanar(theta)
+    if kind == "consistent_planar":
+        return ConsistentPlanar(theta)
+    if kind == "point_mass":
+        if dim is None:
+            raise ValueError("a point-mass model needs its dimension")
+        return PointMass(dim, theta[0], theta[1])
+    from .errors import InvalidInput
+
+    raise InvalidInput(
+        f"kind: unknown model kind {kind!r}; expected seed_planar, consistent_planar or point_mass"
+    )
+
+
+__all__ = ["ConsistentPlanar", "Model", "PointMass", "SeedPlanar", "from_spec"]

@@ -1,0 +1,590 @@
+"""Independent NumPy reference of the closed loop, used to test the Rust engine and as the benchmark baseline."""  # noqa: E501
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+__all__ = [
+    "bearing_laplacian",
+    "laplacian",
+    "model_matrices",
+    "regressor",
+    "riccati",
+    "simulate",
+]
+
+# kind -> (dim or None for any, number of parameters, default theta or None)
+_KINDS = {
+    "seed_planar": (2, 8, (2.35, 0.16, -0.16, -0.08, 0.3, 0.1, 0.08, 0.5)),
+    "consistent_planar": (2, 5, (2.35, 0.16, 0.3, 0.1, 0.5)),
+    "point_mass": (None, 2, None),
+}
+_DENSE_TARGET_MAX = 4000  # n_f * d up to which the target is solved densely
+_DENSE_V2_MAX = 60  # w * n_f up to which P_f comes from the dense Kronecker system
+_MODAL_V2_MAX = 2000  # n_f up to which P_f comes from the eigen-decomposition of L_ff
+_PAIRWISE_MAX = 5000  # n up to which min_distance is the O(n^2) chunked scan
+
+
+def _kind(kind: str, dim: int) -> int:
+    """Validate a model kind for dimension ``dim``; return its number of parameters."""
+    if kind not in _KINDS:
+        raise ValueError(f"unknown model kind {kind!r}; expected one of {sorted(_KINDS)}")
+    kdim, r, _ = _KINDS[kind]
+    if kdim is not None and kdim != dim:
+        raise ValueError(f"model {kind!r} needs dim = {kdim}, got {dim}")
+    return r
+
+
+# ----------------------------------------------------------------------------------------------
+# Euler-Lagrange models, batched over g agents sharing a kind. Arrays are component-first:
+# q, qd, z, zd are (d, g); M, C, D are (d, d, g); Y is (d, r, g); theta is (r, g).
+# ----------------------------------------------------------------------------------------------
+def _coeffs(kind, theta):
+    """Constant model coefficients from theta (r, g) as a dict of (g,) arrays.
+
+    consistent_planar is seed_planar with the Coriolis coefficients (c1, c2, c3) =
+    (-b/2, -b/2, b/2) given by the Christoffel symbols of M.
+    """
+    if kind == "point_mass":
+        return {"m": theta[0], "c": theta[1]}
+    if kind == "seed_planar":
+        a, b, k1, k2, d1, m2, k3, d2 = theta
+    else:
+        a, b, d1, m2, d2 = theta
+        k1, k2, k3 = -0.5 * b, -0.5 * b, 0.5 * b
+    return {"a": a, "b": b, "k1": k1, "k2": k2, "k3": k3, "d1": d1, "m2": m2, "d2": d2}
+
+
+def _model_batch(kind, theta, q, qd):
+    """True model matrices M, C, D, each (d, d, g)."""
+    d, g = q.shape
+    p = _coeffs(kind, theta)
+    if kind == "point_mass":
+        eye = np.eye(d)[:, :, None]
+        return eye * p["m"], np.zeros((d, d, g)), eye * p["c"]
+    s2, c2 = np.sin(q[1]), np.cos(q[1])
+    M, C, D = np.zeros((2, 2, g)), np.zeros((2, 2, g)), np.zeros((2, 2, g))
+    M[0, 0] = p["a"] + p["b"] * c2
+    M[1, 1] = p["m2"]
+    C[0, 0] = p["k1"] * s2 * qd[1]
+    C[0, 1] = p["k2"] * s2 * qd[0]
+    C[1, 0] = p["k3"] * s2 * qd[0]
+    D[0, 0] = p["d1"]
+    D[1, 1] = p["d2"]
+    return M, C, D
+
+
+def _dynamics_batch(kind, p, q, qd):
+    """diag(M) and C qd + D qd, both (d, g), written out (every supported M is diagonal)."""
+    if kind == "point_mass":
+        return np.broadcast_to(p["m"], q.shape), p["c"] * qd
+    s2 = np.sin(q[1])
+    mdiag = np.empty_like(q)
+    mdiag[0] = p["a"] + p["b"] * np.cos(q[1])
+    mdiag[1] = p["m2"]
+    h = np.empty_like(q)
+    h[0] = (p["k1"] + p["k2"]) * s2 * qd[0] * qd[1] + p["d1"] * qd[0]
+    h[1] = p["k3"] * s2 * qd[0] * qd[0] + p["d2"] * qd[1]
+    return mdiag, h
+
+
+def _regressor_batch(kind, q, qd, z, zd):
+    """Regressor Y (d, r, g) with Y theta = M zd + C z + D qd."""
+    if kind == "point_mass":
+        return np.stack([zd, qd], axis=1)
+    s2, c2 = np.sin(q[1]), np.cos(q[1])
+    Y = np.zeros((2, _KINDS[kind][1], q.shape[1]))
+    Y[0, 0] = zd[0]
+    if kind == "seed_planar":
+        Y[0, 1] = c2 * zd[0]
+        Y[0, 2] = s2 * qd[1] * z[0]
+        Y[0, 3] = s2 * qd[0] * z[1]
+        Y[0, 4] = qd[0]
+        Y[1, 5] = zd[1]
+        Y[1, 6] = s2 * qd[0] * z[0]
+        Y[1, 7] = qd[1]
+    else:
+        Y[0, 1] = c2 * zd[0] - 0.5 * s2 * (qd[1] * z[0] + qd[0] * z[1])
+        Y[0, 2] = qd[0]
+        Y[1, 1] = 0.5 * s2 * qd[0] * z[0]
+        Y[1, 3] = zd[1]
+        Y[1, 4] = qd[1]
+    return Y
+
+
+def model_matrices(kind, theta, q, qdot):
+    """(M, C, D) of one agent of model ``kind`` with true parameters ``theta`` at (q, qdot)."""
+    q = np.asarray(q, dtype=float).reshape(-1, 1)
+    theta = np.asarray(theta, dtype=float)
+    if theta.shape != (_kind(kind, q.shape[0]),):
+        raise ValueError(f"theta for {kind!r} must have {_KINDS[kind][1]} entries")
+    qd = np.asarray(qdot, dtype=float).reshape(-1, 1)
+    return tuple(A[:, :, 0] for A in _model_batch(kind, theta[:, None], q, qd))
+
+
+def regressor(kind, theta_len_or_dim, q, qdot, zeta, zeta_dot):
+    """Regressor Y (d x r) of one agent: Y theta = M(q) zeta_dot + C(q, qdot) zeta + D qdot.
+
+    The dimension is taken from ``q``; ``theta_len_or_dim`` is accepted for API compatibility
+    and, unless None, must equal either r or d of the model (it is otherwise unused).
+    """
+    q = np.asarray(q, dtype=float)
+    r = _kind(kind, q.size)
+    if theta_len_or_dim is not None and int(theta_len_or_dim) not in (r, q.size):
+        raise ValueError(f"theta_len_or_dim = {theta_len_or_dim} is neither r = {r} nor d")
+    args = [np.asarray(x, dtype=float).reshape(-1, 1) for x in (q, qdot, zeta, zeta_dot)]
+    return _regressor_batch(kind, *args)[:, :, 0]
+
+
+# ----------------------------------------------------------------------------------------------
+# Graph matrices, Riccati and Lyapunov equations
+# ----------------------------------------------------------------------------------------------
+def _directed(edges, bearings):
+    """Both directions of each undirected edge: (src, dst, g) with g_ji = -g_ij."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    g = np.asarray(bearings, dtype=float).reshape(len(e), -1)
+    src, dst = np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]])
+    return src, dst, np.vstack([g, -g])
+
+
+def _projectors(g):
+    """P(g) = I - g g^T for each row of g: (m, d) -> (m, d, d)."""
+    return np.eye(g.shape[1]) - g[:, :, None] * g[:, None, :]
+
+
+def bearing_laplacian(n, dim, edges, bearings):
+    """Dense bearing Laplacian (n dim x n dim), PSD convention, agents in the user's order."""
+    src, dst, g = _directed(edges, bearings)
+    P = _projectors(g.reshape(-1, dim))
+    B = np.zeros((n, n, dim, dim))
+    np.add.at(B, (src, src), P)
+    np.add.at(B, (src, dst), -P)
+    return B.transpose(0, 2, 1, 3).reshape(n * dim, n * dim)
+
+
+def laplacian(n, edges):
+    """Graph Laplacian (degree minus adjacency), n x n."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    L = np.zeros((n, n))
+    np.add.at(L, (e[:, 0], e[:, 1]), -1.0)
+    np.add.at(L, (e[:, 1], e[:, 0]), -1.0)
+    L[np.diag_indices(n)] -= L.sum(axis=1)
+    return L
+
+
+def _lyap(A, Q):
+    """Solve A^T X + X A = -Q via the dense Kronecker system (row-major vec)."""
+    k = A.shape[0]
+    eye = np.eye(k)
+    K = np.kron(A.T, eye) + np.kron(eye, A.T)
+    X = np.linalg.solve(K, -np.asarray(Q, dtype=float).ravel()).reshape(k, k)
+    return 0.5 * (X + X.T)
+
+
+def riccati(S, F):
+    """SPD solution P of P S^T + S P - P F^T F P + I = 0 (the observer's Riccati equation).
+
+    Stable invariant subspace of the Hamiltonian [[S^T, -F^T F], [-I, -S]], then two Newton
+    (Kleinman) refinement steps. Raises ValueError if no stabilising solution exists.
+    """
+    S = np.asarray(S, dtype=float)
+    F = np.asarray(F, dtype=float)
+    w = S.shape[0]
+    A, G, eye = S.T, F.T @ F, np.eye(w)
+    H = np.block([[A, -G], [-eye, -A.T]])
+    lam, U = np.linalg.eig(H)
+    stable = np.argsort(lam.real)[:w]
+    if np.any(lam.real[stable] >= -1e-12 * max(1.0, np.abs(lam).max())):
+        raise ValueError(
+            "riccati: Hamiltonian has eigenvalues on the imaginary axis ((S, F) not detectable?)"
+        )
+    U = U[:, stable]
+    X = np.linalg.solve(U[:w].T, U[w:].T).T.real  # U2 U1^{-1}
+    X = 0.5 * (X + X.T)
+    for _ in range(2):
+        X = _lyap(A - G @ X, eye + X @ G @ X)
+    if np.linalg.eigvalsh(X).min() <= 0:
+        raise ValueError("riccati: solution is not positive definite")
+    return X
+
+
+# ----------------------------------------------------------------------------------------------
+# Geometry at samples
+# ----------------------------------------------------------------------------------------------
+def _min_distance(Q):
+    """Least distance over all pairs of rows of Q (exact for every n)."""
+    n, d = Q.shape
+    if n < 2:
+        return np.inf
+    if n <= _PAIRWISE_MAX:
+        best, chunk = np.inf, max(1, 2_000_000 // (n * d))
+        cols = np.arange(n)
+        for a in range(0, n - 1, chunk):
+            diff = Q[a : a + chunk, None, :] - Q[None, :, :]
+            d2 = np.einsum("ijk,ijk->ij", diff, diff)
+            d2[cols[a : a + chunk, None] >= cols[None, :]] = np.inf
+            best = min(best, d2.min())
+        return float(np.sqrt(best))
+    # Large n: an upper bound h from neighbours in x order, then an exact uniform-grid search
+    # with cell size h (any pair closer than h lies in the same or an adjacent cell).
+    Qs = Q[np.argsort(Q[:, 0], kind="stable")]
+    h = min(np.sqrt(((Qs[k:] - Qs[:-k]) ** 2).sum(axis=1)).min() for k in (1, 2, 3))
+    if h == 0.0:
+        return 0.0
+    cell = np.floor((Q - Q.min(axis=0)) / h).astype(np.int64) + 1
+    ext = cell.max(axis=0) + 2
+    if float(np.prod(ext.astype(float))) > 2.0**62:
+        return float("nan")  # grid keys would overflow int64 (absurd spread of positions)
+    strides = np.concatenate([[1], np.cumprod(ext[:-1])])
+    key = cell @ strides
+    perm = np.argsort(key, kind="stable")
+    ks, Qp = key[perm], Q[perm]
+    best, rows = h * h, np.arange(n)
+    for off in itertools.product((-1, 0, 1), repeat=d):
+        target = ks + int(np.dot(off, strides))
+        lo = np.searchsorted(ks, target, side="left")
+        cnt = np.searchsorted(ks, target, side="right") - lo
+        tot = int(cnt.sum())
+        if tot == 0:
+            continue
+        i = np.repeat(rows, cnt)
+        j = np.arange(tot) + np.repeat(lo - (np.cumsum(cnt) - cnt), cnt)
+        keep = i != j
+        diff = Qp[i[keep]] - Qp[j[keep]]
+        if len(diff):
+            best = min(best, np.einsum("ij,ij->i", diff, diff).min())
+    return float(np.sqrt(best))
+
+
+def _cg(matvec, b, diag):
+    """Jacobi-preconditioned conjugate gradients for an SPD operator (tolerance 1e-14 |b|)."""
+    x = np.zeros_like(b)
+    r = b.copy()
+    minv = np.where(diag > 1e-12 * diag.max(), 1.0 / np.where(diag > 0, diag, 1.0), 1.0)
+    z = minv * r
+    p = z.copy()
+    rz = r @ z
+    tol = 1e-14 * np.linalg.norm(b)
+    for _ in range(20 * b.size + 100):
+        if np.linalg.norm(r) <= tol:
+            break
+        Ap = matvec(p)
+        alpha = rz / (p @ Ap)
+        x += alpha * p
+        r -= alpha * Ap
+        z = minv * r
+        rz, rz_old = r @ z, rz
+        p = z + (rz / rz_old) * p
+    return x
+
+
+# ----------------------------------------------------------------------------------------------
+# Closed-loop simulation
+# ----------------------------------------------------------------------------------------------
+def _gain_stack(gains, idx, k):
+    """Per-follower gains (scalar or k x k) -> (g, k, k), (k, k, g) and, if diagonal, (k, g)."""
+    eye = np.eye(k)
+    K = np.array(
+        [
+            np.asarray(gains[i], dtype=float) * eye if np.ndim(gains[i]) == 0 else gains[i]
+            for i in idx
+        ],
+        dtype=float,
+    ).reshape(-1, k, k)
+    diag = np.diagonal(K, axis1=1, axis2=2)
+    is_diag = np.array_equal(K, diag[:, :, None] * eye)
+    return K, np.ascontiguousarray(K.transpose(1, 2, 0)), (diag.T.copy() if is_diag else None)
+
+
+def _apply(Kc, Kdiag, x):
+    """K_i x_i for a stack of gains, x is (k, g)."""
+    return Kdiag * x if Kdiag is not None else np.einsum("abg,bg->ag", Kc, x)
+
+
+def simulate(
+    *,
+    n,
+    dim,
+    edges,
+    bearings,
+    leaders,
+    S,
+    F,
+    eta0,
+    models,
+    observer_gain,
+    k_s,
+    k_theta,
+    q0,
+    qdot0,
+    eta_hat0,
+    theta_hat0,
+    t_final,
+    dt,
+    sample_every=1,
+):
+    """Simulate the closed loop (leader system, observer, adaptive EL followers) by fixed-step RK4.
+
+    The state (eta, leader positions, follower q, qdot, eta_hat, theta_hat) is one autonomous
+    ODE; every RK4 stage is evaluated for all agents before the next. Followers are the
+    non-leaders in ascending order; ``models`` (tuples (kind, theta), theta None = the kind's
+    default), ``k_s``, ``k_theta`` (matrices or scalars), ``qdot0``, ``eta_hat0`` and
+    ``theta_hat0`` are per follower. Bearings are used as given (not re-normalised). Every
+    supported model has a diagonal inertia matrix, which the acceleration solve exploits.
+
+    Time grid: n_steps = ceil(t_final/dt - 1e-9) steps of dt, step k at time k*dt; samples at
+    k % sample_every == 0 and at the final step. Returned arrays (K samples), user numbering:
+    t (K,); q, qdot, target (K, n, d); eta (K, w); eta_hat (K, n_f, w); s, tau (K, n_f, d);
+    theta_hat (list over followers of (K, r_i)); position_error (K, n_f); min_distance, V1,
+    V2 (K,).
+
+    The target is -B_ff^{-1} B_fl q_l at t = 0 (dense solve for n_f d <= 4000, else
+    Jacobi-preconditioned CG to 1e-14 relative residual), translated afterwards with leader
+    0's displacement (every leader moves with v_c). min_distance is exact (chunked O(n^2) for
+    n <= 5000, uniform grid above). V2 uses P_f from the dense Kronecker Lyapunov system for
+    w n_f <= 60, else from the eigen-decomposition L_ff = T diag(lambda) T^T (P_f =
+    (T x I) blkdiag(X_k) (T x I)^T, A_k^T X_k + X_k A_k = -I, A_k = S - mu lambda_k L_gain F)
+    for n_f <= 2000, and is NaN for larger n_f.
+    """
+    d, n, h, mu = int(dim), int(n), float(dt), float(observer_gain)
+    S = np.asarray(S, dtype=float)
+    w = S.shape[0]
+    F = np.asarray(F, dtype=float).reshape(d, w)
+    eta0 = np.asarray(eta0, dtype=float).reshape(w)
+    lead = np.array(sorted({int(i) for i in leaders}), dtype=np.int64)
+    if lead.size == 0:
+        raise ValueError("leaders: at least one leader is required")
+    foll = np.setdiff1d(np.arange(n), lead)
+    nf = foll.size
+    if len(models) != nf:
+        raise ValueError(f"models: expected {nf} entries (one per follower), got {len(models)}")
+    # Internal numbering: followers 0..nf-1, then leaders; perm[internal] = user index.
+    # Internal arrays are component-first: positions (d, n), eta_hat (w, nf), ...
+    perm = np.concatenate([foll, lead])
+    inv = np.empty(n, dtype=np.int64)
+    inv[perm] = np.arange(n)
+    q0 = np.asarray(q0, dtype=float).reshape(n, d)
+
+    # Directed edges leaving a follower, sorted by source: neighbour sums are segment sums.
+    src, dst, g = _directed(edges, bearings)
+    src, dst, g = inv[src], inv[dst], g.reshape(-1, d)
+    order = np.argsort(src, kind="stable")
+    order = order[src[order] < nf]
+    e_src, e_dst, e_g = src[order], dst[order], np.ascontiguousarray(g[order].T)
+    deg = np.bincount(e_src, minlength=nf)
+    starts = np.concatenate([[0], np.cumsum(deg)[:-1]])
+
+    def segsum(vals):  # (k, E) -> (k, nf)
+        if np.all(deg > 0):
+            return np.add.reduceat(vals, starts, axis=1)
+        return np.array([np.bincount(e_src, weights=v, minlength=nf) for v in vals])
+
+    def proj_sum(X):  # sum_j P(g_ij) (x_i - x_j) per follower, X (d, n) internal numbering
+        diff = np.repeat(X[:, :nf], deg, axis=1) - np.take(X, e_dst, axis=1)
+        return segsum(diff - e_g * np.einsum("ke,ke->e", e_g, diff))
+
+    Lg = riccati(S, F) @ F.T
+
+    # Model groups: followers sharing a kind are processed together.
+    kinds = [str(m[0]) for m in models]
+    o_qd = n * d
+    o_eh = o_qd + nf * d
+    o_eta = o_eh + nf * w
+    th_off = o_eta + w
+    groups = []
+    for kind in dict.fromkeys(kinds):
+        r = _kind(kind, d)
+        idx = np.array([i for i, k in enumerate(kinds) if k == kind], dtype=np.int64)
+        sel = slice(idx[0], idx[-1] + 1) if np.all(np.diff(idx) == 1) else idx
+        th_true = [_KINDS[kind][2] if models[i][1] is None else models[i][1] for i in idx]
+        theta = np.array(th_true, dtype=float).reshape(-1, r).T
+        _, ks, ks_diag = _gain_stack(k_s, idx, d)
+        kt_g, kt, kt_diag = _gain_stack(k_theta, idx, r)
+        th0 = np.array([np.asarray(theta_hat0[i], dtype=float).reshape(r) for i in idx]).T
+        groups.append(
+            {
+                "kind": kind,
+                "idx": idx,
+                "sel": sel,
+                "r": r,
+                "theta": theta,
+                "p": _coeffs(kind, theta),
+                "ks": ks,
+                "ks_diag": ks_diag,
+                "kt": kt,
+                "kt_diag": kt_diag,
+                "kt_inv": np.linalg.inv(kt_g),
+                "th0": th0,
+                "th": slice(th_off, th_off + idx.size * r),
+            }
+        )
+        th_off += idx.size * r
+
+    y = np.empty(th_off)
+    y[:o_qd] = q0[perm].T.ravel()
+    y[o_qd:o_eh] = np.asarray(qdot0, dtype=float).reshape(nf, d).T.ravel()
+    y[o_eh:o_eta] = np.asarray(eta_hat0, dtype=float).reshape(nf, w).T.ravel()
+    y[o_eta : o_eta + w] = eta0
+    for gr in groups:
+        y[gr["th"]] = gr["th0"].ravel()
+
+    def unpack(y):
+        return (
+            y[:o_qd].reshape(d, n),
+            y[o_qd:o_eh].reshape(d, nf),
+            y[o_eh:o_eta].reshape(w, nf),
+            y[o_eta : o_eta + w],
+        )
+
+    def rhs(y, extras=False):
+        Q, qd, eh, eta = unpack(y)
+        vc = F @ eta
+        vhat = F @ eh
+        X = np.empty((3, d, n))  # positions, velocities, velocity estimates of all agents
+        X[0] = Q
+        X[1, :, :nf], X[1, :, nf:] = qd, vc[:, None]
+        X[2, :, :nf], X[2, :, nf:] = vhat, vc[:, None]
+        X2 = X.reshape(3 * d, n)
+        diff = np.repeat(X2[:, :nf], deg, axis=1)
+        diff -= np.take(X2, e_dst, axis=1)
+        D3 = diff.reshape(3, d, -1)
+        D3[:2] -= e_g * np.einsum("ke,bke->be", e_g, D3[:2])[:, None, :]
+        sums = segsum(diff).reshape(3, d, nf)
+        zeta = vhat - sums[0]
+        eh_dot = S @ eh - mu * (Lg @ sums[2])
+        zeta_dot = F @ eh_dot - sums[1]
+        s = qd - zeta
+        out = np.empty_like(y)
+        Qdot = out[:o_qd].reshape(d, n)
+        Qdot[:, :nf], Qdot[:, nf:] = qd, vc[:, None]
+        out[o_eh:o_eta] = eh_dot.ravel()
+        out[o_eta : o_eta + w] = S @ eta
+        qdd = out[o_qd:o_eh].reshape(d, nf)
+        tau = np.empty((d, nf))
+        for gr in groups:
+            sel = gr["sel"]
+            q_i, qd_i, s_i = Q[:, :nf][:, sel], qd[:, sel], s[:, sel]
+            Y = _regressor_batch(gr["kind"], q_i, qd_i, zeta[:, sel], zeta_dot[:, sel])
+            th = y[gr["th"]].reshape(gr["r"], -1)
+            tau_i = np.einsum("drg,rg->dg", Y, th) - _apply(gr["ks"], gr["ks_diag"], s_i)
+            ys = np.einsum("drg,dg->rg", Y, s_i)
+            out[gr["th"]] = -_apply(gr["kt"], gr["kt_diag"], ys).ravel()
+            mdiag, hterm = _dynamics_batch(gr["kind"], gr["p"], q_i, qd_i)
+            qdd[:, sel] = (tau_i - hterm) / mdiag
+            tau[:, sel] = tau_i
+        return (out, s, tau) if extras else out
+
+    # Target at t = 0: B_ff q*_f = -B_fl q_l.
+    Xl = np.zeros((d, n))
+    Xl[:, nf:] = q0[lead].T
+    b = -proj_sum(Xl)  # (d, nf)
+    if nf * d <= _DENSE_TARGET_MAX:
+        ff = e_dst < nf
+        P = _projectors(e_g.T)
+        Bff = np.zeros((nf, nf, d, d))
+        np.add.at(Bff, (e_src, e_src), P)
+        np.add.at(Bff, (e_src[ff], e_dst[ff]), -P[ff])
+        Bff = Bff.transpose(0, 2, 1, 3).reshape(nf * d, nf * d)
+        qstar0 = np.linalg.solve(Bff, b.T.ravel()).reshape(nf, d).T
+    else:
+
+        def bff_matvec(x):
+            X = np.zeros((d, n))
+            X[:, :nf] = x.reshape(d, nf)
+            return proj_sum(X).ravel()
+
+        qstar0 = _cg(bff_matvec, b.ravel(), segsum(1.0 - e_g * e_g).ravel()).reshape(d, nf)
+    ql_ref = q0[lead[0]].copy()
+
+    # P_f for V2.
+    v2_mode = None
+    if nf <= _MODAL_V2_MAX:
+        Lff = np.zeros((nf, nf))
+        ff = e_dst < nf
+        np.add.at(Lff, (e_src[ff], e_dst[ff]), -1.0)
+        Lff[np.diag_indices(nf)] += deg
+        LgF = Lg @ F
+        if w * nf <= _DENSE_V2_MAX:
+            Sf = np.kron(np.eye(nf), S) - mu * np.kron(Lff, LgF)
+            Pf, v2_mode = _lyap(Sf, np.eye(w * nf)), "dense"
+        else:
+            lam, T = np.linalg.eigh(Lff)
+            Ak = S[None] - mu * lam[:, None, None] * LgF[None]
+            eye = np.eye(w)
+            Kk = np.einsum("kba,cd->kacbd", Ak, eye) + np.einsum("ab,kdc->kacbd", eye, Ak)
+            rk = np.broadcast_to(-eye.ravel(), (nf, w * w))[..., None]
+            Xk = np.linalg.solve(Kk.reshape(nf, w * w, w * w), rk).reshape(nf, w, w)
+            v2_mode = "modal"
+
+    # Sampling.
+    n_steps = int(np.ceil(t_final / h - 1e-9))
+    se = max(1, int(sample_every))
+    ks_list = list(range(0, n_steps + 1, se))
+    if ks_list[-1] != n_steps:
+        ks_list.append(n_steps)
+    K = len(ks_list)
+    res = {
+        "t": np.array(ks_list, dtype=float) * h,
+        "q": np.empty((K, n, d)),
+        "qdot": np.empty((K, n, d)),
+        "eta": np.empty((K, w)),
+        "eta_hat": np.empty((K, nf, w)),
+        "s": np.empty((K, nf, d)),
+        "tau": np.empty((K, nf, d)),
+        "target": np.empty((K, n, d)),
+        "position_error": np.empty((K, nf)),
+        "min_distance": np.empty(K),
+        "V1": np.empty(K),
+        "V2": np.empty(K),
+    }
+    theta_hist = [None] * nf
+    for gr in groups:
+        for i in gr["idx"]:
+            theta_hist[i] = np.empty((K, gr["r"]))
+
+    def record(j, y):
+        _, s, tau = rhs(y, extras=True)
+        Q, qd, eh, eta = unpack(y)
+        qf, ql = Q[:, :nf], Q[:, nf:]
+        res["q"][j][perm] = Q.T
+        res["qdot"][j][foll], res["qdot"][j][lead] = qd.T, F @ eta
+        res["eta"][j], res["eta_hat"][j], res["s"][j], res["tau"][j] = eta, eh.T, s.T, tau.T
+        qstar = qstar0 + (ql[:, 0] - ql_ref)[:, None]
+        res["target"][j][foll], res["target"][j][lead] = qstar.T, ql.T
+        res["position_error"][j] = np.sqrt(((qf - qstar) ** 2).sum(axis=0))
+        res["min_distance"][j] = _min_distance(np.ascontiguousarray(Q.T))
+        v1 = 0.0
+        for gr in groups:
+            sel = gr["sel"]
+            th = y[gr["th"]].reshape(gr["r"], -1)
+            M = _model_batch(gr["kind"], gr["theta"], qf[:, sel], qd[:, sel])[0]
+            tt = th - gr["theta"]
+            v1 += np.einsum("ag,abg,bg->", s[:, sel], M, s[:, sel])
+            v1 += np.einsum("ag,gab,bg->", tt, gr["kt_inv"], tt)
+            for col, i in enumerate(gr["idx"]):
+                theta_hist[i][j] = th[:, col]
+        res["V1"][j] = v1
+        et = (eh - eta[:, None]).T  # (nf, w), row i = eta_hat_i - eta
+        if v2_mode == "dense":
+            res["V2"][j] = et.ravel() @ Pf @ et.ravel()
+        elif v2_mode == "modal":
+            E = T.T @ et
+            res["V2"][j] = np.einsum("ka,kab,kb->", E, Xk, E)
+        else:
+            res["V2"][j] = np.nan
+
+    record(0, y)
+    j = 1
+    for k in range(1, n_steps + 1):
+        k1 = rhs(y)
+        k2 = rhs(y + (0.5 * h) * k1)
+        k3 = rhs(y + (0.5 * h) * k2)
+        k4 = rhs(y + h * k3)
+        y = y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if j < K and ks_list[j] == k:
+            record(j, y)
+            j += 1
+    res["theta_hat"] = theta_hist
+    return res

@@ -1,0 +1,251 @@
+"""Controller gains, initial conditions and the complete scenario."""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from . import _core, _progress
+from ._arrays import float_array, positive_scalar
+from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
+from .formation import Formation
+from .leader import LeaderSystem
+from .models import Model
+from .result import Result
+
+
+def _gain(name: str, value: Any, size: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
+    if np.ndim(arr) == 0:
+        return np.eye(size) * positive_scalar(name, arr)
+    if np.ndim(arr) == 1:
+        vec = float_array(name, arr, 1, (size,))
+        return np.diag(vec)
+    return float_array(name, arr, 2, (size, size))
+
+
+class Controller:
+    """Gains of the distributed control law.
+
+    Parameters
+    ----------
+    observer_gain : float
+        ``mu`` of the observer (the paper's gamma there); the paper needs
+        ``2 lambda_min(L_ff) mu > 1``.
+    k_s : float, (d,) diagonal, (d, d) matrix, or a list with one per follower
+        ``Lambda_s``, symmetric positive definite.
+    k_theta : float, (r,) diagonal, (r, r) matrix, or a list with one per follower
+        ``Lambda_theta``, symmetric positive definite.
+    """
+
+    def __init__(self, observer_gain: float, k_s: Any = 1.0, k_theta: Any = 1.0):
+        self.observer_gain = positive_scalar("observer_gain", observer_gain)
+        self.k_s = k_s
+        self.k_theta = k_theta
+
+    def _per_follower(self, name: str, value: Any, sizes: list[int]) -> list[np.ndarray]:
+        if (
+            isinstance(value, (list, tuple))
+            and len(value) == len(sizes)
+            and (len(sizes) != sizes[0] or any(np.ndim(v) > 0 for v in value))
+        ):
+            return [_gain(f"{name}[{i}]", v, s) for i, (v, s) in enumerate(zip(value, sizes))]
+        return [_gain(name, value, s) for s in sizes]
+
+    def expand(self, dim: int, n_params: list[int]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Per-follower ``Lambda_s`` and ``Lambda_theta`` matrices."""
+        k_s = self._per_follower("k_s", self.k_s, [dim] * len(n_params))
+        k_theta = self._per_follower("k_theta", self.k_theta, n_params)
+        return k_s, k_theta
+
+    def __repr__(self) -> str:
+        return (
+            f"Controller(observer_gain={self.observer_gain}, k_s={self.k_s!r}, "
+            f"k_theta={self.k_theta!r})"
+        )
+
+
+class Initial:
+    """The initial condition of the closed loop.
+
+    ``leader_positions`` ``(n_l, d)`` and ``follower_positions`` ``(n_f, d)`` (each
+    ascending by agent). At most one of ``follower_velocities`` / ``s`` (default
+    ``s = 0``, i.e. ``qdot(0) = zeta(0)``), of ``eta_hat`` / ``eta_tilde`` (default
+    ``eta_hat = eta0``), and of ``theta_hat`` / ``theta_tilde`` (lists, one vector per
+    follower; default ``theta_hat = 0``).
+    """
+
+    def __init__(
+        self,
+        leader_positions: Any,
+        follower_positions: Any,
+        follower_velocities: Any = None,
+        s: Any = None,
+        eta_hat: Any = None,
+        eta_tilde: Any = None,
+        theta_hat: Sequence[Any] | None = None,
+        theta_tilde: Sequence[Any] | None = None,
+    ):
+        for a, b in (
+            ("follower_velocities", "s"),
+            ("eta_hat", "eta_tilde"),
+            ("theta_hat", "theta_tilde"),
+        ):
+            if locals()[a] is not None and locals()[b] is not None:
+                raise InvalidInput(f"initial: both {a} and {b} were given; give at most one")
+        self.leader_positions = float_array("leader_positions", leader_positions, 2)
+        self.follower_positions = float_array("follower_positions", follower_positions, 2)
+        d = self.follower_positions.shape[1]
+        nf = self.follower_positions.shape[0]
+
+        def opt2(name, v, cols=None):
+            return None if v is None else float_array(name, v, 2, (nf, cols))
+
+        self.follower_velocities = opt2("follower_velocities", follower_velocities, d)
+        self.s = opt2("s", s, d)
+        self.eta_hat = opt2("eta_hat", eta_hat)
+        self.eta_tilde = opt2("eta_tilde", eta_tilde)
+
+        def opt_list(name, v):
+            if v is None:
+                return None
+            if len(v) != nf:
+                raise InvalidInput(f"{name}: {len(v)} vectors for {nf} followers")
+            return [
+                float_array(f"{name}[{i}]", np.atleast_1d(np.asarray(x, dtype=float)), 1)
+                for i, x in enumerate(v)
+            ]
+
+        self.theta_hat = opt_list("theta_hat", theta_hat)
+        self.theta_tilde = opt_list("theta_tilde", theta_tilde)
+
+    def __repr__(self) -> str:
+        return (
+            f"Initial(leaders={self.leader_positions.shape[0]}, "
+            f"followers={self.follower_positions.shape[0]})"
+        )
+
+
+class Scenario:
+    """A complete problem: formation, leader system, follower models, gains, initial state.
+
+    ``models`` is one model shared by every follower or a list with one per follower
+    (followers ascending).
+    """
+
+    def __init__(
+        self,
+        formation: Formation,
+        leader: LeaderSystem,
+        models: Model | Sequence[Model],
+        controller: Controller,
+        initial: Initial,
+    ):
+        if not isinstance(formation, Formation):
+            raise InvalidInput(f"formation: {type(formation).__name__}; expected a Formation")
+        if not isinstance(leader, LeaderSystem):
+            raise InvalidInput(f"leader: {type(leader).__name__}; expected a LeaderSystem")
+        if not isinstance(controller, Controller):
+            raise InvalidInput(f"controller: {type(controller).__name__}; expected a Controller")
+        if not isinstance(initial, Initial):
+            raise InvalidInput(f"initial: {type(initial).__name__}; expected an Initial")
+        self.formation = formation
+        self.leader = leader
+        self.models = models
+        self.controller = controller
+        self.initial = initial
+        ms = self.model_list()
+        for i, m in enumerate(ms):
+            if not isinstance(m, Model):
+                raise InvalidInput(f"models[{i}]: {type(m).__name__}; expected a bearingrs model")
+        self._gains = controller.expand(formation.dim, [m.n_params for m in ms])
+
+    def model_list(self) -> list[Model]:
+        """One model per follower."""
+        nf = self.formation.n_followers
+        if isinstance(self.models, Model):
+            return [self.models] * nf
+        ms = list(self.models)
+        if len(ms) != nf:
+            raise InvalidInput(f"models: {len(ms)} models for {nf} followers")
+        return ms
+
+    def _core_args(self) -> dict[str, Any]:
+        i = self.initial
+        k_s, k_theta = self._gains
+        return dict(
+            formation=self.formation._core,
+            leader=self.leader._core,
+            models=[m._core for m in self.model_list()],
+            observer_gain=self.controller.observer_gain,
+            k_s=k_s,
+            k_theta=k_theta,
+            leader_positions=i.leader_positions,
+            follower_positions=i.follower_positions,
+            follower_velocities=i.follower_velocities,
+            s=i.s,
+            eta_hat=i.eta_hat,
+            eta_tilde=i.eta_tilde,
+            theta_hat=i.theta_hat,
+            theta_tilde=i.theta_tilde,
+        )
+
+    def simulate(
+        self,
+        t_final: float,
+        dt: float,
+        sample_every: int = 1,
+        progress: bool | Callable[[int, int], None] | None = None,
+        max_output_bytes: int | None = None,
+    ) -> Result:
+        """Simulates the closed loop with fixed-step RK4; see :func:`bearingrs.simulate`."""
+        return simulate(self, t_final, dt, sample_every, progress, max_output_bytes)
+
+    def __repr__(self) -> str:
+        return (
+            f"Scenario({self.formation!r}, {self.leader!r}, followers={self.formation.n_followers})"
+        )
+
+
+def simulate(
+    scenario: Scenario,
+    t_final: float,
+    dt: float,
+    sample_every: int = 1,
+    progress: bool | Callable[[int, int], None] | None = None,
+    max_output_bytes: int | None = None,
+) -> Result:
+    """Simulates the closed loop of ``scenario`` with fixed-step RK4.
+
+    ``ceil(t_final / dt)`` steps of exactly ``dt``; every ``sample_every``-th step and the
+    last are recorded. ``progress``: ``None`` shows a bar on a terminal for runs longer
+    than a second, ``False`` none, or a callable ``progress(step, total)``. The GIL is
+    released while the core runs; Ctrl-C stops the run with
+    :class:`SimulationInterrupted`. A run whose state becomes non-finite raises
+    :class:`SimulationDiverged` with ``time``, ``follower``, ``suggested_dt`` and the
+    partial ``result``.
+    """
+    if not isinstance(scenario, Scenario):
+        raise InvalidInput(f"scenario: {type(scenario).__name__}; expected a Scenario")
+    if isinstance(sample_every, bool) or not isinstance(sample_every, (int, np.integer)):
+        raise InvalidInput(f"sample_every: {sample_every!r}; expected an integer >= 1")
+    try:
+        t_final, dt = float(t_final), float(dt)
+    except (TypeError, ValueError):
+        raise InvalidInput("t_final and dt must be numbers") from None
+    callback = _progress.resolve(progress, "simulating")
+    try:
+        data = _core.simulate(
+            **scenario._core_args(),
+            t_final=t_final,
+            dt=dt,
+            sample_every=int(sample_every),
+            max_output_bytes=max_output_bytes,
+            progress=callback,
+        )
+    except (SimulationDiverged, SimulationInterrupted) as exc:
+        if exc.partial is not None:
+            exc.result = Result(exc.partial, scenario)
+        raise
+    return Result(data, scenario)
