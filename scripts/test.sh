@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Every test: build and install the extension with its test extras, then the Rust tests,
+# the stub check and pytest. Exits non-zero on any failure (pytest's "no tests" included).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+python3 -m pip install --quiet ".[test]"
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets --quiet -- -D warnings
+cargo test --workspace --quiet
+python3 -m ruff check python tests
+python3 -m ruff format --check python tests
+python3 -m mypy.stubtest bearingrs._core --allowlist scripts/stubtest-allowlist.txt
+python3 -m pytest -q
