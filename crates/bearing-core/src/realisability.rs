@@ -1,0 +1,767 @@
+//! Whether a formation's bearings can be met exactly by distinct positions, and if not, why.
+//!
+//! Every configuration that meets the bearings up to sign solves `B q = 0` (`B` the bearing
+//! Laplacian: `B q = 0` iff `P(g*_ij)(q_i - q_j) = 0` on every edge), so it is `q = N c` for
+//! an orthonormal basis `N` (`nd x k`) of the null space of `B`. On that space each edge's
+//! signed length is linear, `t_e(c) = g*_e . (q_i - q_j) = a_e . c`, and the question splits
+//! in two:
+//!
+//! - **Forced coincidences.** Agents `i`, `j` coincide in every such configuration iff the
+//!   block rows `N_i` and `N_j` are equal.
+//! - **Orientation.** Every bearing is met with the right direction iff the open cone
+//!   `{c : a_e . c > 0 for all e}` is non-empty, decided by the linear program
+//!   `max t s.t. a_e . c >= t, |c_k| <= 1, t <= 1` (Gordan's alternative: the optimum is 0
+//!   iff some non-negative, non-zero combination of the `a_e` vanishes).
+//!
+//! Why the two answer the question: if the cone is non-empty it is open in `R^k`. For a pair
+//! not forced together, `N_i - N_j != 0`, so `{c : N_i c = N_j c}` is a proper subspace of
+//! `R^k`; finitely many proper subspaces cannot cover a non-empty open set (each is closed
+//! with empty interior, or: each has measure zero). So a generic point of the cone separates
+//! every pair that is not forced together, and the bearings are realisable with distinct
+//! positions iff the cone is non-empty and no pair is forced together. The witness is such a
+//! point: the linear program's optimum plus a random perturbation small enough to keep every
+//! `a_e . c` positive.
+
+use crate::error::{CoreError, Result};
+use crate::formation::Formation;
+use crate::laplacian::{bearing_laplacian_dense, Block};
+use crate::lp::{minimise, LpOptions, LpOutcome};
+use crate::testing::Rng;
+use nalgebra::{DMatrix, SymmetricEigen};
+
+/// Largest `n * dim` the dense check accepts: a symmetric eigen-decomposition of that order
+/// takes tens of seconds and a few hundred MB.
+pub const DENSE_LIMIT: usize = 3000;
+
+/// Eigenvalues of `B` at most this times `lambda_max(B)` span the null space. Rounding puts
+/// null eigenvalues near `1e-16 lambda_max`; the smallest genuine ones of a long chain or
+/// lattice with `nd <= DENSE_LIMIT` are above `1e-7 lambda_max`.
+pub const NULL_SPACE_TOLERANCE: f64 = 1e-9;
+
+/// Agents `i`, `j` are forced together when `|N_i - N_j|_F` (`N` orthonormal, so entries are
+/// at most 1) is at most this. A genuine separation `delta` in a formation of size `R` gives
+/// `|N_i - N_j|` of about `delta / (R sqrt(n))`, so this merges agents closer than about
+/// `1e-8 sqrt(n)` of the formation's size, far below anything a user means as distinct.
+pub const COINCIDENCE_TOLERANCE: f64 = 1e-8;
+
+/// The orientation margin (see [`Realisability::margin`]) must exceed this for the bearings
+/// to count as met with the right direction; a conflicting set gives exactly 0 up to rounding.
+pub const MARGIN_TOLERANCE: f64 = 1e-9;
+
+/// Random perturbations tried for a witness in which every pair is distinct. One suffices
+/// with probability one; the rest guard against an unlucky draw.
+const WITNESS_ATTEMPTS: usize = 8;
+
+/// Pairs closer than this times the witness's largest distance from its centroid count as
+/// equal. Far below what [`COINCIDENCE_TOLERANCE`] lets through, so that a pair the
+/// null-space test separates is separated here too.
+const DISTINCT_TOLERANCE: f64 = 1e-12;
+
+/// A witness whose bearings miss `g*` by more than this (Euclidean norm) is a numerical
+/// failure, reported as an error rather than returned.
+const WITNESS_BEARING_TOLERANCE: f64 = 1e-6;
+
+/// Seed of the generator behind the perturbations, so that results are reproducible.
+const SEED: u64 = 0x5EED_0B5E;
+
+/// The answer of [`realisability`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Realisability {
+    /// A configuration with every pair of agents distinct meets every bearing exactly,
+    /// direction included.
+    pub realisable: bool,
+    /// Dimension of `{q : B q = 0}`: `d + 1` (translations and scaling) for an
+    /// infinitesimally bearing-rigid formation, more for a flexible one.
+    pub null_space_dim: usize,
+    /// Groups (each of size >= 2, ascending, ordered by their first agent) of agents that
+    /// coincide in every configuration meeting the bearings up to sign.
+    pub coincident_groups: Vec<Vec<usize>>,
+    /// Edge indices (ascending) whose bearing cannot be met: the edges inside a coincident
+    /// group (forced to zero length), and, when no configuration meets every other edge with
+    /// the right direction, an inclusion-minimal set of edges whose removal lets the rest be
+    /// met; in the best configuration found these are reversed or of zero length and every
+    /// other edge is met. Such a set is not unique in general; it is found by an L1 elastic
+    /// program (which favours few violated edges) and pruned edge by edge.
+    pub unmet_edges: Vec<usize>,
+    /// The orientation margin, in `[0, 1]`: `max_c min_e a_e . c / |a_e|` over the box
+    /// `|c_k| <= 1` in the orthonormal null-space basis, capped at 1, over the edges outside
+    /// coincident groups. Positive iff those edges can all be met with the right direction.
+    /// Its magnitude depends on the basis, which is arbitrary within the null space; compare
+    /// it with 0, not across formations.
+    pub margin: f64,
+    /// When realisable: a witness configuration, `n x dim` row-major, with its centroid at
+    /// the origin and its least pairwise distance 1.
+    pub witness: Option<Vec<f64>>,
+}
+
+/// Decides whether the bearings of `f` can be met exactly by a configuration with every pair
+/// of agents distinct, and explains a failure (agents forced together, edges that cannot be
+/// met with the right direction). Dense: refuses `n * dim > DENSE_LIMIT`.
+pub fn realisability(f: &Formation) -> Result<Realisability> {
+    let (n, d) = (f.n(), f.dim());
+    if n * d > DENSE_LIMIT {
+        return Err(CoreError::invalid(
+            "formation",
+            format!(
+                "n * dim = {n} * {d} = {} exceeds {DENSE_LIMIT}, the limit of the dense \
+                 realisability check; expected a formation with n * dim <= {DENSE_LIMIT}",
+                n * d
+            ),
+        ));
+    }
+    let null = null_space(f)?;
+    let k = null.ncols();
+    let mut groups = UnionFind::new(n);
+    for (i, j) in coincident_pairs(&null, n, d) {
+        groups.union(i, j);
+    }
+    // Edge functionals a_e = g*_e^T (N_i - N_j). On the null space P(g*_e)(N_i - N_j) = 0, so
+    // |a_e| = |N_i - N_j| up to rounding and a vanishing a_e is a forced coincidence too.
+    let mut functionals = Vec::with_capacity(f.edges().len());
+    for (e, &(i, j)) in f.edges().iter().enumerate() {
+        let g = f.bearing(e);
+        let a: Vec<f64> = (0..k)
+            .map(|col| {
+                (0..d)
+                    .map(|p| g[p] * (null[(i * d + p, col)] - null[(j * d + p, col)]))
+                    .sum()
+            })
+            .collect();
+        if norm(&a) <= COINCIDENCE_TOLERANCE {
+            groups.union(i, j);
+        }
+        functionals.push(a);
+    }
+    let (live, rows) = live_edges(f, &groups, &functionals);
+    let (mut margin, mut best) = if rows.is_empty() {
+        (0.0, vec![0.0; k])
+    } else {
+        max_min_margin(&rows, k)?
+    };
+    let mut reversed = Vec::new();
+    if margin <= MARGIN_TOLERANCE && !rows.is_empty() {
+        let (removed, c) = removal_set(&rows, k)?;
+        if removed.is_empty() {
+            // The elastic program met every edge after all: take its configuration.
+            margin = min_margin(&rows, &c).min(1.0);
+            best = c;
+        }
+        reversed = removed.iter().map(|&r| live[r]).collect();
+    }
+    let oriented = margin > MARGIN_TOLERANCE;
+    let mut witness = None;
+    if oriented && groups.groups().is_empty() {
+        match separated_witness(f, &null, &rows, &best, margin)? {
+            Ok(w) => witness = Some(w),
+            Err(pairs) => {
+                // Numerically inseparable although the null-space test let them through:
+                // treat them as forced together (the safe side).
+                for (i, j) in pairs {
+                    groups.union(i, j);
+                }
+            }
+        }
+    }
+    let coincident_groups = groups.groups();
+    let mut unmet_edges: Vec<usize> = f
+        .edges()
+        .iter()
+        .enumerate()
+        .filter(|(_, &(i, j))| groups.find(i) == groups.find(j))
+        .map(|(e, _)| e)
+        .chain(reversed)
+        .collect();
+    unmet_edges.sort_unstable();
+    unmet_edges.dedup();
+    Ok(Realisability {
+        realisable: witness.is_some(),
+        null_space_dim: k,
+        coincident_groups,
+        unmet_edges,
+        margin: margin.clamp(0.0, 1.0),
+        witness,
+    })
+}
+
+/// Orthonormal basis (`nd x k`, columns in eigenvalue index order) of the null space of the
+/// dense bearing Laplacian.
+fn null_space(f: &Formation) -> Result<DMatrix<f64>> {
+    let b = bearing_laplacian_dense(f, Block::All, Block::All);
+    let size = b.nrows();
+    let eig = SymmetricEigen::try_new(b, f64::EPSILON, 100 * size + 1000).ok_or_else(|| {
+        CoreError::numerical(
+            "realisability",
+            format!(
+                "the eigen-decomposition of the {size} x {size} bearing Laplacian did not converge"
+            ),
+        )
+    })?;
+    let lambda_max = eig.eigenvalues.amax();
+    let threshold = NULL_SPACE_TOLERANCE * lambda_max;
+    let columns: Vec<usize> = (0..size)
+        .filter(|&c| eig.eigenvalues[c] <= threshold)
+        .collect();
+    // Translations are always in the null space; fewer than d vectors means the
+    // decomposition went wrong.
+    if columns.len() < f.dim() {
+        return Err(CoreError::numerical(
+            "realisability",
+            format!(
+                "the bearing Laplacian has {} null eigenvalues (below {threshold:.3e}); \
+                 expected at least d = {} (translations)",
+                columns.len(),
+                f.dim()
+            ),
+        ));
+    }
+    Ok(DMatrix::from_fn(size, columns.len(), |r, c| {
+        eig.eigenvectors[(r, columns[c])]
+    }))
+}
+
+/// Pairs `(i, j)`, `i < j`, with `|N_i - N_j|_F <= COINCIDENCE_TOLERANCE`.
+///
+/// Sorting the agents by a random projection `N_i w` (`|w| = 1`, so `|N_i w - N_j w| <=
+/// |N_i - N_j|_F`) and comparing only neighbours within the tolerance finds them all in
+/// `O(n log n)` plus the candidates, instead of `n^2 / 2` full comparisons.
+fn coincident_pairs(null: &DMatrix<f64>, n: usize, d: usize) -> Vec<(usize, usize)> {
+    let k = null.ncols();
+    let mut rng = Rng::new(SEED);
+    let w = unit_random(&mut rng, k);
+    let key: Vec<f64> = (0..n)
+        .map(|i| (0..k).map(|c| null[(i * d, c)] * w[c]).sum())
+        .collect();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| key[a].total_cmp(&key[b]).then(a.cmp(&b)));
+    let mut pairs = Vec::new();
+    for (pos, &a) in order.iter().enumerate() {
+        for &b in &order[pos + 1..] {
+            if key[b] - key[a] > COINCIDENCE_TOLERANCE {
+                break;
+            }
+            let distance: f64 = (0..d)
+                .flat_map(|p| (0..k).map(move |c| (p, c)))
+                .map(|(p, c)| (null[(a * d + p, c)] - null[(b * d + p, c)]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if distance <= COINCIDENCE_TOLERANCE {
+                pairs.push((a.min(b), a.max(b)));
+            }
+        }
+    }
+    pairs
+}
+
+/// The edges whose endpoints are not forced together, with their unit-normalised
+/// functionals (normalising makes the margin and the elastic program weigh every edge alike,
+/// whatever its length in the null-space basis).
+fn live_edges(
+    f: &Formation,
+    groups: &UnionFind,
+    functionals: &[Vec<f64>],
+) -> (Vec<usize>, Vec<Vec<f64>>) {
+    let mut live = Vec::new();
+    let mut rows = Vec::new();
+    for (e, &(i, j)) in f.edges().iter().enumerate() {
+        if groups.find(i) != groups.find(j) {
+            let a = &functionals[e];
+            let s = 1.0 / norm(a);
+            live.push(e);
+            rows.push(a.iter().map(|x| x * s).collect());
+        }
+    }
+    (live, rows)
+}
+
+/// Solves `max t s.t. rows_e . c >= t, |c_k| <= 1, t <= 1` through its dual, which has
+/// `k + 1` rows whatever the number of edges:
+/// `min sum p + sum r + s  s.t.  sum_e y_e + s = 1,  -sum_e y_e rows_e + p - r = 0,
+/// y, p, r, s >= 0`; the primal `(t, c)` are the dual's row multipliers. Returns the margin
+/// recomputed from `c` (capped at 1) and `c`.
+fn max_min_margin(rows: &[Vec<f64>], k: usize) -> Result<(f64, Vec<f64>)> {
+    let m = rows.len();
+    let columns = m + 2 * k + 1;
+    let mut a = DMatrix::zeros(k + 1, columns);
+    for (e, row) in rows.iter().enumerate() {
+        a[(0, e)] = 1.0;
+        for c in 0..k {
+            a[(1 + c, e)] = -row[c];
+        }
+    }
+    for c in 0..k {
+        a[(1 + c, m + c)] = 1.0;
+        a[(1 + c, m + k + c)] = -1.0;
+    }
+    a[(0, columns - 1)] = 1.0;
+    let mut cost = vec![1.0; columns];
+    cost[..m].iter_mut().for_each(|x| *x = 0.0);
+    let mut b = vec![0.0; k + 1];
+    b[0] = 1.0;
+    let upper = vec![f64::INFINITY; columns];
+    match minimise(&cost, &a, &b, &upper, &LpOptions::default())? {
+        LpOutcome::Optimal(s) => {
+            let c: Vec<f64> = s.duals[1..].iter().map(|x| x.clamp(-1.0, 1.0)).collect();
+            Ok((min_margin(rows, &c).min(1.0), c))
+        }
+        other => Err(CoreError::numerical(
+            "realisability",
+            format!("the margin program, feasible and bounded by construction, came out {other:?}"),
+        )),
+    }
+}
+
+/// `min_e rows_e . c`.
+fn min_margin(rows: &[Vec<f64>], c: &[f64]) -> f64 {
+    rows.iter().map(|r| dot(r, c)).fold(f64::INFINITY, f64::min)
+}
+
+/// The L1 elastic program `min sum_e v_e s.t. rows_e . c + v_e >= 1, v >= 0, |c_k| <= 1`,
+/// solved through its dual (`k` rows, the `y_e` bounded by 1 without extra rows):
+/// `min -sum_e y_e + sum p + sum r  s.t.  -sum_e y_e rows_e + p - r = 0,  0 <= y_e <= 1,
+/// p, r >= 0`; `c` is the dual's row multipliers. Minimising the total violation tends to
+/// leave few edges violated (the L1 proxy for the fewest), and those are the candidates.
+fn elastic(rows: &[Vec<f64>], k: usize) -> Result<Vec<f64>> {
+    let m = rows.len();
+    let columns = m + 2 * k;
+    let mut a = DMatrix::zeros(k, columns);
+    for (e, row) in rows.iter().enumerate() {
+        for c in 0..k {
+            a[(c, e)] = -row[c];
+        }
+    }
+    for c in 0..k {
+        a[(c, m + c)] = 1.0;
+        a[(c, m + k + c)] = -1.0;
+    }
+    let mut cost = vec![1.0; columns];
+    cost[..m].iter_mut().for_each(|x| *x = -1.0);
+    let mut upper = vec![f64::INFINITY; columns];
+    upper[..m].iter_mut().for_each(|x| *x = 1.0);
+    match minimise(&cost, &a, &vec![0.0; k], &upper, &LpOptions::default())? {
+        LpOutcome::Optimal(s) => Ok(s.duals.iter().map(|x| x.clamp(-1.0, 1.0)).collect()),
+        other => Err(CoreError::numerical(
+            "realisability",
+            format!(
+                "the elastic program, feasible and bounded by construction, came out {other:?}"
+            ),
+        )),
+    }
+}
+
+/// An inclusion-minimal set of rows whose removal leaves the others strictly satisfiable,
+/// with a configuration `c` meeting all the others.
+///
+/// Candidates are the rows the elastic program leaves at `<= 0`; each is then put back (the
+/// least violated first) if the margin program still finds the enlarged set satisfiable.
+/// A row kept out failed with a smaller set than the final one, so it fails with the final
+/// set too: the result is minimal, and in any `c` meeting the others these rows are `<= 0`.
+fn removal_set(rows: &[Vec<f64>], k: usize) -> Result<(Vec<usize>, Vec<f64>)> {
+    let mut best = elastic(rows, k)?;
+    let values: Vec<f64> = rows.iter().map(|r| dot(r, &best)).collect();
+    let mut candidates: Vec<usize> = (0..rows.len())
+        .filter(|&e| values[e] <= MARGIN_TOLERANCE)
+        .collect();
+    candidates.sort_by(|&a, &b| values[b].total_cmp(&values[a]).then(a.cmp(&b)));
+    let mut removed = vec![false; rows.len()];
+    candidates.iter().for_each(|&e| removed[e] = true);
+    for &e in &candidates {
+        removed[e] = false;
+        let kept: Vec<Vec<f64>> = (0..rows.len())
+            .filter(|&r| !removed[r])
+            .map(|r| rows[r].clone())
+            .collect();
+        let (t, c) = max_min_margin(&kept, k)?;
+        if t > MARGIN_TOLERANCE {
+            best = c;
+        } else {
+            removed[e] = true;
+        }
+    }
+    let out = (0..rows.len()).filter(|&e| removed[e]).collect();
+    Ok((out, best))
+}
+
+/// A witness `q = N (c + eps w)` with every pair distinct, normalised (centroid 0, least
+/// pairwise distance 1), or the pairs no perturbation separated.
+///
+/// `eps = (margin / 2) / max_e |rows_e . w|` keeps every `rows_e . c >= margin / 2 > 0`, so
+/// the perturbed point stays inside the cone and meets every bearing with the right
+/// direction; a random `w` makes it generic (see the module comment).
+#[allow(clippy::type_complexity)]
+fn separated_witness(
+    f: &Formation,
+    null: &DMatrix<f64>,
+    rows: &[Vec<f64>],
+    c: &[f64],
+    margin: f64,
+) -> Result<std::result::Result<Vec<f64>, Vec<(usize, usize)>>> {
+    let (n, d, k) = (f.n(), f.dim(), null.ncols());
+    let mut rng = Rng::new(SEED ^ 0xA5A5);
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    for _ in 0..WITNESS_ATTEMPTS {
+        let w = unit_random(&mut rng, k);
+        let reach = rows.iter().map(|r| dot(r, &w).abs()).fold(0.0, f64::max);
+        let eps = if reach > 0.0 {
+            (0.5 * margin / reach).min(1.0)
+        } else {
+            1.0
+        };
+        let point: Vec<f64> = c.iter().zip(&w).map(|(ci, wi)| ci + eps * wi).collect();
+        let mut q: Vec<f64> = (0..n * d)
+            .map(|r| (0..k).map(|col| null[(r, col)] * point[col]).sum())
+            .collect();
+        for p in 0..d {
+            let mean = (0..n).map(|i| q[i * d + p]).sum::<f64>() / n as f64;
+            (0..n).for_each(|i| q[i * d + p] -= mean);
+        }
+        let radius = (0..n)
+            .map(|i| norm(&q[i * d..(i + 1) * d]))
+            .fold(0.0, f64::max);
+        let (closest, _) = closest_pair(&q, n, d);
+        let ratio = if radius > 0.0 { closest / radius } else { 0.0 };
+        if best.as_ref().is_none_or(|(r, _)| ratio > *r) {
+            best = Some((ratio, q));
+        }
+        if ratio > DISTINCT_TOLERANCE {
+            break;
+        }
+    }
+    let (ratio, mut q) = best.expect("at least one attempt");
+    if ratio <= DISTINCT_TOLERANCE {
+        let radius = (0..n)
+            .map(|i| norm(&q[i * d..(i + 1) * d]))
+            .fold(0.0, f64::max);
+        let mut pairs = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                if distance(&q, d, i, j) <= DISTINCT_TOLERANCE * radius {
+                    pairs.push((i, j));
+                }
+            }
+        }
+        return Ok(Err(pairs));
+    }
+    let (closest, _) = closest_pair(&q, n, d);
+    q.iter_mut().for_each(|x| *x /= closest);
+    // The witness must meet every bearing; anything else is a numerical failure.
+    for (e, &(i, j)) in f.edges().iter().enumerate() {
+        let length = distance(&q, d, i, j);
+        let g = f.bearing(e);
+        let miss = (0..d)
+            .map(|p| ((q[i * d + p] - q[j * d + p]) / length - g[p]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if miss.is_nan() || miss > WITNESS_BEARING_TOLERANCE {
+            return Err(CoreError::numerical(
+                "realisability",
+                format!(
+                    "the witness misses the bearing of edges[{e}] ({i}, {j}) by {miss:.3e}; \
+                     the null space of the bearing Laplacian is too ill-conditioned"
+                ),
+            ));
+        }
+    }
+    Ok(Ok(q))
+}
+
+/// Least pairwise distance and a pair attaining it (`n^2 / 2` comparisons; `n` is at most
+/// `DENSE_LIMIT / 2` here).
+fn closest_pair(q: &[f64], n: usize, d: usize) -> (f64, (usize, usize)) {
+    let mut best = (f64::INFINITY, (0, 0));
+    for i in 0..n {
+        for j in i + 1..n {
+            let r = distance(q, d, i, j);
+            if r < best.0 {
+                best = (r, (i, j));
+            }
+        }
+    }
+    best
+}
+
+fn distance(q: &[f64], d: usize, i: usize, j: usize) -> f64 {
+    (0..d)
+        .map(|p| (q[i * d + p] - q[j * d + p]).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// A random unit vector of length `k` (uniform entries, normalised: generic is all we need).
+fn unit_random(rng: &mut Rng, k: usize) -> Vec<f64> {
+    let mut w = rng.vec(k, 1.0);
+    let s = norm(&w);
+    if s > 0.0 {
+        w.iter_mut().for_each(|x| *x /= s);
+    } else {
+        w[0] = 1.0;
+    }
+    w
+}
+
+/// Disjoint sets of agents (path halving, union by smaller root).
+struct UnionFind {
+    parent: Vec<usize>,
+}
+
+impl UnionFind {
+    fn new(n: usize) -> Self {
+        UnionFind {
+            parent: (0..n).collect(),
+        }
+    }
+
+    fn find(&self, mut a: usize) -> usize {
+        while self.parent[a] != a {
+            a = self.parent[a];
+        }
+        a
+    }
+
+    fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        // The smaller index becomes the root, so roots are the groups' first members.
+        if ra != rb {
+            self.parent[ra.max(rb)] = ra.min(rb);
+        }
+    }
+
+    /// Groups of size >= 2, each ascending, ordered by first member.
+    fn groups(&self) -> Vec<Vec<usize>> {
+        let n = self.parent.len();
+        let mut members = vec![Vec::new(); n];
+        for a in 0..n {
+            members[self.find(a)].push(a);
+        }
+        members.into_iter().filter(|g| g.len() >= 2).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::laplacian::bearing_laplacian_dense;
+    use crate::problems::{lattice_3d, seed_edges_and_bearings};
+
+    /// Bearings of `q` on the edges of `f`, as unit vectors.
+    fn bearings_of(f: &Formation, q: &[f64]) -> Vec<f64> {
+        let d = f.dim();
+        f.edges()
+            .iter()
+            .flat_map(|&(i, j)| {
+                let v: Vec<f64> = (0..d).map(|p| q[i * d + p] - q[j * d + p]).collect();
+                let s = norm(&v);
+                v.into_iter().map(move |x| x / s)
+            })
+            .collect()
+    }
+
+    /// The witness meets every bearing to 1e-9, has centroid 0 and least pairwise distance 1.
+    fn assert_witness(f: &Formation, w: &[f64]) {
+        let (n, d) = (f.n(), f.dim());
+        assert_eq!(w.len(), n * d);
+        let g = bearings_of(f, w);
+        for (e, (got, want)) in g.chunks(d).zip(f.bearings().chunks(d)).enumerate() {
+            let miss = got
+                .iter()
+                .zip(want)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(miss < 1e-9, "edge {e}: {got:?} vs {want:?}");
+        }
+        for p in 0..d {
+            assert!((0..n).map(|i| w[i * d + p]).sum::<f64>().abs() < 1e-9);
+        }
+        let (closest, _) = closest_pair(w, n, d);
+        assert!((closest - 1.0).abs() < 1e-12, "least distance {closest}");
+    }
+
+    /// `p` with its centroid at 0 and least pairwise distance 1.
+    fn normalised(p: &[f64], d: usize) -> Vec<f64> {
+        let n = p.len() / d;
+        let mut q = p.to_vec();
+        for c in 0..d {
+            let mean = (0..n).map(|i| q[i * d + c]).sum::<f64>() / n as f64;
+            (0..n).for_each(|i| q[i * d + c] -= mean);
+        }
+        let (closest, _) = closest_pair(&q, n, d);
+        q.iter().map(|x| x / closest).collect()
+    }
+
+    #[test]
+    fn square_with_a_diagonal_is_realisable_and_rigid() {
+        let p = [0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0];
+        let e = [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)];
+        let f = Formation::from_positions(&p, 2, &e, &[0, 1]).unwrap();
+        let r = realisability(&f).unwrap();
+        assert!(r.realisable);
+        // Translations (2) and scaling (1): infinitesimally bearing rigid.
+        assert_eq!(r.null_space_dim, 3);
+        assert!(r.coincident_groups.is_empty() && r.unmet_edges.is_empty());
+        assert!(r.margin > 0.1, "{}", r.margin);
+        let w = r.witness.unwrap();
+        assert_witness(&f, &w);
+        // Rigid: the only configurations are translated, positively scaled copies of the
+        // nominal one, so after the same normalisation they agree.
+        for (a, b) in w.iter().zip(normalised(&p, 2)) {
+            assert!((a - b).abs() < 1e-9, "{w:?}");
+        }
+    }
+
+    #[test]
+    fn lattice_and_tetrahedron_in_three_dimensions() {
+        let f = lattice_3d(2, 2, 2, 7).unwrap().formation;
+        let r = realisability(&f).unwrap();
+        assert!(r.realisable);
+        assert_eq!(r.null_space_dim, 4);
+        let w = r.witness.unwrap();
+        assert_witness(&f, &w);
+        // Nominal lattice positions, as lattice_3d lays them out: agent (z*2 + y)*2 + x.
+        let p: Vec<f64> = (0..8)
+            .flat_map(|a| [(a % 2) as f64, ((a / 2) % 2) as f64, (a / 4) as f64])
+            .collect();
+        for (a, b) in w.iter().zip(normalised(&p, 3)) {
+            assert!((a - b).abs() < 1e-9);
+        }
+
+        let p = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.3, 0.9, 0.0, 0.4, 0.3, 0.8];
+        let e = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
+        let f = Formation::from_positions(&p, 3, &e, &[0, 1]).unwrap();
+        let r = realisability(&f).unwrap();
+        assert!(r.realisable && r.null_space_dim == 4);
+        let w = r.witness.unwrap();
+        assert_witness(&f, &w);
+        for (a, b) in w.iter().zip(normalised(&p, 3)) {
+            assert!((a - b).abs() < 1e-9);
+        }
+    }
+
+    /// The seed's printed bearings, solved by hand with q_0 = 0 (0-based agents):
+    /// (2,0) g = (1,0) puts q_2 = (a, 0); (3,0) g ~ (1,-1) puts q_3 = (b, -b) and (2,3)
+    /// g = (0,1) makes b = a; (3,1) g = (1,0) and (2,1) g ~ (1,1) give q_1 = (0, -a);
+    /// (2,4) g = (1,0) puts q_4 on the x-axis and (4,1) g = (0,1) makes its x zero: q_4 = 0 =
+    /// q_0. Then (3,5) and (2,5) give q_5 = (2a, -a), and (3,4), (4,5), (5,0) hold. Every
+    /// signed length is a positive multiple of a, so no orientation conflicts; the null
+    /// space is translations plus a: dimension 3.
+    fn seed_by_hand(a: f64) -> Vec<f64> {
+        vec![0.0, 0.0, 0.0, -a, a, 0.0, a, -a, 0.0, 0.0, 2.0 * a, -a]
+    }
+
+    #[test]
+    fn seed_bearings_force_agent_four_onto_agent_zero() {
+        let (edges, bearings) = seed_edges_and_bearings();
+        let f = Formation::new(6, 2, &edges, &bearings, &[0, 1]).unwrap();
+        // The hand solution is in the null space of B (an independent check of it).
+        let b = bearing_laplacian_dense(&f, Block::All, Block::All);
+        let q = DMatrix::from_column_slice(12, 1, &seed_by_hand(1.0));
+        assert!((&b * q).amax() < 1e-12);
+        let r = realisability(&f).unwrap();
+        assert!(!r.realisable && r.witness.is_none());
+        assert_eq!(r.null_space_dim, 3);
+        assert_eq!(r.coincident_groups, vec![vec![0, 4]]);
+        // No edge joins 0 and 4, and every signed length is a positive multiple of a.
+        assert!(r.unmet_edges.is_empty(), "{:?}", r.unmet_edges);
+        assert!(r.margin > MARGIN_TOLERANCE);
+    }
+
+    #[test]
+    fn seed_with_one_bearing_reversed_names_that_edge() {
+        // Rigid, so every signed length is a fixed multiple of one scale: reversing g*_61
+        // (edge 11) makes it the only edge that cannot be met, and the only minimal set.
+        let (edges, mut bearings) = seed_edges_and_bearings();
+        bearings[22..24].iter_mut().for_each(|x| *x = -*x);
+        let f = Formation::new(6, 2, &edges, &bearings, &[0, 1]).unwrap();
+        let r = realisability(&f).unwrap();
+        assert!(!r.realisable);
+        assert_eq!(r.coincident_groups, vec![vec![0, 4]]);
+        assert_eq!(r.unmet_edges, vec![11]);
+        assert!(r.margin <= MARGIN_TOLERANCE);
+    }
+
+    #[test]
+    fn reversed_triangle_edge_is_the_one_reported() {
+        // q_0 - q_1 = t_01 (1, 0), q_1 - q_2 = t_12 (0, 1), q_2 - q_0 = t_20 (1, 1)/sqrt 2.
+        // Summing: t_01 = t_12 = -t_20 / sqrt 2, so t_20 > 0 forces the others negative.
+        // Dropping edge 2 leaves a satisfiable pair; dropping 0 or 1 leaves t_20 against the
+        // other, so {2} is the only minimal set.
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        let e = [(0, 1), (1, 2), (2, 0)];
+        let g = [1.0, 0.0, 0.0, 1.0, s, s];
+        let f = Formation::new(3, 2, &e, &g, &[0]).unwrap();
+        let r = realisability(&f).unwrap();
+        assert!(!r.realisable && r.witness.is_none());
+        assert_eq!(r.null_space_dim, 3);
+        assert!(r.coincident_groups.is_empty());
+        assert_eq!(r.unmet_edges, vec![2]);
+        assert!(r.margin <= MARGIN_TOLERANCE, "{}", r.margin);
+        // With the right sign the same triangle is realisable.
+        let f = Formation::new(3, 2, &e, &[1.0, 0.0, 0.0, 1.0, -s, -s], &[0]).unwrap();
+        assert!(realisability(&f).unwrap().realisable);
+    }
+
+    #[test]
+    fn edge_forced_to_zero_length() {
+        // q_0 - q_1 and q_0 - q_2 both horizontal, q_1 - q_2 vertical: q_1 - q_2 is both, so
+        // zero. Edge 1 = (1, 2) cannot be met; edges 0 and 2 can.
+        let e = [(0, 1), (1, 2), (0, 2)];
+        let g = [1.0, 0.0, 0.0, 1.0, 1.0, 0.0];
+        let f = Formation::new(3, 2, &e, &g, &[0]).unwrap();
+        let r = realisability(&f).unwrap();
+        assert!(!r.realisable);
+        assert_eq!(r.coincident_groups, vec![vec![1, 2]]);
+        assert_eq!(r.unmet_edges, vec![1]);
+        // The two remaining edges say the same thing: translations (2) and their length (1).
+        assert_eq!(r.null_space_dim, 3);
+        assert!(r.margin > MARGIN_TOLERANCE);
+    }
+
+    #[test]
+    fn four_cycle_without_diagonal_is_flexible_but_realisable() {
+        // Horizontal sides and vertical sides, lengths free: translations (2), width and
+        // height (2), so dimension 4 > d + 1.
+        let p = [0.0, 0.0, 2.0, 0.0, 2.0, 1.0, 0.0, 1.0];
+        let e = [(0, 1), (1, 2), (2, 3), (3, 0)];
+        let f = Formation::from_positions(&p, 2, &e, &[0]).unwrap();
+        let r = realisability(&f).unwrap();
+        assert!(r.realisable);
+        assert_eq!(r.null_space_dim, 4);
+        let w = r.witness.unwrap();
+        assert_witness(&f, &w);
+        // Meeting the bearings makes it an axis-aligned rectangle: opposite sides equal.
+        let side = |i: usize, j: usize| distance(&w, 2, i, j);
+        assert!((side(0, 1) - side(2, 3)).abs() < 1e-9);
+        assert!((side(1, 2) - side(3, 0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn flexible_chain_separates_agents_the_bearings_do_not_tie() {
+        // A path 0-1-2-3 with bearings (1,0), (0,1), (-1,0): lengths free, and agents 0 and
+        // 3 coincide only for equal horizontal lengths, which a generic witness avoids.
+        let e = [(0, 1), (1, 2), (2, 3)];
+        let g = [1.0, 0.0, 0.0, 1.0, -1.0, 0.0];
+        let f = Formation::new(4, 2, &e, &g, &[0]).unwrap();
+        let r = realisability(&f).unwrap();
+        assert!(r.realisable);
+        assert_eq!(r.null_space_dim, 5);
+        let w = r.witness.unwrap();
+        assert_witness(&f, &w);
+    }
+
+    #[test]
+    fn refuses_formations_beyond_the_dense_limit() {
+        let n = DENSE_LIMIT / 2 + 1;
+        let edges: Vec<(usize, usize)> = (0..n - 1).map(|i| (i, i + 1)).collect();
+        let bearings = [1.0, 0.0].repeat(n - 1);
+        let f = Formation::new(n, 2, &edges, &bearings, &[0]).unwrap();
+        let err = realisability(&f).unwrap_err();
+        assert!(matches!(err, CoreError::InvalidInput { .. }));
+        assert!(err.to_string().contains("3000"), "{err}");
+    }
+}
