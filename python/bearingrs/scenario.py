@@ -12,6 +12,7 @@ from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
 from .formation import Formation
 from .leader import LeaderSystem
 from .models import Model
+from .report import Certificate, CheckItem, CheckReport
 from .result import Result
 
 
@@ -201,6 +202,19 @@ class Scenario:
     ) -> Result:
         """Simulates the closed loop with fixed-step RK4; see :func:`bearingrs.simulate`."""
         return simulate(self, t_final, dt, sample_every, progress, max_output_bytes)
+
+    def check(self, samples: int = 1000) -> CheckReport:
+        """Checks every assumption of the paper (Assumptions 1 to 4, realisability of the
+        bearings, the target, the observer gain condition, Properties 2.1 to 2.3 of every
+        distinct follower model at ``samples`` random states). Print the report for a table."""
+        items = _core.check(**self._core_args(), samples=int(samples))
+        return CheckReport([CheckItem(**i) for i in items])
+
+    def certificate(self, safety_distance: float) -> Certificate:
+        """Proposition 1 with every term, for the safety distance ``gamma``."""
+        return Certificate(
+            _core.certificate(**self._core_args(), safety_distance=float(safety_distance))
+        )
 
     def __repr__(self) -> str:
         return (

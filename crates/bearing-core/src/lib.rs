@@ -2,6 +2,8 @@
 //! Euler-Lagrange agents (Cheng, Guay, Wang, Che). Pure Rust; the Python bindings live in
 //! `bearing-py`.
 
+pub mod certificate;
+pub mod check;
 pub mod closed_loop;
 pub mod control;
 pub mod distance;
@@ -11,9 +13,11 @@ pub mod formation;
 pub mod integrate;
 pub mod laplacian;
 pub mod leader;
+pub mod lp;
 pub mod lyapunov;
 pub mod models;
 pub mod problems;
+pub mod realisability;
 pub mod riccati;
 pub mod scenario;
 pub mod simulate;

@@ -1,5 +1,6 @@
 //! Python bindings of bearing-core: conversion, validation of shapes and error mapping only.
 
+mod certify;
 mod convert;
 mod errors;
 mod formation;
@@ -18,6 +19,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<models::PyModel>()?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::seed_example_data, m)?)?;
+    m.add_function(wrap_pyfunction!(certify::check, m)?)?;
+    m.add_function(wrap_pyfunction!(certify::certificate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::canonical_problem, m)?)?;
     Ok(())
 }

@@ -36,7 +36,7 @@ fn at_most_one<T>(
 
 /// Builds and checks the core scenario from Python-side parts.
 #[allow(clippy::too_many_arguments)]
-fn build(
+pub(crate) fn build(
     formation: &PyFormation,
     leader: &PyLeaderSystem,
     models: &[PyRef<'_, PyModel>],

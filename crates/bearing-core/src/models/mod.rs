@@ -3,6 +3,7 @@
 
 mod consistent_planar;
 mod point_mass;
+pub mod properties;
 mod seed_planar;
 
 pub use consistent_planar::ConsistentPlanar;

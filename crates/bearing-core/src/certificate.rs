@@ -1,0 +1,227 @@
+//! Proposition 1: the collision certificate computed from the initial state, every term
+//! exposed, in the paper's form and in a sharper form that is still valid.
+
+use crate::closed_loop::ClosedLoop;
+use crate::distance::min_pairwise_distance;
+use crate::energy::{V1, V2};
+use crate::error::{CoreError, Result};
+use crate::models::properties::check_properties;
+use crate::models::ElModel;
+use crate::scenario::Scenario;
+use crate::target::{lambda_min_bearing_ff, laplacian_ff_extremes, target_followers};
+
+/// Tolerance under which a property violation found at random states counts as rounding.
+pub const PROPERTY_TOLERANCE: f64 = 1e-9;
+
+/// One premise of Proposition 1 and whether it holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Premise {
+    /// What is assumed.
+    pub name: String,
+    /// Whether it holds for this scenario.
+    pub holds: bool,
+    /// The number behind the verdict.
+    pub detail: String,
+}
+
+/// Every term of Proposition 1 for one scenario and safety distance `gamma`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Certificate {
+    /// The safety distance `gamma`.
+    pub safety_distance: f64,
+    /// Number of agents `n`.
+    pub n: usize,
+    /// `lambda_min(B_ff)`.
+    pub lambda_min_bff: f64,
+    /// `lambda_min(L_ff)`.
+    pub lambda_min_lff: f64,
+    /// `lambda_min(P_f)` with `S_f^T P_f + P_f S_f = -I` (NaN when `S_f` is not Hurwitz).
+    pub lambda_min_pf: f64,
+    /// `V1(0) = s^T M s + theta_tilde^T Lambda_theta^{-1} theta_tilde` at `t = 0`.
+    pub v1_0: f64,
+    /// `V2(0) = eta_tilde^T P_f eta_tilde` at `t = 0`.
+    pub v2_0: f64,
+    /// `m_i = inf_q lambda_min(M_i(q))` of every follower.
+    pub inertia_lower_bounds: Vec<f64>,
+    /// `min_i m_i`.
+    pub min_inertia_lower_bound: f64,
+    /// Spectral norm `|F|`.
+    pub f_norm: f64,
+    /// `D_s = sqrt(V1(0) / min_i m_i)`, a bound on `|s_f(t)|`.
+    pub d_s: f64,
+    /// `D_v = |F| sqrt(V2(0) / lambda_min(P_f))`, a bound on `|v_tilde_f(t)|`.
+    pub d_v: f64,
+    /// `D_bar = D_s + D_v`.
+    pub d_bar: f64,
+    /// `|q_tilde_f(0)|`.
+    pub q_tilde0: f64,
+    /// Least inter-agent distance of the target (constant in time: it translates rigidly).
+    pub target_min_distance: f64,
+    /// The paper's right-hand side `sqrt(n) (|q_tilde_f(0)| + D_bar / lambda_min(B_ff)) + gamma`.
+    pub paper_rhs: f64,
+    /// The sharper right-hand side `c max(|q_tilde_f(0)|, D_bar / lambda_min(B_ff)) + gamma`
+    /// with `c = sqrt(2)` (1 for a single follower); see docs/certificate.md.
+    pub sharp_rhs: f64,
+    /// Premises of the proposition (assumptions, gain condition, Properties 2.2 and 2.3).
+    pub premises: Vec<Premise>,
+}
+
+impl Certificate {
+    /// Whether every premise holds, so that the bounds are theorems for this scenario.
+    pub fn valid(&self) -> bool {
+        self.premises.iter().all(|p| p.holds)
+    }
+    /// The paper's condition: `target_min_distance >= paper_rhs` (and the premises).
+    pub fn paper_holds(&self) -> bool {
+        self.valid() && self.target_min_distance >= self.paper_rhs
+    }
+    /// The sharper condition: `target_min_distance >= sharp_rhs` (and the premises).
+    pub fn sharp_holds(&self) -> bool {
+        self.valid() && self.target_min_distance >= self.sharp_rhs
+    }
+    /// `target_min_distance - paper_rhs`.
+    pub fn paper_margin(&self) -> f64 {
+        self.target_min_distance - self.paper_rhs
+    }
+    /// `target_min_distance - sharp_rhs`.
+    pub fn sharp_margin(&self) -> f64 {
+        self.target_min_distance - self.sharp_rhs
+    }
+    /// The paper's constant envelope `|q_tilde_f(t)| <= |q_tilde_f(0)| + D_bar / lambda`.
+    pub fn envelope(&self) -> f64 {
+        self.q_tilde0 + self.d_bar / self.lambda_min_bff
+    }
+    /// The time-dependent envelope the paper's proof gives before it is relaxed:
+    /// `e^{-lambda t} |q_tilde_f(0)| + (1 - e^{-lambda t}) D_bar / lambda`.
+    pub fn envelope_at(&self, t: f64) -> f64 {
+        let e = (-self.lambda_min_bff * t).exp();
+        e * self.q_tilde0 + (1.0 - e) * self.d_bar / self.lambda_min_bff
+    }
+}
+
+fn spectral_norm(m: &nalgebra::DMatrix<f64>) -> f64 {
+    m.clone().svd(false, false).singular_values.max()
+}
+
+/// Computes Proposition 1 for `scenario` with safety distance `gamma`.
+pub fn certificate(sc: &Scenario, safety_distance: f64) -> Result<Certificate> {
+    if !(safety_distance.is_finite() && safety_distance >= 0.0) {
+        return Err(CoreError::invalid(
+            "safety_distance",
+            format!("{safety_distance}; expected a finite number >= 0"),
+        ));
+    }
+    let fm = &sc.formation;
+    let (n, d, nf, w) = (fm.n(), fm.dim(), fm.n_followers(), sc.leader.w());
+    let lambda_b = lambda_min_bearing_ff(fm)?;
+    let (lambda_l, _) = laplacian_ff_extremes(fm)?;
+    let mut premises = Vec::new();
+    let scale_b = 1e-12 * (2.0 * fm.edges().len() as f64);
+    premises.push(Premise {
+        name: "Assumption 1: B_ff nonsingular".into(),
+        holds: lambda_b > scale_b,
+        detail: format!("lambda_min(B_ff) = {lambda_b:.6e}"),
+    });
+    let ric = sc.leader.riccati()?;
+    premises.push(Premise {
+        name: "Assumption 2: (S, F) detectable".into(),
+        holds: true,
+        detail: format!("Riccati residual {:.2e}", ric.residual),
+    });
+    let abscissa = crate::lyapunov::spectral_abscissa(sc.leader.s());
+    let s_norm = spectral_norm(sc.leader.s()).max(1.0);
+    premises.push(Premise {
+        name: "Assumption 3: no eigenvalue of S with positive real part".into(),
+        holds: abscissa <= 1e-9 * s_norm,
+        detail: format!("max Re eig(S) = {abscissa:.3e}"),
+    });
+    let mu = sc.controller.observer_gain();
+    premises.push(Premise {
+        name: "observer gain: 2 lambda_min(L_ff) mu > 1".into(),
+        holds: 2.0 * lambda_l * mu > 1.0,
+        detail: format!("2 lambda_min(L_ff) mu = {:.6}", 2.0 * lambda_l * mu),
+    });
+    for (k, (m, members)) in crate::check::model_groups(sc).into_iter().enumerate() {
+        let rep = check_properties(&m, 200, 10.0, 10.0, 0x5eed + k as u64);
+        premises.push(Premise {
+            name: format!(
+                "Properties 2.2 and 2.3 of followers {members:?} ({})",
+                m.kind()
+            ),
+            holds: rep.max_regressor_residual <= PROPERTY_TOLERANCE
+                && rep.max_skew_violation <= PROPERTY_TOLERANCE
+                && rep.min_inertia_eigenvalue > 0.0,
+            detail: format!(
+                "max Property 2.2 residual {:.2e}, max |N + N^T| {:.2e} (relative)",
+                rep.max_regressor_residual, rep.max_skew_violation
+            ),
+        });
+    }
+    // Observer Lyapunov function V2 and lambda_min(P_f).
+    let v2 = V2::new(sc, &ric.p)?;
+    let eta0 = sc.leader.eta0();
+    let eta_hat0 = sc.eta_hat0();
+    let eta_tilde: Vec<f64> = (0..nf * w).map(|k| eta_hat0[k] - eta0[k % w]).collect();
+    let (v2_0, lambda_pf) = match v2 {
+        Some(mut v) => (v.evaluate(&eta_tilde), v.lambda_min_pf()),
+        None => (f64::NAN, f64::NAN),
+    };
+    premises.push(Premise {
+        name: "S_f Hurwitz (V2 decreasing)".into(),
+        holds: lambda_pf.is_finite() && lambda_pf > 0.0,
+        detail: format!("lambda_min(P_f) = {lambda_pf:.6e}"),
+    });
+    // V1(0) from s(0), q_f(0) and theta_hat(0).
+    let w_p = ric.p.nrows();
+    let p_flat: Vec<f64> = (0..w_p * w_p).map(|k| ric.p[(k / w_p, k % w_p)]).collect();
+    let mut sys = ClosedLoop::new(sc, &p_flat);
+    let y0 = sys.initial_state(sc)?;
+    let s0 = sys.diagnostics(&y0).s.clone();
+    let th0 = sc.theta_hat0().concat();
+    let v1_0 = V1::new(sc).evaluate(&sc.initial.follower_positions, &s0, &th0);
+    let bounds: Vec<f64> = sc.models.iter().map(|m| m.inertia_lower_bound()).collect();
+    let m_min = bounds.iter().cloned().fold(f64::INFINITY, f64::min);
+    let f_norm = spectral_norm(sc.leader.f());
+    let d_s = (v1_0 / m_min).sqrt();
+    let d_v = f_norm * (v2_0 / lambda_pf).sqrt();
+    let d_bar = d_s + d_v;
+    let target_f = target_followers(fm, &sc.initial.leader_positions)?;
+    let q_tilde0 = sc
+        .initial
+        .follower_positions
+        .iter()
+        .zip(&target_f)
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum::<f64>()
+        .sqrt();
+    let target_all = crate::target::target(fm, &sc.initial.leader_positions)?;
+    let target_min_distance = min_pairwise_distance(&target_all, d, &mut Vec::new());
+    let ratio = if lambda_b > 0.0 {
+        d_bar / lambda_b
+    } else {
+        f64::INFINITY
+    };
+    let paper_rhs = (n as f64).sqrt() * (q_tilde0 + ratio) + safety_distance;
+    let c = if nf >= 2 { 2f64.sqrt() } else { 1.0 };
+    let sharp_rhs = c * q_tilde0.max(ratio) + safety_distance;
+    Ok(Certificate {
+        safety_distance,
+        n,
+        lambda_min_bff: lambda_b,
+        lambda_min_lff: lambda_l,
+        lambda_min_pf: lambda_pf,
+        v1_0,
+        v2_0,
+        inertia_lower_bounds: bounds,
+        min_inertia_lower_bound: m_min,
+        f_norm,
+        d_s,
+        d_v,
+        d_bar,
+        q_tilde0,
+        target_min_distance,
+        paper_rhs,
+        sharp_rhs,
+        premises,
+    })
+}

@@ -1,0 +1,327 @@
+//! Every assumption of the paper checked on one scenario, each with its number, its
+//! threshold and a verdict.
+
+use crate::distance::min_pairwise_distance;
+use crate::error::Result;
+use crate::lyapunov::{eigenvalues, spectral_abscissa};
+use crate::models::properties::check_properties;
+use crate::models::Model;
+use crate::realisability::realisability;
+use crate::riccati::is_detectable;
+use crate::scenario::Scenario;
+use crate::target::{lambda_min_bearing_ff, laplacian_ff_extremes, target};
+use nalgebra::{Complex, DMatrix};
+
+/// One checked condition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckItem {
+    /// Short name, e.g. `Assumption 1`.
+    pub name: String,
+    /// What is checked, in words.
+    pub condition: String,
+    /// The number computed (NaN where the condition is structural).
+    pub value: f64,
+    /// The threshold it is compared with.
+    pub threshold: f64,
+    /// `>`, `>=`, `<=` or `==`: how `value` must relate to `threshold`.
+    pub relation: &'static str,
+    /// Whether the condition holds.
+    pub passed: bool,
+    /// Context: which agent, edge, mode or model.
+    pub detail: String,
+}
+
+fn item(
+    name: &str,
+    condition: &str,
+    value: f64,
+    relation: &'static str,
+    threshold: f64,
+    detail: String,
+) -> CheckItem {
+    let passed = match relation {
+        ">" => value > threshold,
+        ">=" => value >= threshold,
+        "<=" => value <= threshold,
+        _ => value == threshold,
+    };
+    CheckItem {
+        name: name.into(),
+        condition: condition.into(),
+        value,
+        threshold,
+        relation,
+        passed,
+        detail,
+    }
+}
+
+/// Largest `algebraic - geometric` multiplicity over the eigenvalues of `S` on the imaginary
+/// axis (0 iff they are all semisimple, i.e. `eta` stays bounded), with the worst eigenvalue.
+fn imaginary_axis_defect(s: &DMatrix<f64>) -> (usize, Option<Complex<f64>>) {
+    let w = s.nrows();
+    let scale = s.amax().max(1.0);
+    let tol = 1e-7 * scale;
+    let Some(ev) = eigenvalues(s) else {
+        return (0, None);
+    };
+    let on_axis: Vec<Complex<f64>> = ev.into_iter().filter(|z| z.re.abs() <= tol).collect();
+    let mut worst = (0, None);
+    let mut seen: Vec<Complex<f64>> = Vec::new();
+    for z in &on_axis {
+        if seen.iter().any(|u| (u - z).norm() <= 1e3 * tol) {
+            continue;
+        }
+        seen.push(*z);
+        let algebraic = on_axis
+            .iter()
+            .filter(|u| (*u - z).norm() <= 1e3 * tol)
+            .count();
+        let a = DMatrix::from_fn(w, w, |r, c| {
+            Complex::new(s[(r, c)], 0.0) - if r == c { *z } else { Complex::new(0.0, 0.0) }
+        });
+        let sv = a.svd(false, false).singular_values;
+        let rank = sv.iter().filter(|x| **x > 1e-6 * scale).count();
+        let geometric = w - rank;
+        let defect = algebraic.saturating_sub(geometric);
+        if defect > worst.0 {
+            worst = (defect, Some(*z));
+        }
+    }
+    worst
+}
+
+/// Groups followers with identical models so that each distinct model is checked once.
+pub(crate) fn model_groups(sc: &Scenario) -> Vec<(Model, Vec<usize>)> {
+    let mut groups: Vec<(Model, Vec<usize>)> = Vec::new();
+    for (i, m) in sc.models.iter().enumerate() {
+        let agent = sc.formation.followers()[i];
+        match groups.iter_mut().find(|(g, _)| g == m) {
+            Some((_, members)) => members.push(agent),
+            None => groups.push((m.clone(), vec![agent])),
+        }
+    }
+    groups
+}
+
+/// Checks every assumption of the paper on `sc`; property checks draw `samples` states.
+pub fn check(sc: &Scenario, samples: usize) -> Result<Vec<CheckItem>> {
+    let fm = &sc.formation;
+    let d = fm.dim();
+    let mut out = Vec::new();
+    let lambda_b = lambda_min_bearing_ff(fm)?;
+    let tol_b = 1e-12 * (2.0 * fm.edges().len() as f64);
+    out.push(item(
+        "Assumption 1",
+        "B_ff nonsingular: lambda_min(B_ff) > 0",
+        lambda_b,
+        ">",
+        tol_b,
+        String::new(),
+    ));
+    let real = realisability(fm)?;
+    let mut detail = format!("null space of B has dimension {}", real.null_space_dim);
+    if !real.coincident_groups.is_empty() {
+        let groups: Vec<String> = real
+            .coincident_groups
+            .iter()
+            .map(|g| format!("{g:?}"))
+            .collect();
+        detail.push_str(&format!(
+            "; the bearings force agents together: {}",
+            groups.join(", ")
+        ));
+    }
+    if !real.unmet_edges.is_empty() {
+        let edges: Vec<String> = real
+            .unmet_edges
+            .iter()
+            .map(|&k| format!("{k} {:?}", fm.edges()[k]))
+            .collect();
+        detail.push_str(&format!(
+            "; edges that cannot be met with their orientation: {}",
+            edges.join(", ")
+        ));
+    }
+    out.push(item(
+        "Realisability",
+        "some configuration with distinct positions meets every bearing exactly",
+        if real.realisable { 1.0 } else { 0.0 },
+        "==",
+        1.0,
+        detail,
+    ));
+    if lambda_b > tol_b {
+        let t = target(fm, &sc.initial.leader_positions)?;
+        let mut worst = (0.0f64, 0usize);
+        for (k, &(i, j)) in fm.edges().iter().enumerate() {
+            let diff: Vec<f64> = (0..d).map(|p| t[i * d + p] - t[j * d + p]).collect();
+            let len = diff.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let g = fm.bearing(k);
+            let angle = if len <= 1e-12 {
+                std::f64::consts::PI
+            } else {
+                let cos: f64 = diff.iter().zip(g).map(|(a, b)| a * b).sum::<f64>() / len;
+                cos.clamp(-1.0, 1.0).acos()
+            };
+            if angle > worst.0 {
+                worst = (angle, k);
+            }
+        }
+        out.push(item(
+            "Target bearings",
+            "the target from the given leader positions meets each bearing (max angle error, rad)",
+            worst.0,
+            "<=",
+            1e-6,
+            format!("worst edge {} {:?}", worst.1, fm.edges()[worst.1]),
+        ));
+        let mut order = Vec::new();
+        let dmin = min_pairwise_distance(&t, d, &mut order);
+        let scale = t.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1.0);
+        let (mut pair, mut best) = ((0, 0), f64::INFINITY);
+        for i in 0..fm.n() {
+            for j in i + 1..fm.n() {
+                let dist = (0..d)
+                    .map(|p| (t[i * d + p] - t[j * d + p]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                if dist < best {
+                    best = dist;
+                    pair = (i, j);
+                }
+            }
+            if fm.n() > 2000 {
+                break;
+            }
+        }
+        out.push(item(
+            "Target separation",
+            "the target keeps every pair of agents apart (least target distance)",
+            dmin,
+            ">",
+            1e-9 * scale,
+            format!("closest pair: agents {} and {}", pair.0, pair.1),
+        ));
+    }
+    let (detectable, mode) = is_detectable(sc.leader.s(), sc.leader.f());
+    out.push(item(
+        "Assumption 2",
+        "(S, F) detectable (PBH test)",
+        if detectable { 1.0 } else { 0.0 },
+        "==",
+        1.0,
+        match mode {
+            Some((re, im)) => format!("unstable unobservable mode {re:.4}{im:+.4}i"),
+            None => String::new(),
+        },
+    ));
+    if detectable {
+        let ric = sc.leader.riccati();
+        let (res, detail) = match &ric {
+            Ok(r) => (
+                r.residual,
+                format!("closed-loop abscissa {:.4}", r.closed_loop_abscissa),
+            ),
+            Err(e) => (f64::INFINITY, e.to_string()),
+        };
+        out.push(item(
+            "Riccati",
+            "P S^T + S P - P F^T F P + I = 0 solved (relative residual)",
+            res,
+            "<=",
+            1e-8,
+            detail,
+        ));
+    }
+    let abscissa = spectral_abscissa(sc.leader.s());
+    out.push(item(
+        "Assumption 3",
+        "no eigenvalue of S with positive real part (max Re eig S)",
+        abscissa,
+        "<=",
+        1e-9 * sc.leader.s().amax().max(1.0),
+        String::new(),
+    ));
+    let (defect, z) = imaginary_axis_defect(sc.leader.s());
+    out.push(item(
+        "Assumption 3",
+        "eta bounded: eigenvalues of S on the imaginary axis semisimple (Jordan defect)",
+        defect as f64,
+        "==",
+        0.0,
+        match z {
+            Some(z) => format!("eigenvalue {:.4}{:+.4}i has a Jordan chain", z.re, z.im),
+            None => String::new(),
+        },
+    ));
+    let (lambda_l, _) = laplacian_ff_extremes(fm)?;
+    let mu = sc.controller.observer_gain();
+    out.push(item(
+        "Observer gain",
+        "2 lambda_min(L_ff) observer_gain > 1",
+        2.0 * lambda_l * mu,
+        ">",
+        1.0,
+        format!(
+            "lambda_min(L_ff) = {lambda_l:.6}; least admissible observer_gain {:.6}",
+            if lambda_l > 0.0 {
+                0.5 / lambda_l
+            } else {
+                f64::INFINITY
+            }
+        ),
+    ));
+    let q_scale = sc
+        .initial
+        .follower_positions
+        .iter()
+        .chain(&sc.initial.leader_positions)
+        .fold(std::f64::consts::PI, |m, x| m.max(x.abs()));
+    for (k, (model, members)) in model_groups(sc).into_iter().enumerate() {
+        let rep = check_properties(&model, samples, q_scale, 10.0, 0xC0FFEE + k as u64);
+        let who = format!("{} of followers {:?}", model.kind(), members);
+        out.push(item(
+            "Property 2.1",
+            "M(q) symmetric positive definite (least eigenvalue found)",
+            if rep.max_inertia_asymmetry == 0.0 {
+                rep.min_inertia_eigenvalue
+            } else {
+                -rep.max_inertia_asymmetry
+            },
+            ">",
+            0.0,
+            format!("{who}; {} random states", rep.samples),
+        ));
+        out.push(item(
+            "Property 2.2",
+            "Y theta = M zeta_dot + C zeta + D qdot (largest relative residual)",
+            rep.max_regressor_residual,
+            "<=",
+            1e-9,
+            who.clone(),
+        ));
+        out.push(item(
+            "Property 2.3",
+            "dM/dt - 2C skew-symmetric (largest relative |N + N^T|)",
+            rep.max_skew_violation,
+            "<=",
+            1e-9,
+            who.clone(),
+        ));
+    }
+    out.push(item(
+        "Assumption 4",
+        "C_i and Y_i bounded when qdot, zeta, zeta_dot are",
+        f64::NAN,
+        "==",
+        f64::NAN,
+        "holds by construction for the built-in models: polynomial in (qdot, zeta, zeta_dot) \
+         with coefficients bounded in q"
+            .into(),
+    ));
+    if let Some(last) = out.last_mut() {
+        last.passed = true;
+    }
+    Ok(out)
+}

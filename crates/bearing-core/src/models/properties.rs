@@ -1,0 +1,122 @@
+//! Numerical checks of Properties 2.1 to 2.3 of a model at random states.
+
+use super::{ElModel, Model};
+use crate::testing::Rng;
+use nalgebra::DMatrix;
+
+/// The largest violations of the Euler-Lagrange properties found at random states.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PropertyReport {
+    /// States drawn.
+    pub samples: usize,
+    /// Property 2.1: least eigenvalue of `M(q)` found (must be `> 0`).
+    pub min_inertia_eigenvalue: f64,
+    /// Property 2.1: largest `|M - M^T|` entry found (must be 0).
+    pub max_inertia_asymmetry: f64,
+    /// Property 2.2: largest `|Y theta - (M zeta_dot + C zeta + D qdot)|`, relative to
+    /// `1 + |M zeta_dot + C zeta + D qdot|`.
+    pub max_regressor_residual: f64,
+    /// Property 2.3: largest entry of `|N + N^T|`, `N = dM/dt - 2C`, relative to
+    /// `1 + |N|`.
+    pub max_skew_violation: f64,
+}
+
+/// Draws `samples` states with `q` in `[-q_scale, q_scale]^d` and `qdot`, `zeta`,
+/// `zeta_dot` in `[-v_scale, v_scale]^d`, and records the worst violation of each property.
+pub fn check_properties(
+    model: &Model,
+    samples: usize,
+    q_scale: f64,
+    v_scale: f64,
+    seed: u64,
+) -> PropertyReport {
+    let d = model.dim();
+    let r = model.n_params();
+    let mut rng = Rng::new(seed);
+    let (mut m, mut c, mut dm, mut rate) = (
+        vec![0.0; d * d],
+        vec![0.0; d * d],
+        vec![0.0; d * d],
+        vec![0.0; d * d],
+    );
+    let mut y = vec![0.0; d * r];
+    let mut rep = PropertyReport {
+        samples,
+        min_inertia_eigenvalue: f64::INFINITY,
+        max_inertia_asymmetry: 0.0,
+        max_regressor_residual: 0.0,
+        max_skew_violation: 0.0,
+    };
+    for _ in 0..samples {
+        let q = rng.vec(d, q_scale);
+        let qd = rng.vec(d, v_scale);
+        let z = rng.vec(d, v_scale);
+        let zd = rng.vec(d, v_scale);
+        model.inertia(&q, &mut m);
+        model.coriolis(&q, &qd, &mut c);
+        model.damping(&q, &mut dm);
+        model.inertia_rate(&q, &qd, &mut rate);
+        model.regressor(&q, &qd, &z, &zd, &mut y);
+        let mm = DMatrix::from_row_slice(d, d, &m);
+        let asym = (&mm - mm.transpose()).amax();
+        rep.max_inertia_asymmetry = rep.max_inertia_asymmetry.max(asym);
+        let sym = (&mm + mm.transpose()) * 0.5;
+        rep.min_inertia_eigenvalue = rep
+            .min_inertia_eigenvalue
+            .min(sym.symmetric_eigenvalues().min());
+        let theta = model.theta();
+        let mut lhs_norm: f64 = 0.0;
+        let mut res: f64 = 0.0;
+        for a in 0..d {
+            let mut lhs = 0.0;
+            for b in 0..d {
+                lhs += m[a * d + b] * zd[b] + c[a * d + b] * z[b] + dm[a * d + b] * qd[b];
+            }
+            let rhs: f64 = (0..r).map(|k| y[a * r + k] * theta[k]).sum();
+            lhs_norm = lhs_norm.max(lhs.abs());
+            res = res.max((lhs - rhs).abs());
+        }
+        rep.max_regressor_residual = rep.max_regressor_residual.max(res / (1.0 + lhs_norm));
+        let mut n_norm: f64 = 0.0;
+        let mut skew: f64 = 0.0;
+        for a in 0..d {
+            for b in 0..d {
+                let nab = rate[a * d + b] - 2.0 * c[a * d + b];
+                let nba = rate[b * d + a] - 2.0 * c[b * d + a];
+                n_norm = n_norm.max(nab.abs());
+                skew = skew.max((nab + nba).abs());
+            }
+        }
+        rep.max_skew_violation = rep.max_skew_violation.max(skew / (1.0 + n_norm));
+    }
+    rep
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::{ConsistentPlanar, PointMass, SeedPlanar};
+
+    #[test]
+    fn the_printed_model_fails_only_property_2_3() {
+        let rep = check_properties(
+            &Model::SeedPlanar(SeedPlanar::default()),
+            500,
+            10.0,
+            10.0,
+            1,
+        );
+        assert!(rep.min_inertia_eigenvalue >= 0.1 - 1e-12);
+        assert!(rep.max_regressor_residual < 1e-14);
+        // |N + N^T|_11 = 2 * 0.16 |sin q2 qd2|, relative to 1 + |N|: clearly non-zero
+        assert!(rep.max_skew_violation > 0.1, "{rep:?}");
+        for m in [
+            Model::ConsistentPlanar(ConsistentPlanar::default()),
+            Model::PointMass(PointMass::new(3, 2.0, 0.1).unwrap()),
+        ] {
+            let rep = check_properties(&m, 500, 10.0, 10.0, 2);
+            assert!(rep.max_skew_violation < 1e-15 && rep.max_regressor_residual < 1e-14);
+            assert_eq!(rep.max_inertia_asymmetry, 0.0);
+        }
+    }
+}

@@ -1,0 +1,190 @@
+"""Readable reports: the assumption check and the Proposition 1 certificate."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+def _fmt(x: Any) -> str:
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, float):
+        if math.isnan(x):
+            return "-"
+        if x == 0 or 1e-3 <= abs(x) < 1e5:
+            return f"{x:.6g}"
+        return f"{x:.3e}"
+    return str(x)
+
+
+@dataclass
+class CheckItem:
+    """One condition: its number, the threshold it is compared with and the verdict."""
+
+    name: str
+    condition: str
+    value: float
+    relation: str
+    threshold: float
+    passed: bool
+    detail: str = ""
+
+
+@dataclass
+class CheckReport:
+    """Every assumption of the paper checked on one scenario. ``str(report)`` is a table;
+    :meth:`to_dict` gives the same as plain data."""
+
+    items: list[CheckItem] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        """Whether every condition holds."""
+        return all(i.passed for i in self.items)
+
+    @property
+    def failures(self) -> list[CheckItem]:
+        """The conditions that fail."""
+        return [i for i in self.items if not i.passed]
+
+    def __getitem__(self, name: str) -> list[CheckItem]:
+        return [i for i in self.items if i.name == name]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The report as plain data."""
+        return {"passed": self.passed, "items": [vars(i).copy() for i in self.items]}
+
+    def __str__(self) -> str:
+        rows = [("", "check", "value", "", "threshold", "detail")]
+        for i in self.items:
+            rows.append(
+                (
+                    "ok" if i.passed else "FAIL",
+                    f"{i.name}: {i.condition}",
+                    _fmt(i.value),
+                    i.relation if not math.isnan(i.threshold) else "",
+                    _fmt(i.threshold),
+                    i.detail,
+                )
+            )
+        widths = [max(len(r[k]) for r in rows) for k in range(5)]
+        lines = ["  ".join(r[k].ljust(widths[k]) for k in range(5)) + "  " + r[5] for r in rows]
+        verdict = (
+            "every assumption holds" if self.passed else (f"{len(self.failures)} condition(s) fail")
+        )
+        return "\n".join([*lines, "", verdict])
+
+
+class Certificate:
+    """Proposition 1 for one scenario: every term, the paper's condition and a sharper one.
+
+    The paper's condition reads ``target_min_distance >= sqrt(n) (|q~_f(0)| + D_bar /
+    lambda_min(B_ff)) + gamma``; the sharper ``target_min_distance >= sqrt(2)
+    max(|q~_f(0)|, D_bar / lambda_min(B_ff)) + gamma`` (proof in docs/certificate.md).
+    Either guarantees ``min_distance >= gamma`` only when every premise holds (``valid``).
+    """
+
+    _TERMS = (
+        "safety_distance",
+        "n",
+        "lambda_min_bff",
+        "lambda_min_lff",
+        "lambda_min_pf",
+        "V1_0",
+        "V2_0",
+        "min_inertia_lower_bound",
+        "F_norm",
+        "D_s",
+        "D_v",
+        "D_bar",
+        "q_tilde0",
+        "target_min_distance",
+        "paper_rhs",
+        "sharp_rhs",
+        "envelope",
+    )
+
+    def __init__(self, data: dict[str, Any]):
+        self._data = data
+        for k, v in data.items():
+            setattr(self, k, v)
+        self.inertia_lower_bounds = list(data["inertia_lower_bounds"])
+        self.premises = [tuple(p) for p in data["premises"]]
+
+    @property
+    def paper_margin(self) -> float:
+        """``target_min_distance - paper_rhs``."""
+        return self.target_min_distance - self.paper_rhs
+
+    @property
+    def sharp_margin(self) -> float:
+        """``target_min_distance - sharp_rhs``."""
+        return self.target_min_distance - self.sharp_rhs
+
+    @property
+    def holds(self) -> bool:
+        """Whether the paper's condition holds (and its premises)."""
+        return bool(self.paper_holds)
+
+    def envelope_at(self, t: Any) -> np.ndarray:
+        """The bound on ``|q~_f(t)|`` before the paper relaxes it:
+        ``exp(-lambda t) |q~_f(0)| + (1 - exp(-lambda t)) D_bar / lambda``."""
+        lam = self.lambda_min_bff
+        e = np.exp(-lam * np.asarray(t, dtype=float))
+        return e * self.q_tilde0 + (1 - e) * self.D_bar / lam
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every term as plain data."""
+        out = dict(self._data)
+        out["paper_margin"] = self.paper_margin
+        out["sharp_margin"] = self.sharp_margin
+        return out
+
+    def __str__(self) -> str:
+        names = {
+            "safety_distance": "safety distance gamma",
+            "n": "agents n",
+            "lambda_min_bff": "lambda_min(B_ff)",
+            "lambda_min_lff": "lambda_min(L_ff)",
+            "lambda_min_pf": "lambda_min(P_f)",
+            "V1_0": "V1(0)",
+            "V2_0": "V2(0)",
+            "min_inertia_lower_bound": "min_i inf_q lambda_min(M_i)",
+            "F_norm": "|F|",
+            "D_s": "D_s = sqrt(V1(0) / min m_i)",
+            "D_v": "D_v = |F| sqrt(V2(0) / lambda_min(P_f))",
+            "D_bar": "D_bar = D_s + D_v",
+            "q_tilde0": "|q~_f(0)|",
+            "target_min_distance": "least target distance",
+            "envelope": "envelope |q~_f(0)| + D_bar / lambda_min(B_ff)",
+            "paper_rhs": "paper: sqrt(n)(|q~_f(0)| + D_bar/lambda) + gamma",
+            "sharp_rhs": "sharper: sqrt(2) max(|q~_f(0)|, D_bar/lambda) + gamma",
+        }
+        w = max(len(v) for v in names.values())
+        lines = ["Proposition 1 (collision certificate)"]
+        for k in self._TERMS:
+            lines.append(f"  {names[k].ljust(w)}  {_fmt(getattr(self, k))}")
+        lines.append("  premises:")
+        for name, ok, detail in self.premises:
+            lines.append(f"    [{'ok' if ok else 'FAIL'}] {name}: {detail}")
+        lines.append(
+            f"  paper condition:   {'holds' if self.paper_holds else 'does not hold'} "
+            f"(margin {_fmt(self.paper_margin)})"
+        )
+        lines.append(
+            f"  sharper condition: {'holds' if self.sharp_holds else 'does not hold'} "
+            f"(margin {_fmt(self.sharp_margin)})"
+        )
+        if not self.valid:
+            lines.append("  the premises fail, so neither condition is a guarantee here")
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return (
+            f"Certificate(gamma={self.safety_distance}, paper_holds={self.paper_holds}, "
+            f"sharp_holds={self.sharp_holds}, valid={self.valid})"
+        )
