@@ -11,6 +11,8 @@ __all__ = [
     "Model",
     "__version__",
     "canonical_problem",
+    "certificate",
+    "check",
     "seed_example_data",
     "simulate",
 ]
@@ -100,3 +102,37 @@ def simulate(
 ) -> dict[str, Any]: ...
 def seed_example_data() -> dict[str, Any]: ...
 def canonical_problem(name: str) -> dict[str, Any]: ...
+def check(
+    formation: Formation,
+    leader: LeaderSystem,
+    models: list[Model],
+    observer_gain: float,
+    k_s: list[_F64],
+    k_theta: list[_F64],
+    leader_positions: _F64,
+    follower_positions: _F64,
+    follower_velocities: _F64 | None,
+    s: _F64 | None,
+    eta_hat: _F64 | None,
+    eta_tilde: _F64 | None,
+    theta_hat: list[_F64] | None,
+    theta_tilde: list[_F64] | None,
+    samples: int = 1000,
+) -> list[dict[str, Any]]: ...
+def certificate(
+    formation: Formation,
+    leader: LeaderSystem,
+    models: list[Model],
+    observer_gain: float,
+    k_s: list[_F64],
+    k_theta: list[_F64],
+    leader_positions: _F64,
+    follower_positions: _F64,
+    follower_velocities: _F64 | None,
+    s: _F64 | None,
+    eta_hat: _F64 | None,
+    eta_tilde: _F64 | None,
+    theta_hat: list[_F64] | None,
+    theta_tilde: list[_F64] | None,
+    safety_distance: float,
+) -> dict[str, Any]: ...
