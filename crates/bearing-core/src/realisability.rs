@@ -10,8 +10,9 @@
 //!   block rows `N_i` and `N_j` are equal.
 //! - **Orientation.** Every bearing is met with the right direction iff the open cone
 //!   `{c : a_e . c > 0 for all e}` is non-empty, decided by the linear program
-//!   `max t s.t. a_e . c >= t, |c_k| <= 1, t <= 1` (Gordan's alternative: the optimum is 0
-//!   iff some non-negative, non-zero combination of the `a_e` vanishes).
+//!   `max t s.t. a_e . c >= t |a_e|, sum_e a_e . c / |a_e| <= m` (positive optimum iff
+//!   non-empty; by Gordan's alternative it is 0 iff some non-negative, non-zero combination
+//!   of the `a_e` vanishes, and the edges of such a combination conflict).
 //!
 //! Why the two answer the question: if the cone is non-empty it is open in `R^k`. For a pair
 //! not forced together, `N_i - N_j != 0`, so `{c : N_i c = N_j c}` is a proper subspace of
@@ -83,11 +84,13 @@ pub struct Realisability {
     /// other edge is met. Such a set is not unique in general; it is found by an L1 elastic
     /// program (which favours few violated edges) and pruned edge by edge.
     pub unmet_edges: Vec<usize>,
-    /// The orientation margin, in `[0, 1]`: `max_c min_e a_e . c / |a_e|` over the box
-    /// `|c_k| <= 1` in the orthonormal null-space basis, capped at 1, over the edges outside
-    /// coincident groups. Positive iff those edges can all be met with the right direction.
-    /// Its magnitude depends on the basis, which is arbitrary within the null space; compare
-    /// it with 0, not across formations.
+    /// The orientation margin, in `[0, 1]`, over the edges outside coincident groups: the
+    /// largest ratio, over configurations meeting the bearings up to sign, of the least
+    /// normalised signed edge length `t_e / |a_e|` to the mean one (`|a_e|` the norm of edge
+    /// `e`'s length as a functional on the null space, so that every edge weighs alike).
+    /// Positive iff those edges can all be met with the right direction, else exactly 0; 1
+    /// when all of them can have equal normalised lengths (every rigid formation without a
+    /// conflict). Intrinsic: it does not depend on the null-space basis.
     pub margin: f64,
     /// When realisable: a witness configuration, `n x dim` row-major, with its centroid at
     /// the origin and its least pairwise distance 1.
@@ -132,26 +135,37 @@ pub fn realisability(f: &Formation) -> Result<Realisability> {
         }
         functionals.push(a);
     }
-    let (live, rows) = live_edges(f, &groups, &functionals);
+    let (rows, members) = live_functionals(f, &groups, &functionals);
+    let weights: Vec<f64> = members.iter().map(|m| m.len() as f64).collect();
     let (mut margin, mut best) = if rows.is_empty() {
         (0.0, vec![0.0; k])
     } else {
-        max_min_margin(&rows, k)?
+        max_min_margin(&rows, &weights, k)?
     };
     let mut reversed = Vec::new();
     if margin <= MARGIN_TOLERANCE && !rows.is_empty() {
-        let (removed, c) = removal_set(&rows, k)?;
+        let (removed, c) = removal_set(&rows, &weights, k)?;
         if removed.is_empty() {
-            // The elastic program met every edge after all: take its configuration.
-            margin = min_margin(&rows, &c).min(1.0);
+            // The elastic program met every edge after all: take its configuration (its
+            // least value relative to its weighted mean, as the margin is defined).
+            let mean = rows
+                .iter()
+                .zip(&weights)
+                .map(|(r, w)| w * dot(r, &c))
+                .sum::<f64>()
+                / weights.iter().sum::<f64>();
+            margin = (min_margin(&rows, &c) / mean).min(1.0);
             best = c;
         }
-        reversed = removed.iter().map(|&r| live[r]).collect();
+        reversed = removed
+            .iter()
+            .flat_map(|&r| members[r].iter().copied())
+            .collect();
     }
     let oriented = margin > MARGIN_TOLERANCE;
     let mut witness = None;
     if oriented && groups.groups().is_empty() {
-        match separated_witness(f, &null, &rows, &best, margin)? {
+        match separated_witness(f, &null, &rows, &best)? {
             Ok(w) => witness = Some(w),
             Err(pairs) => {
                 // Numerically inseparable although the null-space test let them through:
@@ -178,7 +192,8 @@ pub fn realisability(f: &Formation) -> Result<Realisability> {
         null_space_dim: k,
         coincident_groups,
         unmet_edges,
-        margin: margin.clamp(0.0, 1.0),
+        // Below the tolerance the optimum is 0 up to rounding; report it as 0.
+        margin: if oriented { margin.min(1.0) } else { 0.0 },
         witness,
     })
 }
@@ -252,55 +267,112 @@ fn coincident_pairs(null: &DMatrix<f64>, n: usize, d: usize) -> Vec<(usize, usiz
     pairs
 }
 
-/// The edges whose endpoints are not forced together, with their unit-normalised
-/// functionals (normalising makes the margin and the elastic program weigh every edge alike,
-/// whatever its length in the null-space basis).
-fn live_edges(
+/// The distinct unit-normalised functionals of the edges whose endpoints are not forced
+/// together, each with the edges that share it.
+///
+/// Normalising makes the margin and the elastic program weigh every edge alike, whatever
+/// its length in the null-space basis. Merging equal functionals (equal up to rounding at
+/// 1e-9) matters: in a rigid formation every edge has the same one, in a lattice whole rows
+/// of edges do, and the duplicates would only make the programs degenerate. Edges sharing a
+/// functional have proportional lengths in every configuration, so they are met or unmet
+/// together.
+fn live_functionals(
     f: &Formation,
     groups: &UnionFind,
     functionals: &[Vec<f64>],
-) -> (Vec<usize>, Vec<Vec<f64>>) {
-    let mut live = Vec::new();
-    let mut rows = Vec::new();
+) -> (Vec<Vec<f64>>, Vec<Vec<usize>>) {
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let mut members: Vec<Vec<usize>> = Vec::new();
+    let mut index = std::collections::HashMap::new();
     for (e, &(i, j)) in f.edges().iter().enumerate() {
-        if groups.find(i) != groups.find(j) {
-            let a = &functionals[e];
-            let s = 1.0 / norm(a);
-            live.push(e);
-            rows.push(a.iter().map(|x| x * s).collect());
+        if groups.find(i) == groups.find(j) {
+            continue;
         }
+        let a = &functionals[e];
+        let s = 1.0 / norm(a);
+        let row: Vec<f64> = a.iter().map(|x| x * s).collect();
+        let key: Vec<i64> = row.iter().map(|x| (x * 1e9).round() as i64).collect();
+        let slot = *index.entry(key).or_insert_with(|| {
+            rows.push(row);
+            members.push(Vec::new());
+            rows.len() - 1
+        });
+        members[slot].push(e);
     }
-    (live, rows)
+    (rows, members)
 }
 
-/// Solves `max t s.t. rows_e . c >= t, |c_k| <= 1, t <= 1` through its dual, which has
-/// `k + 1` rows whatever the number of edges:
-/// `min sum p + sum r + s  s.t.  sum_e y_e + s = 1,  -sum_e y_e rows_e + p - r = 0,
-/// y, p, r, s >= 0`; the primal `(t, c)` are the dual's row multipliers. Returns the margin
-/// recomputed from `c` (capped at 1) and `c`.
-fn max_min_margin(rows: &[Vec<f64>], k: usize) -> Result<(f64, Vec<f64>)> {
+/// Largest tableau (rows times columns) the programs below may build: three dense copies of
+/// it are held, about 300 MB at this size.
+const LP_ENTRY_LIMIT: usize = 12_000_000;
+
+fn check_lp_size(rows: usize, columns: usize) -> Result<()> {
+    if rows * columns > LP_ENTRY_LIMIT {
+        return Err(CoreError::invalid(
+            "formation",
+            format!(
+                "{rows} distinct edge functionals make a {rows} x {columns} linear program, \
+                 beyond the {LP_ENTRY_LIMIT} entries of the dense realisability check"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A generic starting point `c0` with `|rows_e . c0| <= 1/2` for every row.
+///
+/// The programs below start from it rather than from `c = 0`: at 0 every row's constraint
+/// is tight at once (the problem is homogeneous), the most degenerate start there is, while
+/// a generic `c0` gives distinct positive slacks.
+fn generic_start(rows: &[Vec<f64>], k: usize) -> Vec<f64> {
+    let mut rng = Rng::new(SEED ^ 0x57A7);
+    let w = unit_random(&mut rng, k);
+    let reach = rows.iter().map(|r| dot(r, &w).abs()).fold(0.0, f64::max);
+    let scale = if reach > 0.0 { 0.5 / reach } else { 0.0 };
+    w.iter().map(|x| x * scale).collect()
+}
+
+/// Solves `max t s.t. rows_e . c >= t, sum_e weight_e rows_e . c <= sum_e weight_e` over
+/// free `c` and returns the margin recomputed from the optimal `c` (at most 1, since the
+/// least functional is at most their weighted mean) and `c`.
+///
+/// The normalisation is a single row and invariant under rotations of the null-space basis,
+/// so the margin is intrinsic: the best ratio of the least normalised edge length to the
+/// mean one. It is 0 iff the open cone is empty (`c = 0` is always feasible with `t = 0`).
+/// Posed for the simplex with `c = c0 + c'` (`c'` free), `t = w - 1` (`w >= 0`, harmless as
+/// the optimum has `t >= 0`) and slacks: `-rows_e . c' + w + s_e = rows_e . c0 + 1 >= 1/2`,
+/// `sum_e weight_e rows_e . c' + s_0 = W - sum_e weight_e rows_e . c0 >= W / 2`.
+/// The slacks make a feasible start, no phase 1. (The dual would have only `k + 1` rows, but
+/// its right-hand side `(1, 0, ..., 0)` makes it massively degenerate: flexible lattices
+/// stalled it.)
+fn max_min_margin(rows: &[Vec<f64>], weights: &[f64], k: usize) -> Result<(f64, Vec<f64>)> {
     let m = rows.len();
-    let columns = m + 2 * k + 1;
-    let mut a = DMatrix::zeros(k + 1, columns);
+    let columns = k + 1 + m + 1;
+    check_lp_size(m + 1, columns)?;
+    let c0 = generic_start(rows, k);
+    let total: f64 = weights.iter().sum();
+    let mut a = DMatrix::zeros(m + 1, columns);
+    let mut b = vec![0.0; m + 1];
+    b[m] = total;
     for (e, row) in rows.iter().enumerate() {
-        a[(0, e)] = 1.0;
         for c in 0..k {
-            a[(1 + c, e)] = -row[c];
+            a[(e, c)] = -row[c];
+            a[(m, c)] += weights[e] * row[c];
         }
+        a[(e, k)] = 1.0;
+        a[(e, k + 1 + e)] = 1.0;
+        b[e] = dot(row, &c0) + 1.0;
+        b[m] -= weights[e] * dot(row, &c0);
     }
-    for c in 0..k {
-        a[(1 + c, m + c)] = 1.0;
-        a[(1 + c, m + k + c)] = -1.0;
-    }
-    a[(0, columns - 1)] = 1.0;
-    let mut cost = vec![1.0; columns];
-    cost[..m].iter_mut().for_each(|x| *x = 0.0);
-    let mut b = vec![0.0; k + 1];
-    b[0] = 1.0;
+    a[(m, columns - 1)] = 1.0;
+    let mut cost = vec![0.0; columns];
+    cost[k] = -1.0;
+    let mut lower = vec![0.0; columns];
+    lower[..k].iter_mut().for_each(|x| *x = f64::NEG_INFINITY);
     let upper = vec![f64::INFINITY; columns];
-    match minimise(&cost, &a, &b, &upper, &LpOptions::default())? {
+    match minimise(&cost, &a, &b, &lower, &upper, &LpOptions::default())? {
         LpOutcome::Optimal(s) => {
-            let c: Vec<f64> = s.duals[1..].iter().map(|x| x.clamp(-1.0, 1.0)).collect();
+            let c: Vec<f64> = c0.iter().zip(&s.x[..k]).map(|(a, b)| a + b).collect();
             Ok((min_margin(rows, &c).min(1.0), c))
         }
         other => Err(CoreError::numerical(
@@ -315,30 +387,34 @@ fn min_margin(rows: &[Vec<f64>], c: &[f64]) -> f64 {
     rows.iter().map(|r| dot(r, c)).fold(f64::INFINITY, f64::min)
 }
 
-/// The L1 elastic program `min sum_e v_e s.t. rows_e . c + v_e >= 1, v >= 0, |c_k| <= 1`,
-/// solved through its dual (`k` rows, the `y_e` bounded by 1 without extra rows):
-/// `min -sum_e y_e + sum p + sum r  s.t.  -sum_e y_e rows_e + p - r = 0,  0 <= y_e <= 1,
-/// p, r >= 0`; `c` is the dual's row multipliers. Minimising the total violation tends to
-/// leave few edges violated (the L1 proxy for the fewest), and those are the candidates.
-fn elastic(rows: &[Vec<f64>], k: usize) -> Result<Vec<f64>> {
+/// The weighted L1 elastic program `min sum_e weight_e v_e s.t. rows_e . c + v_e >= 1,
+/// v >= 0` over free `c`, from `c = c0 + c'`: `rows_e . c' + v_e - s_e = 1 - rows_e . c0`.
+/// Either `v_e` or `s_e` (after the row's sign flip) starts basic, so no phase 1; the
+/// objective is bounded below by 0. Minimising the total violation tends to leave few edges
+/// violated (the L1 proxy for the fewest; the weights count the edges sharing a functional),
+/// and those are the candidates.
+fn elastic(rows: &[Vec<f64>], weights: &[f64], k: usize) -> Result<Vec<f64>> {
     let m = rows.len();
-    let columns = m + 2 * k;
-    let mut a = DMatrix::zeros(k, columns);
+    let columns = k + 2 * m;
+    check_lp_size(m, columns)?;
+    let c0 = generic_start(rows, k);
+    let mut a = DMatrix::zeros(m, columns);
+    let mut b = vec![0.0; m];
     for (e, row) in rows.iter().enumerate() {
         for c in 0..k {
-            a[(c, e)] = -row[c];
+            a[(e, c)] = row[c];
         }
+        a[(e, k + e)] = 1.0;
+        a[(e, k + m + e)] = -1.0;
+        b[e] = 1.0 - dot(row, &c0);
     }
-    for c in 0..k {
-        a[(c, m + c)] = 1.0;
-        a[(c, m + k + c)] = -1.0;
-    }
-    let mut cost = vec![1.0; columns];
-    cost[..m].iter_mut().for_each(|x| *x = -1.0);
-    let mut upper = vec![f64::INFINITY; columns];
-    upper[..m].iter_mut().for_each(|x| *x = 1.0);
-    match minimise(&cost, &a, &vec![0.0; k], &upper, &LpOptions::default())? {
-        LpOutcome::Optimal(s) => Ok(s.duals.iter().map(|x| x.clamp(-1.0, 1.0)).collect()),
+    let mut cost = vec![0.0; columns];
+    cost[k..k + m].copy_from_slice(weights);
+    let mut lower = vec![0.0; columns];
+    lower[..k].iter_mut().for_each(|x| *x = f64::NEG_INFINITY);
+    let upper = vec![f64::INFINITY; columns];
+    match minimise(&cost, &a, &b, &lower, &upper, &LpOptions::default())? {
+        LpOutcome::Optimal(s) => Ok(c0.iter().zip(&s.x[..k]).map(|(a, b)| a + b).collect()),
         other => Err(CoreError::numerical(
             "realisability",
             format!(
@@ -355,8 +431,8 @@ fn elastic(rows: &[Vec<f64>], k: usize) -> Result<Vec<f64>> {
 /// least violated first) if the margin program still finds the enlarged set satisfiable.
 /// A row kept out failed with a smaller set than the final one, so it fails with the final
 /// set too: the result is minimal, and in any `c` meeting the others these rows are `<= 0`.
-fn removal_set(rows: &[Vec<f64>], k: usize) -> Result<(Vec<usize>, Vec<f64>)> {
-    let mut best = elastic(rows, k)?;
+fn removal_set(rows: &[Vec<f64>], weights: &[f64], k: usize) -> Result<(Vec<usize>, Vec<f64>)> {
+    let mut best = elastic(rows, weights, k)?;
     let values: Vec<f64> = rows.iter().map(|r| dot(r, &best)).collect();
     let mut candidates: Vec<usize> = (0..rows.len())
         .filter(|&e| values[e] <= MARGIN_TOLERANCE)
@@ -366,11 +442,10 @@ fn removal_set(rows: &[Vec<f64>], k: usize) -> Result<(Vec<usize>, Vec<f64>)> {
     candidates.iter().for_each(|&e| removed[e] = true);
     for &e in &candidates {
         removed[e] = false;
-        let kept: Vec<Vec<f64>> = (0..rows.len())
-            .filter(|&r| !removed[r])
-            .map(|r| rows[r].clone())
-            .collect();
-        let (t, c) = max_min_margin(&kept, k)?;
+        let kept: Vec<usize> = (0..rows.len()).filter(|&r| !removed[r]).collect();
+        let kept_rows: Vec<Vec<f64>> = kept.iter().map(|&r| rows[r].clone()).collect();
+        let kept_weights: Vec<f64> = kept.iter().map(|&r| weights[r]).collect();
+        let (t, c) = max_min_margin(&kept_rows, &kept_weights, k)?;
         if t > MARGIN_TOLERANCE {
             best = c;
         } else {
@@ -384,25 +459,26 @@ fn removal_set(rows: &[Vec<f64>], k: usize) -> Result<(Vec<usize>, Vec<f64>)> {
 /// A witness `q = N (c + eps w)` with every pair distinct, normalised (centroid 0, least
 /// pairwise distance 1), or the pairs no perturbation separated.
 ///
-/// `eps = (margin / 2) / max_e |rows_e . w|` keeps every `rows_e . c >= margin / 2 > 0`, so
-/// the perturbed point stays inside the cone and meets every bearing with the right
-/// direction; a random `w` makes it generic (see the module comment).
+/// With `floor = min_e rows_e . c > 0`, `eps = (floor / 2) / max_e |rows_e . w|` keeps every
+/// `rows_e . (c + eps w) >= floor / 2 > 0`, so the perturbed point stays inside the cone and
+/// meets every bearing with the right direction; a random `w` makes it generic (see the
+/// module comment).
 #[allow(clippy::type_complexity)]
 fn separated_witness(
     f: &Formation,
     null: &DMatrix<f64>,
     rows: &[Vec<f64>],
     c: &[f64],
-    margin: f64,
 ) -> Result<std::result::Result<Vec<f64>, Vec<(usize, usize)>>> {
     let (n, d, k) = (f.n(), f.dim(), null.ncols());
+    let floor = min_margin(rows, c);
     let mut rng = Rng::new(SEED ^ 0xA5A5);
     let mut best: Option<(f64, Vec<f64>)> = None;
     for _ in 0..WITNESS_ATTEMPTS {
         let w = unit_random(&mut rng, k);
         let reach = rows.iter().map(|r| dot(r, &w).abs()).fold(0.0, f64::max);
         let eps = if reach > 0.0 {
-            (0.5 * margin / reach).min(1.0)
+            (0.5 * floor / reach).min(1.0)
         } else {
             1.0
         };
@@ -417,7 +493,7 @@ fn separated_witness(
         let radius = (0..n)
             .map(|i| norm(&q[i * d..(i + 1) * d]))
             .fold(0.0, f64::max);
-        let (closest, _) = closest_pair(&q, n, d);
+        let closest = closest_pair(&q, n, d);
         let ratio = if radius > 0.0 { closest / radius } else { 0.0 };
         if best.as_ref().is_none_or(|(r, _)| ratio > *r) {
             best = Some((ratio, q));
@@ -441,7 +517,7 @@ fn separated_witness(
         }
         return Ok(Err(pairs));
     }
-    let (closest, _) = closest_pair(&q, n, d);
+    let closest = closest_pair(&q, n, d);
     q.iter_mut().for_each(|x| *x /= closest);
     // The witness must meet every bearing; anything else is a numerical failure.
     for (e, &(i, j)) in f.edges().iter().enumerate() {
@@ -464,19 +540,12 @@ fn separated_witness(
     Ok(Ok(q))
 }
 
-/// Least pairwise distance and a pair attaining it (`n^2 / 2` comparisons; `n` is at most
-/// `DENSE_LIMIT / 2` here).
-fn closest_pair(q: &[f64], n: usize, d: usize) -> (f64, (usize, usize)) {
-    let mut best = (f64::INFINITY, (0, 0));
-    for i in 0..n {
-        for j in i + 1..n {
-            let r = distance(q, d, i, j);
-            if r < best.0 {
-                best = (r, (i, j));
-            }
-        }
-    }
-    best
+/// Least pairwise distance (`n^2 / 2` comparisons; `n` is at most `DENSE_LIMIT / 2` here).
+fn closest_pair(q: &[f64], n: usize, d: usize) -> f64 {
+    (0..n)
+        .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+        .map(|(i, j)| distance(q, d, i, j))
+        .fold(f64::INFINITY, f64::min)
 }
 
 fn distance(q: &[f64], d: usize, i: usize, j: usize) -> f64 {
@@ -506,7 +575,8 @@ fn unit_random(rng: &mut Rng, k: usize) -> Vec<f64> {
     w
 }
 
-/// Disjoint sets of agents (path halving, union by smaller root).
+/// Disjoint sets of agents. The smaller root wins a union, so roots are first members; no
+/// path compression, which sets of at most `DENSE_LIMIT / 2` agents do not need.
 struct UnionFind {
     parent: Vec<usize>,
 }
@@ -547,7 +617,6 @@ impl UnionFind {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::laplacian::bearing_laplacian_dense;
     use crate::problems::{lattice_3d, seed_edges_and_bearings};
 
     /// Bearings of `q` on the edges of `f`, as unit vectors.
@@ -579,7 +648,7 @@ mod tests {
         for p in 0..d {
             assert!((0..n).map(|i| w[i * d + p]).sum::<f64>().abs() < 1e-9);
         }
-        let (closest, _) = closest_pair(w, n, d);
+        let closest = closest_pair(w, n, d);
         assert!((closest - 1.0).abs() < 1e-12, "least distance {closest}");
     }
 
@@ -591,7 +660,7 @@ mod tests {
             let mean = (0..n).map(|i| q[i * d + c]).sum::<f64>() / n as f64;
             (0..n).for_each(|i| q[i * d + c] -= mean);
         }
-        let (closest, _) = closest_pair(&q, n, d);
+        let closest = closest_pair(&q, n, d);
         q.iter().map(|x| x / closest).collect()
     }
 
@@ -707,17 +776,19 @@ mod tests {
     }
 
     #[test]
-    fn edge_forced_to_zero_length() {
-        // q_0 - q_1 and q_0 - q_2 both horizontal, q_1 - q_2 vertical: q_1 - q_2 is both, so
-        // zero. Edge 1 = (1, 2) cannot be met; edges 0 and 2 can.
-        let e = [(0, 1), (1, 2), (0, 2)];
-        let g = [1.0, 0.0, 0.0, 1.0, 1.0, 0.0];
-        let f = Formation::new(3, 2, &e, &g, &[0]).unwrap();
+    fn edges_forced_to_zero_length() {
+        // q_0 - q_1, q_0 - q_2 and q_0 - q_3 horizontal; q_1 - q_2 and q_2 - q_3 vertical.
+        // q_1 - q_2 = (q_0 - q_2) - (q_0 - q_1) is then horizontal and vertical, so zero, and
+        // likewise q_2 - q_3: agents 1, 2, 3 coincide, edges 1 = (1, 2) and 4 = (2, 3) cannot
+        // be met; the horizontal ones can.
+        let e = [(0, 1), (1, 2), (0, 2), (0, 3), (2, 3)];
+        let g = [1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 1.0];
+        let f = Formation::new(4, 2, &e, &g, &[0]).unwrap();
         let r = realisability(&f).unwrap();
-        assert!(!r.realisable);
-        assert_eq!(r.coincident_groups, vec![vec![1, 2]]);
-        assert_eq!(r.unmet_edges, vec![1]);
-        // The two remaining edges say the same thing: translations (2) and their length (1).
+        assert!(!r.realisable && r.witness.is_none());
+        assert_eq!(r.coincident_groups, vec![vec![1, 2, 3]]);
+        assert_eq!(r.unmet_edges, vec![1, 4]);
+        // Translations (2) and the one horizontal length.
         assert_eq!(r.null_space_dim, 3);
         assert!(r.margin > MARGIN_TOLERANCE);
     }
@@ -742,16 +813,127 @@ mod tests {
 
     #[test]
     fn flexible_chain_separates_agents_the_bearings_do_not_tie() {
-        // A path 0-1-2-3 with bearings (1,0), (0,1), (-1,0): lengths free, and agents 0 and
-        // 3 coincide only for equal horizontal lengths, which a generic witness avoids.
-        let e = [(0, 1), (1, 2), (2, 3)];
-        let g = [1.0, 0.0, 0.0, 1.0, -1.0, 0.0];
-        let f = Formation::new(4, 2, &e, &g, &[0]).unwrap();
+        // A path 0-1-2 with g*_01 = (1, 0), g*_12 = (-1, 0): q_0 - q_2 = (t_01 - t_12, 0), so
+        // agents 0 and 2 coincide exactly when the two lengths are equal, which is what a
+        // max-min program likes best; a generic witness must still separate them. Null
+        // space: translations (2), t_01 and t_12 (2).
+        let e = [(0, 1), (1, 2)];
+        let g = [1.0, 0.0, -1.0, 0.0];
+        let f = Formation::new(3, 2, &e, &g, &[0]).unwrap();
         let r = realisability(&f).unwrap();
         assert!(r.realisable);
-        assert_eq!(r.null_space_dim, 5);
+        assert_eq!(r.null_space_dim, 4);
+        assert!(r.coincident_groups.is_empty());
         let w = r.witness.unwrap();
         assert_witness(&f, &w);
+    }
+
+    /// Random points and a random connected graph (a random spanning tree plus extra edges
+    /// with probability `density`).
+    fn random_formation(rng: &mut Rng, n: usize, d: usize, density: f64) -> (Vec<f64>, Formation) {
+        let p = rng.vec(n * d, 1.0);
+        let mut edges = Vec::new();
+        for i in 1..n {
+            edges.push(((rng.uniform() * i as f64) as usize, i));
+        }
+        for i in 0..n {
+            for j in i + 1..n {
+                if rng.uniform() < density && !edges.contains(&(i, j)) {
+                    edges.push((i, j));
+                }
+            }
+        }
+        let f = Formation::from_positions(&p, d, &edges, &[0]).unwrap();
+        (p, f)
+    }
+
+    #[test]
+    fn bearings_of_any_distinct_configuration_are_realisable() {
+        // The nominal positions themselves meet every bearing with distinct agents, so every
+        // formation built from positions must come out realisable, rigid or not.
+        let mut rng = Rng::new(11);
+        for trial in 0..40 {
+            let d = 2 + trial % 2;
+            let n = 3 + trial % 9;
+            let density = [0.0, 0.2, 0.5, 1.0][trial % 4];
+            let (_, f) = random_formation(&mut rng, n, d, density);
+            let r = realisability(&f).unwrap();
+            assert!(r.realisable, "trial {trial}: {r:?}");
+            assert!(r.coincident_groups.is_empty() && r.unmet_edges.is_empty());
+            assert!(r.margin > MARGIN_TOLERANCE && r.margin <= 1.0);
+            assert!(r.null_space_dim > d, "trial {trial}");
+            assert_witness(&f, r.witness.as_ref().unwrap());
+        }
+        // Two separate triangles: each rigid on its own, so 2 (d + 1) = 6.
+        let p = [0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 5.0, 5.0, 6.0, 5.0, 5.0, 7.0];
+        let e = [(0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3)];
+        let f = Formation::from_positions(&p, 2, &e, &[0]).unwrap();
+        let r = realisability(&f).unwrap();
+        assert!(r.realisable && r.null_space_dim == 6);
+        assert_witness(&f, r.witness.as_ref().unwrap());
+    }
+
+    #[test]
+    fn one_reversed_bearing_of_a_rigid_formation_is_named() {
+        // Complete graphs on random points are bearing rigid: every configuration meeting the
+        // bearings up to sign is a p + translation, so t_e = a |p_i - p_j| for every edge but
+        // the reversed one, whose sign is opposite. Only it can be left out with the rest
+        // met, so it is the answer.
+        let mut rng = Rng::new(5);
+        for trial in 0..12 {
+            let (d, n) = (2 + trial % 2, 4 + trial % 4);
+            let p = rng.vec(n * d, 1.0);
+            let edges: Vec<(usize, usize)> = (0..n)
+                .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+                .collect();
+            let rigid = Formation::from_positions(&p, d, &edges, &[0]).unwrap();
+            let flipped = (rng.uniform() * edges.len() as f64) as usize;
+            let mut g = rigid.bearings().to_vec();
+            g[flipped * d..(flipped + 1) * d]
+                .iter_mut()
+                .for_each(|x| *x = -*x);
+            let f = Formation::new(n, d, &edges, &g, &[0]).unwrap();
+            let r = realisability(&f).unwrap();
+            assert_eq!(r.null_space_dim, d + 1, "trial {trial}");
+            assert!(!r.realisable && r.coincident_groups.is_empty());
+            assert_eq!(r.unmet_edges, vec![flipped], "trial {trial}");
+            assert_eq!(r.margin, 0.0);
+        }
+    }
+
+    #[test]
+    fn flipping_the_unmet_edges_repairs_random_conflicts() {
+        // Flip random bearings of random (often flexible) formations. In the best
+        // configuration found, every edge outside unmet_edges is met and those in it are
+        // reversed (or, non-generically, of zero length), so flipping exactly them must give
+        // bearings that can all be met with the right direction.
+        let mut rng = Rng::new(23);
+        let mut conflicts = 0;
+        for trial in 0..40 {
+            let d = 2 + trial % 2;
+            let (_, nominal) = random_formation(&mut rng, 5 + trial % 6, d, 0.3);
+            let mut g = nominal.bearings().to_vec();
+            for e in 0..nominal.edges().len() {
+                if rng.uniform() < 0.25 {
+                    g[e * d..(e + 1) * d].iter_mut().for_each(|x| *x = -*x);
+                }
+            }
+            let f = Formation::new(nominal.n(), d, nominal.edges(), &g, &[0]).unwrap();
+            let r = realisability(&f).unwrap();
+            assert!(r.coincident_groups.is_empty(), "trial {trial}");
+            assert_eq!(r.realisable, r.unmet_edges.is_empty(), "trial {trial}");
+            if r.realisable {
+                continue;
+            }
+            conflicts += 1;
+            for &e in &r.unmet_edges {
+                g[e * d..(e + 1) * d].iter_mut().for_each(|x| *x = -*x);
+            }
+            let repaired = Formation::new(nominal.n(), d, nominal.edges(), &g, &[0]).unwrap();
+            let r = realisability(&repaired).unwrap();
+            assert!(r.margin > MARGIN_TOLERANCE, "trial {trial}: {r:?}");
+        }
+        assert!(conflicts > 10, "only {conflicts} conflicting trials");
     }
 
     #[test]
