@@ -15,6 +15,7 @@ __all__ = [
     "check",
     "seed_example_data",
     "simulate",
+    "validate",
 ]
 
 __version__: str
@@ -136,3 +137,19 @@ def certificate(
     theta_tilde: list[_F64] | None,
     safety_distance: float,
 ) -> dict[str, Any]: ...
+def validate(
+    formation: Formation,
+    leader: LeaderSystem,
+    models: list[Model],
+    observer_gain: float,
+    k_s: list[_F64],
+    k_theta: list[_F64],
+    leader_positions: _F64,
+    follower_positions: _F64,
+    follower_velocities: _F64 | None,
+    s: _F64 | None,
+    eta_hat: _F64 | None,
+    eta_tilde: _F64 | None,
+    theta_hat: list[_F64] | None,
+    theta_tilde: list[_F64] | None,
+) -> None: ...

@@ -1,96 +1,272 @@
-"""The ``bearingrs`` command."""
+"""The ``bearingrs`` command: demo, run, check and plot."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import pathlib
 import sys
 import time
+from typing import Any
 
 import numpy as np
+
+DEMO_SETTINGS = {"t_final": 60.0, "dt": 1e-3, "sample_every": 50, "safety_distance": 2.0}
+
+
+def _say(args: argparse.Namespace, text: str) -> None:
+    if not getattr(args, "quiet", False):
+        sys.stdout.write(text + "\n")
+        sys.stdout.flush()
+
+
+def _summary(scenario, result, certificate, wall: float, steps: int) -> dict[str, Any]:
+    f = scenario.formation
+    s = result.summary()
+    out: dict[str, Any] = {
+        "agents": f.n,
+        "leaders": f.leaders,
+        "followers": f.followers,
+        "dim": f.dim,
+        "lambda_min_bff": f.lambda_min_bearing_ff(),
+        "lambda_min_lff": f.lambda_min_laplacian_ff(),
+        "rk4_steps": steps,
+        "wall_time_s": wall,
+        **s,
+        "V1_max_rise": float(np.max(np.diff(result.V1))) if len(result.V1) > 1 else 0.0,
+    }
+    if certificate is not None:
+        out["certificate"] = {
+            k: v for k, v in certificate.to_dict().items() if isinstance(v, (int, float, bool, str))
+        }
+    return out
+
+
+def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label: str) -> int:
+    """Checks, certifies, simulates and writes every output of one scenario into ``out``."""
+    from . import plotting
+
+    out.mkdir(parents=True, exist_ok=True)
+    report = scenario.check()
+    (out / "check.txt").write_text(str(report) + "\n")
+    gamma = settings.get("safety_distance")
+    cert = scenario.certificate(gamma if gamma is not None else 0.0)
+    (out / "certificate.txt").write_text(str(cert) + "\n")
+    dt, t_final = settings["dt"], settings["t_final"]
+    steps = int(np.ceil(t_final / dt - 1e-9))
+    start = time.perf_counter()
+    result = scenario.simulate(
+        t_final, dt, settings["sample_every"], progress=False if args.quiet else None
+    )
+    wall = time.perf_counter() - start
+    result.save(out / "result.npz")
+    summary = _summary(scenario, result, cert, wall, steps)
+    mu = scenario.controller.observer_gain
+    failed = sorted({i.name for i in report.failures})
+    verdict = "all hold" if report.passed else "FAIL: " + ", ".join(failed)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if not getattr(args, "no_figures", False):
+        plotting.save_figures(
+            result,
+            out,
+            safety_distance=gamma,
+            certificate=cert,
+            gif=not getattr(args, "no_gif", False),
+        )
+    _say(args, f"{label}: {scenario.formation.n} agents, {steps} RK4 steps in {wall:.2f} s")
+    _say(
+        args,
+        f"  lambda_min(B_ff) = {summary['lambda_min_bff']:.4f}, "
+        f"2 lambda_min(L_ff) mu = {2 * summary['lambda_min_lff'] * mu:.3f}",
+    )
+    _say(
+        args,
+        f"  position error {summary['max_position_error']:.3f} -> "
+        f"{summary['final_max_position_error']:.3e}; least distance "
+        f"{summary['min_distance']:.3e}",
+    )
+    _say(
+        args,
+        f"  V1 {summary['V1_initial']:.3f} -> {summary['V1_final']:.3f}, "
+        f"V2 {summary['V2_initial']:.3f} -> {summary['V2_final']:.3e}",
+    )
+    _say(
+        args,
+        f"  assumptions: {verdict}",
+    )
+    if gamma is not None:
+        _say(
+            args,
+            f"  Proposition 1 with gamma = {gamma:g}: paper "
+            f"{'holds' if cert.paper_holds else 'does not hold'}, sharper "
+            f"{'holds' if cert.sharp_holds else 'does not hold'}"
+            f"{'' if cert.valid else ' (premises fail: no guarantee)'}",
+        )
+    _say(args, f"  wrote {out}/")
+    return 0
+
+
+def _settings(args, file_settings) -> dict[str, Any]:
+    s = dict(DEMO_SETTINGS)
+    if file_settings is not None:
+        s.update({k: getattr(file_settings, k) for k in s})
+    for k in ("t_final", "dt", "sample_every", "safety_distance"):
+        v = getattr(args, k, None)
+        if v is not None:
+            s[k] = v
+    return s
 
 
 def _demo(args: argparse.Namespace) -> int:
     from . import scenarios
 
-    sc = scenarios.seed_example()
-    f = sc.formation
-    lam_b = f.lambda_min_bearing_ff()
-    lam_l = f.lambda_min_laplacian_ff()
-    ric = sc.leader.riccati_report()
-    mu = sc.controller.observer_gain
-    out = sys.stdout
-    out.write("bearingrs demo: the seed paper's example (data as printed)\n")
-    out.write(
-        f"  agents {f.n} (leaders {f.leaders}, followers {f.followers}), "
-        f"edges {len(f.edges)}, dimension {f.dim}\n"
+    out = pathlib.Path(args.out)
+    settings = _settings(args, None)
+    _say(args, "bearingrs demo: the seed paper's example")
+    code = _execute(args, scenarios.seed_example(), settings, out, "as printed")
+    if not args.printed_only:
+        code |= _execute(
+            args,
+            scenarios.seed_example_corrected(),
+            settings,
+            out / "corrected",
+            "corrected bearings",
+        )
+    return code
+
+
+def _run(args: argparse.Namespace) -> int:
+    from . import scenario_file
+
+    scenario, file_settings = scenario_file.load(args.scenario)
+    return _execute(
+        args, scenario, _settings(args, file_settings), pathlib.Path(args.out), str(args.scenario)
     )
-    out.write(f"  lambda_min(B_ff) = {lam_b:.4f}   (the paper prints 0.1457)\n")
-    out.write(
-        f"  lambda_min(L_ff) = {lam_l:.4f};  2 lambda_min(L_ff) mu = {2 * lam_l * mu:.3f} "
-        f"({'>' if 2 * lam_l * mu > 1 else '<='} 1)\n"
+
+
+def _check(args: argparse.Namespace) -> int:
+    from . import scenario_file
+
+    scenario, file_settings = scenario_file.load(args.scenario)
+    gamma = args.safety_distance
+    if gamma is None:
+        gamma = file_settings.safety_distance if file_settings.safety_distance is not None else 0.0
+    report = scenario.check(samples=args.samples)
+    sys.stdout.write(str(report) + "\n\n")
+    sys.stdout.write(str(scenario.certificate(gamma)) + "\n")
+    return 0 if report.passed else 1
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from . import plotting
+    from .result import Result
+
+    result = Result.load(args.result)
+    cert = None
+    gamma = args.safety_distance
+    if result.scenario is not None and gamma is not None:
+        cert = result.scenario.certificate(gamma)
+    paths = plotting.save_figures(
+        result, pathlib.Path(args.out), safety_distance=gamma, certificate=cert, gif=not args.no_gif
     )
-    out.write(
-        f"  Riccati residual {ric['residual']:.2e}, spectral abscissa of S^T - F^T F P "
-        f"{ric['closed_loop_abscissa']:.4f}\n"
-    )
-    target = f.target(sc.initial.leader_positions)
-    diff = target[:, None, :] - target[None, :, :]
-    dist = np.linalg.norm(diff, axis=-1)[np.triu_indices(f.n, 1)]
-    pair = np.triu_indices(f.n, 1)
-    k = int(np.argmin(dist))
-    out.write(
-        f"  least target distance {dist[k]:.3e} (agents {pair[0][k]} and {pair[1][k]}; "
-        "the paper prints 100)\n"
-    )
-    start = time.perf_counter()
-    res = sc.simulate(
-        args.t_final,
-        args.dt,
-        max(1, round(0.05 / args.dt)),
-        progress=None if not args.quiet else False,
-    )
-    wall = time.perf_counter() - start
-    steps = int(np.ceil(args.t_final / args.dt - 1e-9))
-    s = res.summary()
-    out.write(
-        f"  simulated {args.t_final:g} s with dt = {args.dt:g} ({steps} RK4 steps) in "
-        f"{wall:.3f} s\n"
-    )
-    out.write(
-        f"  position error: max {s['max_position_error']:.3f} -> final "
-        f"{s['final_max_position_error']:.3e}\n"
-    )
-    out.write(f"  least inter-agent distance over the run {s['min_distance']:.3e}\n")
-    rise = float(np.max(np.diff(res.V1))) if len(res.V1) > 1 else 0.0
-    note = (
-        "it rose: the printed model breaks Property 2.3, so nothing forbids it"
-        if rise > 0
-        else "it never rose, although the printed model breaks Property 2.3"
-    )
-    out.write(f"  V1 {s['V1_initial']:.3f} -> {s['V1_final']:.3f} ({note})\n")
-    out.write(f"  V2 {s['V2_initial']:.3f} -> {s['V2_final']:.3e}\n")
+    for p in paths.values():
+        _say(args, str(p))
     return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bearingrs",
+        description="Simulate and certify collision-free bearing-driven formation tracking of "
+        "Euler-Lagrange agents.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def run_options(p, defaults_note):
+        p.add_argument(
+            "--t-final", dest="t_final", type=float, help=f"final time in s ({defaults_note} 60)"
+        )
+        p.add_argument("--dt", type=float, help=f"RK4 step in s ({defaults_note} 1e-3)")
+        p.add_argument(
+            "--sample-every",
+            dest="sample_every",
+            type=int,
+            help=f"record every k-th step ({defaults_note} 50)",
+        )
+        p.add_argument(
+            "--safety-distance",
+            dest="safety_distance",
+            type=float,
+            help=f"gamma of Proposition 1 ({defaults_note} 2)",
+        )
+        p.add_argument("--no-figures", action="store_true", help="write no figures")
+        p.add_argument("--no-gif", action="store_true", help="write no animation")
+        p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+
+    demo = sub.add_parser(
+        "demo",
+        help="run the paper's example and write every output",
+        description="Simulates the seed paper's example with its data as printed (what it "
+        "omits is chosen as documented in bearingrs.scenarios.seed_example), and the variant "
+        "with the four misprinted bearings of agent 5 corrected, and writes figures, an "
+        "animation, the result files and the assumption and certificate reports.",
+    )
+    demo.add_argument("--out", default="bearingrs-demo", help="output folder (bearingrs-demo)")
+    demo.add_argument("--printed-only", action="store_true", help="skip the corrected variant")
+    run_options(demo, "default")
+    demo.set_defaults(func=_demo)
+
+    run = sub.add_parser(
+        "run",
+        help="run a scenario file",
+        description="Checks, certifies and simulates a TOML scenario file and writes "
+        "result.npz, summary.json, check.txt, certificate.txt, figures and an animation.",
+    )
+    run.add_argument("scenario", help="a TOML scenario file (see scenarios/)")
+    run.add_argument("--out", required=True, help="output folder")
+    run_options(run, "default: the file's value, else")
+    run.set_defaults(func=_run)
+
+    check = sub.add_parser(
+        "check",
+        help="check a scenario's assumptions and certificate",
+        description="Prints the report of every assumption of the paper and the Proposition 1 "
+        "certificate; exits with status 1 when an assumption fails.",
+    )
+    check.add_argument("scenario", help="a TOML scenario file")
+    check.add_argument(
+        "--safety-distance",
+        dest="safety_distance",
+        type=float,
+        help="gamma of Proposition 1 (default: the file's, else 0)",
+    )
+    check.add_argument(
+        "--samples", type=int, default=1000, help="random states for the model properties (1000)"
+    )
+    check.set_defaults(func=_check)
+
+    plot = sub.add_parser(
+        "plot",
+        help="draw the figures of a saved result",
+        description="Writes every figure (and the animation) of a result.npz.",
+    )
+    plot.add_argument("result", help="a result.npz written by run or demo")
+    plot.add_argument("--out", required=True, help="output folder")
+    plot.add_argument(
+        "--safety-distance",
+        dest="safety_distance",
+        type=float,
+        help="draw gamma and the certified bound for this safety distance",
+    )
+    plot.add_argument("--no-gif", action="store_true", help="write no animation")
+    plot.add_argument("--quiet", action="store_true", help="print nothing")
+    plot.set_defaults(func=_plot)
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``bearingrs`` console script."""
-    parser = argparse.ArgumentParser(
-        prog="bearingrs",
-        description="Collision-free bearing-driven formation tracking for Euler-Lagrange agents.",
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser(
-        "demo",
-        help="simulate the seed paper's example and report on it",
-        description="Simulates the seed paper's example (its data as printed, "
-        "the values it omits chosen as documented in "
-        "bearingrs.scenarios.seed_example) and prints what it found.",
-    )
-    demo.add_argument("--t-final", type=float, default=60.0, help="final time in s (default 60)")
-    demo.add_argument("--dt", type=float, default=1e-3, help="RK4 step in s (default 1e-3)")
-    demo.add_argument("--quiet", action="store_true", help="no progress bar")
-    demo.set_defaults(func=_demo)
-    args = parser.parse_args(argv)
+    args = _parser().parse_args(argv)
     from .errors import BearingError
 
     try:

@@ -54,6 +54,7 @@ class Result:
             setattr(self, name, np.asarray(data[name]))
         self.theta_hat = [np.asarray(a) for a in data["theta_hat"]]
         self.scenario = scenario
+        self.metadata: dict[str, Any] = {}
 
     @property
     def followers(self) -> list[int]:
@@ -65,6 +66,19 @@ class Result:
         """``theta_hat_i - theta_i`` of every follower."""
         models = self.scenario.model_list()
         return [th - m.theta for th, m in zip(self.theta_hat, models)]
+
+    def save(self, path: Any) -> Any:
+        """Writes the result (``.npz``) with its scenario and the versions that made it."""
+        return save(self, path)
+
+    @staticmethod
+    def load(path: Any) -> Result:
+        """Reads a result written by :meth:`save`."""
+        return load(path)
+
+    def to_xarray(self):
+        """The result as an ``xarray.Dataset`` (optional dependency xarray)."""
+        return to_xarray(self)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -86,3 +100,102 @@ class Result:
     def __repr__(self) -> str:
         n = self.q.shape[1] if self.q.ndim == 3 else 0
         return f"Result(samples={len(self.t)}, n={n}, t_final={self.t[-1]:.4g})"
+
+
+def _versions() -> dict[str, str]:
+    import platform
+
+    from . import _core
+
+    return {
+        "bearingrs": _core.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def save(result: Result, path: Any) -> Any:
+    """Writes ``result`` to ``path`` (``.npz``): every array, the scenario as TOML text and
+    the versions that made it."""
+    import json
+    import pathlib
+
+    from . import scenario_file
+
+    p = pathlib.Path(path)
+    arrays = {name: getattr(result, name) for name in Result._ARRAYS}
+    for i, th in enumerate(result.theta_hat):
+        arrays[f"theta_hat_{i}"] = th
+    meta = {"versions": _versions(), "n_followers": len(result.theta_hat)}
+    if result.scenario is not None:
+        meta["scenario_toml"] = scenario_file.dumps(scenario_file.to_document(result.scenario))
+    arrays["metadata"] = np.array(json.dumps(meta))
+    with p.open("wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    return p
+
+
+def load(path: Any) -> Result:
+    """Reads a result written by :meth:`Result.save`, with its scenario."""
+    import json
+    import pathlib
+
+    from . import scenario_file
+    from .errors import InvalidInput
+
+    p = pathlib.Path(path)
+    try:
+        data = np.load(p, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise InvalidInput(f"{p}: not a bearingrs result file ({exc})") from None
+    with data:
+        if "metadata" not in data.files:
+            raise InvalidInput(f"{p}: not a bearingrs result file (no metadata)")
+        meta = json.loads(str(data["metadata"]))
+        fields = {name: data[name] for name in Result._ARRAYS}
+        fields["theta_hat"] = [data[f"theta_hat_{i}"] for i in range(meta["n_followers"])]
+    scenario = None
+    if "scenario_toml" in meta:
+        import sys
+
+        if sys.version_info >= (3, 11):
+            import tomllib
+        else:  # pragma: no cover
+            import tomli as tomllib
+        scenario = scenario_file.from_document(tomllib.loads(meta["scenario_toml"]), str(p))[0]
+    res = Result(fields, scenario)
+    res.metadata = meta
+    return res
+
+
+def to_xarray(result: Result):
+    """The result as an ``xarray.Dataset`` (needs the optional dependency xarray)."""
+    try:
+        import xarray as xr
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError("Result.to_xarray needs xarray: pip install bearingrs[xarray]") from exc
+    n, d = result.q.shape[1], result.q.shape[2]
+    followers = result.followers or list(range(result.s.shape[1]))
+    coords = {
+        "t": result.t,
+        "agent": np.arange(n),
+        "axis": np.arange(d),
+        "follower": followers,
+        "eta_index": np.arange(result.eta.shape[1]),
+    }
+    vars_ = {
+        "q": (("t", "agent", "axis"), result.q),
+        "qdot": (("t", "agent", "axis"), result.qdot),
+        "target": (("t", "agent", "axis"), result.target),
+        "eta": (("t", "eta_index"), result.eta),
+        "eta_hat": (("t", "follower", "eta_index"), result.eta_hat),
+        "s": (("t", "follower", "axis"), result.s),
+        "tau": (("t", "follower", "axis"), result.tau),
+        "position_error": (("t", "follower"), result.position_error),
+        "min_distance": (("t",), result.min_distance),
+        "V1": (("t",), result.V1),
+        "V2": (("t",), result.V2),
+    }
+    for a, th in zip(followers, result.theta_hat):
+        vars_[f"theta_hat_{a}"] = (("t", f"theta_index_{a}"), th)
+    return xr.Dataset(vars_, coords=coords)

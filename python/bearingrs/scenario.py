@@ -161,6 +161,10 @@ class Scenario:
             if not isinstance(m, Model):
                 raise InvalidInput(f"models[{i}]: {type(m).__name__}; expected a bearingrs model")
         self._gains = controller.expand(formation.dim, [m.n_params for m in ms])
+        # every part checked against every other now, before any work is asked for
+        _core.validate(**self._core_args())
+        #: How a scenario file asked to be run (t_final, dt, sample_every, safety distance).
+        self.settings = None
 
     def model_list(self) -> list[Model]:
         """One model per follower."""
@@ -202,6 +206,20 @@ class Scenario:
     ) -> Result:
         """Simulates the closed loop with fixed-step RK4; see :func:`bearingrs.simulate`."""
         return simulate(self, t_final, dt, sample_every, progress, max_output_bytes)
+
+    def save(self, path, header: str = ""):
+        """Writes the scenario (and its run settings, if any) as a TOML scenario file;
+        ``header`` becomes a comment at the top. ``Scenario.load`` reads it back exactly."""
+        from . import scenario_file
+
+        return scenario_file.save(self, path, header=header)
+
+    @classmethod
+    def load(cls, path) -> Scenario:
+        """Reads a TOML scenario file; its run settings are in ``.settings``."""
+        from . import scenario_file
+
+        return scenario_file.load(path)[0]
 
     def check(self, samples: int = 1000) -> CheckReport:
         """Checks every assumption of the paper (Assumptions 1 to 4, realisability of the

@@ -57,6 +57,45 @@ def seed_example() -> Scenario:
     return _from_data(_core.seed_example_data())
 
 
+#: Bearings of the corrected variant for the four edges at the paper's agent 5 (our agent 4),
+#: from the 2 x 3 rectangle q_0 = (0, 0), q_1 = (0, -a), q_2 = (a, 0), q_3 = (a, -a),
+#: q_4 = (2a, 0), q_5 = (2a, -a).
+CORRECTED_BEARINGS = {
+    (3, 4): (-np.sqrt(0.5), -np.sqrt(0.5)),
+    (2, 4): (-1.0, 0.0),
+    (4, 1): (2 / np.sqrt(5), 1 / np.sqrt(5)),
+    (4, 5): (0.0, 1.0),
+}
+
+
+def seed_example_corrected() -> Scenario:
+    """The seed example with the four bearings at the paper's agent 5 corrected.
+
+    The printed bearings force agent 5 onto agent 1. The eight bearings among the other
+    agents describe five corners of a 2 x 3 rectangle of side 100 (leaders at ``(0, 0)`` and
+    ``(0, -100)``); the corrected variant puts agent 5 on the sixth corner ``(200, 0)`` and
+    replaces only its four bearings (:data:`CORRECTED_BEARINGS`). The graph, the leader
+    system, the model, the gains and the random draws are those of :func:`seed_example`;
+    the followers start at the same offsets from their (new) target. The least target
+    distance is then the 100 the paper quotes; ``lambda_min(B_ff)`` becomes 0.0717.
+    """
+    data = _core.seed_example_data()
+    base = _from_data(data)
+    offsets = (
+        base.initial.follower_positions
+        - base.formation.target(base.initial.leader_positions)[base.formation.followers]
+    )
+    bearings = np.array(data["bearings"], dtype=float)
+    for k, (i, j) in enumerate(data["edges"]):
+        if (i, j) in CORRECTED_BEARINGS:
+            bearings[k] = CORRECTED_BEARINGS[(i, j)]
+    data["bearings"] = bearings
+    formation = Formation(np.asarray(data["edges"]), bearings, data["leaders"], n=data["n"])
+    target = formation.target(base.initial.leader_positions)
+    data["follower_positions"] = target[formation.followers] + offsets
+    return _from_data(data)
+
+
 def heterogeneous_planar() -> Scenario:
     """The seed's formation with four different followers (seed, two consistent planar
     models, a point mass) and per-follower gains."""
@@ -68,4 +107,4 @@ def lattice_3d() -> Scenario:
     return _from_data(_core.canonical_problem("lattice_3d"))
 
 
-__all__ = ["heterogeneous_planar", "lattice_3d", "seed_example"]
+__all__ = ["heterogeneous_planar", "lattice_3d", "seed_example", "seed_example_corrected"]

@@ -146,3 +146,49 @@ pub fn certificate<'py>(
     d.set_item("premises", premises)?;
     Ok(d)
 }
+
+/// Builds and checks the core scenario without running anything (shapes, finiteness,
+/// gains symmetric positive definite, models matching the formation).
+#[pyfunction]
+#[pyo3(signature = (formation, leader, models, observer_gain, k_s, k_theta, leader_positions,
+    follower_positions, follower_velocities, s, eta_hat, eta_tilde, theta_hat, theta_tilde))]
+#[allow(clippy::too_many_arguments)]
+pub fn validate<'py>(
+    py: Python<'py>,
+    formation: PyRef<'py, PyFormation>,
+    leader: PyRef<'py, PyLeaderSystem>,
+    models: Vec<PyRef<'py, PyModel>>,
+    observer_gain: f64,
+    k_s: Vec<PyReadonlyArray2<'py, f64>>,
+    k_theta: Vec<PyReadonlyArray2<'py, f64>>,
+    leader_positions: PyReadonlyArray2<'py, f64>,
+    follower_positions: PyReadonlyArray2<'py, f64>,
+    follower_velocities: Option<PyReadonlyArray2<'py, f64>>,
+    s: Option<PyReadonlyArray2<'py, f64>>,
+    eta_hat: Option<PyReadonlyArray2<'py, f64>>,
+    eta_tilde: Option<PyReadonlyArray2<'py, f64>>,
+    theta_hat: Option<Vec<PyReadonlyArray1<'py, f64>>>,
+    theta_tilde: Option<Vec<PyReadonlyArray1<'py, f64>>>,
+) -> PyResult<()> {
+    guard(|| {
+        build(
+            &formation,
+            &leader,
+            &models,
+            observer_gain,
+            &k_s,
+            &k_theta,
+            &leader_positions,
+            &follower_positions,
+            follower_velocities.as_ref(),
+            s.as_ref(),
+            eta_hat.as_ref(),
+            eta_tilde.as_ref(),
+            theta_hat.as_ref(),
+            theta_tilde.as_ref(),
+        )
+    })
+    .map_err(|m| internal_error(py, m))?
+    .map_err(|e| to_pyerr(py, e))?;
+    Ok(())
+}

@@ -21,6 +21,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate::seed_example_data, m)?)?;
     m.add_function(wrap_pyfunction!(certify::check, m)?)?;
     m.add_function(wrap_pyfunction!(certify::certificate, m)?)?;
+    m.add_function(wrap_pyfunction!(certify::validate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::canonical_problem, m)?)?;
     Ok(())
 }

@@ -1,0 +1,388 @@
+"""Scenario files (TOML): everything a run needs, read with the standard library's
+``tomllib`` and written by a small emitter, so that ``load(save(s))`` reproduces ``s``
+exactly.
+
+Layout::
+
+    [formation]   n, leaders, edges, and bearings (m x d) or positions (n x d, nominal)
+    [leader]      S, F, eta0
+    [[models]]    kind, theta, optional dim (point_mass) and followers (default: all)
+    [controller]  observer_gain, k_s, k_theta (scalar, diagonal, matrix, or one per follower)
+    [initial]     leader_positions, follower_positions, and at most one of
+                  follower_velocities / s, eta_hat / eta_tilde, theta_hat / theta_tilde;
+                  any of them except leader_positions may be a distribution table
+                  {distribution = "uniform", low, high} or {distribution = "normal", mean, std}
+                  (follower_positions also takes around = "target" or "origin"), drawn from
+                  ``seed``
+    [simulation]  t_final, dt, sample_every
+    [certificate] safety_distance
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import sys
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .errors import BearingError, InvalidInput
+from .formation import Formation
+from .leader import LeaderSystem
+from .models import Model, from_spec
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python < 3.11
+    import tomli as tomllib
+
+_DRAWN = (
+    "follower_positions",
+    "follower_velocities",
+    "s",
+    "eta_hat",
+    "eta_tilde",
+    "theta_hat",
+    "theta_tilde",
+)
+
+
+@dataclass
+class RunSettings:
+    """How a scenario file asks to be run."""
+
+    t_final: float = 60.0
+    dt: float = 1e-3
+    sample_every: int = 50
+    safety_distance: float | None = None
+
+
+class ScenarioFileError(InvalidInput):
+    """A scenario file is malformed; the message names the file and the key."""
+
+
+def _fail(path: str, key: str, message: str) -> ScenarioFileError:
+    return ScenarioFileError(f"{path}: {key}: {message}")
+
+
+def _get(table: dict, key: str, path: str, section: str, required: bool = True):
+    if key not in table:
+        if required:
+            raise _fail(path, f"[{section}].{key}", "missing; expected a value")
+        return None
+    return table[key]
+
+
+def _draw(spec: dict, shape: tuple[int, ...], rng: np.random.Generator, path: str, key: str):
+    kind = spec.get("distribution")
+    try:
+        if kind == "uniform":
+            return rng.uniform(float(spec["low"]), float(spec["high"]), shape)
+        if kind == "normal":
+            return rng.normal(float(spec["mean"]), float(spec["std"]), shape)
+    except KeyError as exc:
+        raise _fail(path, key, f"distribution {kind!r} needs the parameter {exc}") from None
+    raise _fail(path, key, f"unknown distribution {kind!r}; expected 'uniform' or 'normal'")
+
+
+def _check_keys(table: dict, allowed: set[str], path: str, section: str) -> None:
+    extra = sorted(set(table) - allowed)
+    if extra:
+        raise _fail(
+            path, f"[{section}].{extra[0]}", f"unknown key; expected one of {sorted(allowed)}"
+        )
+
+
+def from_document(doc: dict, path: str = "<document>"):
+    """Builds ``(Scenario, RunSettings)`` from a parsed scenario document."""
+    from .scenario import Controller, Initial, Scenario
+
+    for section in ("formation", "leader", "models", "controller", "initial"):
+        if section not in doc:
+            raise _fail(path, f"[{section}]", "missing section")
+    _check_keys(
+        doc,
+        {"formation", "leader", "models", "controller", "initial", "simulation", "certificate"},
+        path,
+        "top level",
+    )
+    fm = doc["formation"]
+    _check_keys(fm, {"n", "leaders", "edges", "bearings", "positions"}, path, "formation")
+    try:
+        leaders = _get(fm, "leaders", path, "formation")
+        edges = _get(fm, "edges", path, "formation")
+        if "positions" in fm and "bearings" in fm:
+            raise _fail(path, "[formation]", "give bearings or positions, not both")
+        if "positions" in fm:
+            formation = Formation.from_positions(fm["positions"], edges, leaders)
+        else:
+            formation = Formation(
+                edges, _get(fm, "bearings", path, "formation"), leaders, n=fm.get("n")
+            )
+    except ScenarioFileError:
+        raise
+    except BearingError as exc:
+        raise _fail(path, "[formation]", str(exc)) from None
+    ld = doc["leader"]
+    _check_keys(ld, {"S", "F", "eta0"}, path, "leader")
+    try:
+        leader = LeaderSystem(
+            _get(ld, "S", path, "leader"),
+            _get(ld, "F", path, "leader"),
+            _get(ld, "eta0", path, "leader"),
+        )
+    except ScenarioFileError:
+        raise
+    except BearingError as exc:
+        raise _fail(path, "[leader]", str(exc)) from None
+    followers = formation.followers
+    assigned: dict[int, Model] = {}
+    entries = doc["models"]
+    if isinstance(entries, dict):
+        entries = [entries]
+    for k, entry in enumerate(entries):
+        key = f"[[models]][{k}]"
+        if not isinstance(entry, dict):
+            raise _fail(path, key, "expected a table with kind and theta")
+        _check_keys(entry, {"kind", "theta", "dim", "followers"}, path, f"models][{k}")
+        kind = entry.get("kind")
+        if kind is None:
+            raise _fail(
+                path,
+                f"{key}.kind",
+                "missing; expected seed_planar, consistent_planar or point_mass",
+            )
+        try:
+            model = from_spec(
+                kind, entry.get("theta", _default_theta(kind)), entry.get("dim", formation.dim)
+            )
+        except (BearingError, ValueError, TypeError) as exc:
+            raise _fail(path, key, str(exc)) from None
+        members = entry.get("followers", followers)
+        for a in members:
+            if a not in followers:
+                raise _fail(
+                    path,
+                    f"{key}.followers",
+                    f"agent {a} is not a follower; the followers are {followers}",
+                )
+            if a in assigned:
+                raise _fail(path, f"{key}.followers", f"follower {a} already has a model")
+            assigned[a] = model
+    missing = [a for a in followers if a not in assigned]
+    if missing:
+        raise _fail(path, "[[models]]", f"followers {missing} have no model")
+    models = [assigned[a] for a in followers]
+    ct = doc["controller"]
+    _check_keys(ct, {"observer_gain", "k_s", "k_theta"}, path, "controller")
+    try:
+        controller = Controller(
+            _get(ct, "observer_gain", path, "controller"),
+            ct.get("k_s", 1.0),
+            ct.get("k_theta", 1.0),
+        )
+    except ScenarioFileError:
+        raise
+    except BearingError as exc:
+        raise _fail(path, "[controller]", str(exc)) from None
+    ini = dict(doc["initial"])
+    _check_keys(ini, {"leader_positions", "seed", *_DRAWN}, path, "initial")
+    seed = ini.pop("seed", 0)
+    nf, d, w = len(followers), formation.dim, leader.w
+    lp = _get(ini, "leader_positions", path, "initial")
+    shapes = {
+        "follower_positions": (nf, d),
+        "follower_velocities": (nf, d),
+        "s": (nf, d),
+        "eta_hat": (nf, w),
+        "eta_tilde": (nf, w),
+    }
+    values: dict[str, Any] = {}
+    for idx, name in enumerate(_DRAWN):
+        if name not in ini:
+            continue
+        spec = ini[name]
+        key = f"[initial].{name}"
+        if isinstance(spec, dict):
+            rng = np.random.default_rng([int(seed), idx])
+            if name in ("theta_hat", "theta_tilde"):
+                values[name] = [_draw(spec, (m.n_params,), rng, path, key) for m in models]
+            else:
+                draw = _draw(spec, shapes[name], rng, path, key)
+                if name == "follower_positions" and spec.get("around", "target") == "target":
+                    try:
+                        draw = draw + formation.target(lp)[followers]
+                    except BearingError as exc:
+                        raise _fail(path, key, f"around = 'target': {exc}") from None
+                values[name] = draw
+        else:
+            values[name] = spec
+    if "follower_positions" not in values:
+        raise _fail(path, "[initial].follower_positions", "missing; expected a value")
+    try:
+        initial = Initial(lp, values.pop("follower_positions"), **values)
+    except BearingError as exc:
+        raise _fail(path, "[initial]", str(exc)) from None
+    try:
+        scenario = Scenario(formation, leader, models, controller, initial)
+    except BearingError as exc:
+        raise _fail(path, _section_of(str(exc)), str(exc)) from None
+    settings = RunSettings()
+    sim = doc.get("simulation", {})
+    _check_keys(sim, {"t_final", "dt", "sample_every"}, path, "simulation")
+    for key, cast in (("t_final", float), ("dt", float), ("sample_every", int)):
+        if key in sim:
+            try:
+                setattr(settings, key, cast(sim[key]))
+            except (TypeError, ValueError):
+                raise _fail(path, f"[simulation].{key}", f"{sim[key]!r} is not a number") from None
+    cert = doc.get("certificate", {})
+    _check_keys(cert, {"safety_distance"}, path, "certificate")
+    if "safety_distance" in cert:
+        settings.safety_distance = float(cert["safety_distance"])
+    if "simulation" in doc or "certificate" in doc:
+        scenario.settings = settings
+    return scenario, settings
+
+
+def _section_of(message: str) -> str:
+    """The file section a cross-check error belongs to, from the field it names."""
+    field = message.split(":", 1)[0]
+    for prefix, section in (
+        ("controller", "[controller]"),
+        ("k_s", "[controller]"),
+        ("k_theta", "[controller]"),
+        ("observer_gain", "[controller]"),
+        ("models", "[[models]]"),
+        ("leader.", "[leader]"),
+        ("formation", "[formation]"),
+    ):
+        if field.startswith(prefix):
+            return section
+    return "[initial]"
+
+
+def _default_theta(kind: str):
+    from .models import CONSISTENT_THETA, SEED_THETA
+
+    return {"seed_planar": SEED_THETA, "consistent_planar": CONSISTENT_THETA}.get(kind, (1.0, 0.0))
+
+
+def load(path: str | pathlib.Path):
+    """Reads a scenario file: ``(Scenario, RunSettings)``."""
+    p = pathlib.Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ScenarioFileError(f"{p}: cannot be read ({exc.strerror})") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioFileError(f"{p}: not valid TOML ({exc})") from None
+    return from_document(doc, str(p))
+
+
+def to_document(scenario, settings: RunSettings | None = None) -> dict:
+    """The scenario as a document of plain values (explicit arrays, no draws)."""
+    f, ld, ini, ct = scenario.formation, scenario.leader, scenario.initial, scenario.controller
+    doc: dict[str, Any] = {
+        "formation": {
+            "n": f.n,
+            "leaders": list(f.leaders),
+            "edges": f.edges.tolist(),
+            "bearings": f.bearings.tolist(),
+        },
+        "leader": {"S": ld.S.tolist(), "F": ld.F.tolist(), "eta0": ld.eta0.tolist()},
+    }
+    groups: list[tuple[Model, list[int]]] = []
+    for a, m in zip(f.followers, scenario.model_list()):
+        for gm, members in groups:
+            if gm == m:
+                members.append(a)
+                break
+        else:
+            groups.append((m, [a]))
+    doc["models"] = []
+    for m, members in groups:
+        entry: dict[str, Any] = {"kind": m.kind, "theta": m.theta.tolist()}
+        if m.kind == "point_mass":
+            entry["dim"] = m.dim
+        entry["followers"] = members
+        doc["models"].append(entry)
+    k_s, k_theta = scenario._gains
+    doc["controller"] = {
+        "observer_gain": ct.observer_gain,
+        "k_s": _compact_gains(k_s),
+        "k_theta": _compact_gains(k_theta),
+    }
+    initial: dict[str, Any] = {
+        "leader_positions": ini.leader_positions.tolist(),
+        "follower_positions": ini.follower_positions.tolist(),
+    }
+    for name in _DRAWN[1:]:
+        v = getattr(ini, name)
+        if v is not None:
+            initial[name] = [x.tolist() for x in v] if isinstance(v, list) else v.tolist()
+    doc["initial"] = initial
+    s = settings if settings is not None else getattr(scenario, "settings", None)
+    if s is not None:
+        doc["simulation"] = {"t_final": s.t_final, "dt": s.dt, "sample_every": s.sample_every}
+        if s.safety_distance is not None:
+            doc["certificate"] = {"safety_distance": s.safety_distance}
+    return doc
+
+
+def _compact_gains(gains: list[np.ndarray]) -> Any:
+    """The shortest exact spelling of per-follower gains: a scalar for a common ``c I``, one
+    matrix when all are equal, else one matrix per follower."""
+    first = gains[0]
+    if all(g.shape == first.shape and np.array_equal(g, first) for g in gains):
+        c = first[0, 0]
+        if np.array_equal(first, c * np.eye(len(first))):
+            return float(c)
+        return first.tolist()
+    return [g.tolist() for g in gains]
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        x = float(v)
+        if math.isnan(x):
+            return "nan"
+        if math.isinf(x):
+            return "inf" if x > 0 else "-inf"
+        return repr(x)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dumps(doc: dict, header: str = "") -> str:
+    """TOML text of a scenario document (tables and arrays of tables of plain values)."""
+    lines = [f"# {line}".rstrip() for line in header.strip().splitlines()] if header else []
+    for section, body in doc.items():
+        tables = body if isinstance(body, list) else [body]
+        for table in tables:
+            if lines:
+                lines.append("")
+            lines.append(f"[[{section}]]" if isinstance(body, list) else f"[{section}]")
+            for k, v in table.items():
+                lines.append(f"{k} = {_value(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def save(
+    scenario, path: str | pathlib.Path, settings: RunSettings | None = None, header: str = ""
+) -> pathlib.Path:
+    """Writes ``scenario`` (with its run settings, if any) to ``path``."""
+    p = pathlib.Path(path)
+    p.write_text(dumps(to_document(scenario, settings), header))
+    return p
