@@ -7,9 +7,9 @@
 
 use crate::error::Result;
 use crate::integrate::OdeSystem;
-use crate::laplacian::project;
 use crate::models::{ElModel, Model};
 use crate::scenario::{InitialVelocity, Scenario};
+use rayon::prelude::*;
 
 /// Offsets of the parts of the state vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -68,11 +68,15 @@ pub struct ClosedLoop {
     /// The bearing `g*_ij` of every neighbour entry (`d` values each).
     nbr_bearing: Vec<f64>,
     models: Vec<Model>,
+    /// `Some(r)` when every follower has `r` parameters.
+    uniform_params: Option<usize>,
     /// `Lambda_s` of every follower, row-major `d x d` each.
     k_s: Vec<f64>,
     /// `Lambda_theta` of every follower, row-major `r_i x r_i`, at `k_theta_ptr[i]`.
     k_theta: Vec<f64>,
     k_theta_ptr: Vec<usize>,
+    /// Diagonals of the `Lambda_theta`, packed like `theta_hat`, when every one is diagonal.
+    k_theta_diag: Option<Vec<f64>>,
     /// Start of follower `i`'s parameters within `theta_hat_f`.
     theta_ptr: Vec<usize>,
     scratch: Scratch,
@@ -84,10 +88,12 @@ struct Scratch {
     pos: Vec<f64>,
     vel: Vec<f64>,
     vhat: Vec<f64>,
-    /// Per-follower temporaries (sized for the largest model).
-    y: Vec<f64>,
-    tmp: Vec<f64>,
+    /// Fixed-stride parameter derivatives for the parallel path of heterogeneous models.
+    theta_scratch: Vec<f64>,
+    theta_stride: usize,
     diag: Diagnostics,
+    /// Derivative buffer for [`ClosedLoop::diagnostics`].
+    dy: Vec<f64>,
 }
 
 impl ClosedLoop {
@@ -158,7 +164,28 @@ impl ClosedLoop {
         }
         k_theta_ptr.push(k_theta.len());
         theta_ptr.push(off);
+        let k_theta_diag = sc
+            .controller
+            .k_theta()
+            .iter()
+            .all(|k| {
+                let mut off = k.clone();
+                off.fill_diagonal(0.0);
+                off.iter().all(|x| *x == 0.0)
+            })
+            .then(|| {
+                sc.controller
+                    .k_theta()
+                    .iter()
+                    .flat_map(|k| k.diagonal().iter().copied().collect::<Vec<_>>())
+                    .collect()
+            });
         let r_max = sc.models.iter().map(|m| m.n_params()).max().unwrap_or(1);
+        let uniform_params = sc
+            .models
+            .iter()
+            .all(|m| m.n_params() == r_max)
+            .then_some(r_max);
         let n = nf + nl;
         ClosedLoop {
             layout,
@@ -171,16 +198,23 @@ impl ClosedLoop {
             nbr_idx,
             nbr_bearing,
             models: sc.models.clone(),
+            uniform_params,
             k_s,
             k_theta,
             k_theta_ptr,
+            k_theta_diag,
             theta_ptr,
             scratch: Scratch {
                 pos: vec![0.0; n * d],
                 vel: vec![0.0; n * d],
                 vhat: vec![0.0; n * d],
-                y: vec![0.0; d * r_max],
-                tmp: vec![0.0; (6 * d).max(w + r_max)],
+                theta_scratch: if uniform_params.is_none() {
+                    vec![0.0; nf * r_max]
+                } else {
+                    Vec::new()
+                },
+                theta_stride: r_max,
+                dy: vec![0.0; layout.len],
                 diag: Diagnostics {
                     zeta: vec![0.0; nf * d],
                     s: vec![0.0; nf * d],
@@ -243,8 +277,9 @@ impl ClosedLoop {
 
     /// Evaluates `zeta`, `s` and `tau` of every follower at state `y`.
     pub fn diagnostics(&mut self, y: &[f64]) -> &Diagnostics {
-        let mut dy = vec![0.0; self.layout.len];
+        let mut dy = std::mem::take(&mut self.scratch.dy);
         self.evaluate(y, &mut dy, true);
+        self.scratch.dy = dy;
         &self.scratch.diag
     }
 
@@ -254,18 +289,13 @@ impl ClosedLoop {
         let (d, w, nf) = (l.d, l.w, l.nf);
         let eta = &y[l.eta..l.eta + w];
         let sc = &mut self.scratch;
-        let mut vc = [0.0; 16];
-        let vc = if d <= 16 {
-            &mut vc[..d]
-        } else {
-            unreachable_dim()
-        };
-        matvec(&self.f, eta, vc);
+        let mut vc = [0.0; MAX_DIM];
+        matvec(&self.f, eta, &mut vc[..d]);
         sc.pos[..nf * d].copy_from_slice(&y[l.q..l.q + nf * d]);
         sc.vel[..nf * d].copy_from_slice(&y[l.qd..l.qd + nf * d]);
-        for i in 0..nf {
-            let eh = &y[l.eta_hat + i * w..l.eta_hat + (i + 1) * w];
-            matvec(&self.f, eh, &mut sc.vhat[i * d..(i + 1) * d]);
+        let eta_hat = &y[l.eta_hat..l.eta_hat + nf * w];
+        for (eh, vh) in eta_hat.chunks_exact(w).zip(sc.vhat.chunks_exact_mut(d)) {
+            matvec(&self.f, eh, vh);
         }
         let delta = &y[l.delta..l.delta + d];
         for k in 0..self.nl {
@@ -279,119 +309,320 @@ impl ClosedLoop {
     }
 
     fn evaluate(&mut self, y: &[f64], dy: &mut [f64], keep: bool) {
+        match self.layout.d {
+            2 => self.evaluate_with(Fixed::<2>, y, dy, keep),
+            3 => self.evaluate_with(Fixed::<3>, y, dy, keep),
+            d => self.evaluate_with(Runtime(d), y, dy, keep),
+        }
+    }
+
+    /// One evaluation of the right-hand side; `D` makes the dimension a compile-time
+    /// constant for the common planar and spatial cases so the small loops unroll.
+    fn evaluate_with<D: Dim>(&mut self, dim: D, y: &[f64], dy: &mut [f64], keep: bool) {
         let l = self.layout;
         let (d, w, nf) = (l.d, l.w, l.nf);
         self.prepare(y);
         // Leader system and leaders' common displacement.
-        let (eta, rest) = dy.split_at_mut(l.delta);
-        matvec(&self.s, &y[l.eta..l.eta + w], eta);
+        let (eta_dot, rest) = dy.split_at_mut(l.delta);
+        matvec(&self.s, &y[l.eta..l.eta + w], eta_dot);
         matvec(&self.f, &y[l.eta..l.eta + w], &mut rest[..d]);
         dy[l.q..l.q + nf * d].copy_from_slice(&y[l.qd..l.qd + nf * d]);
-        let sc = &mut self.scratch;
-        for i in 0..nf {
-            let qi = &sc.pos[i * d..(i + 1) * d];
-            let qdi = &sc.vel[i * d..(i + 1) * d];
-            let vhi = &sc.vhat[i * d..(i + 1) * d];
-            // tmp: [sum (vhat_i - vhat_j) | sum P q_ij | sum P qd_ij | zeta | zeta_dot | s]
-            let (acc, rest) = sc.tmp.split_at_mut(3 * d);
-            acc.fill(0.0);
-            let (zeta, rest) = rest.split_at_mut(d);
-            let (zeta_dot, rest) = rest.split_at_mut(d);
-            let s = &mut rest[..d];
-            let mut diff = [0.0; 16];
-            let mut proj = [0.0; 16];
-            for e in self.nbr_ptr[i]..self.nbr_ptr[i + 1] {
-                let j = self.nbr_idx[e];
-                let g = &self.nbr_bearing[e * d..(e + 1) * d];
-                for p in 0..d {
-                    acc[p] += vhi[p] - sc.vhat[j * d + p];
-                    diff[p] = qi[p] - sc.pos[j * d + p];
-                }
-                project(g, &diff[..d], &mut proj[..d]);
-                for p in 0..d {
-                    acc[d + p] += proj[p];
-                    diff[p] = qdi[p] - sc.vel[j * d + p];
-                }
-                project(g, &diff[..d], &mut proj[..d]);
-                for p in 0..d {
-                    acc[2 * d + p] += proj[p];
-                }
-            }
-            // Observer: eta_hat_dot_i = S eta_hat_i - mu L sum_j (vhat_i - vhat_j).
-            let eh = &y[l.eta_hat + i * w..l.eta_hat + (i + 1) * w];
-            let ehd = &mut dy[l.eta_hat + i * w..l.eta_hat + (i + 1) * w];
-            for a in 0..w {
-                let mut v = 0.0;
-                for c in 0..w {
-                    v += self.s[a * w + c] * eh[c];
-                }
-                for b in 0..d {
-                    v -= self.observer_injection[a * d + b] * acc[b];
-                }
-                ehd[a] = v;
-            }
-            // zeta_i = F eta_hat_i - sum P q_ij, zeta_dot_i = F eta_hat_dot_i - sum P qd_ij.
-            for p in 0..d {
-                let mut fe = 0.0;
-                for c in 0..w {
-                    fe += self.f[p * w + c] * ehd[c];
-                }
-                zeta[p] = vhi[p] - acc[d + p];
-                zeta_dot[p] = fe - acc[2 * d + p];
-                s[p] = qdi[p] - zeta[p];
-            }
-            let model = &self.models[i];
-            let r = model.n_params();
-            let yreg = &mut sc.y[..d * r];
-            model.regressor(qi, qdi, zeta, zeta_dot, yreg);
-            let th = &y[l.theta_hat + self.theta_ptr[i]..l.theta_hat + self.theta_ptr[i + 1]];
-            // tau = Y theta_hat - Lambda_s s
-            let ks = &self.k_s[i * d * d..(i + 1) * d * d];
-            let mut tau = [0.0; 16];
-            for p in 0..d {
-                let mut v = 0.0;
-                for c in 0..r {
-                    v += yreg[p * r + c] * th[c];
-                }
-                for c in 0..d {
-                    v -= ks[p * d + c] * s[c];
-                }
-                tau[p] = v;
-            }
-            model.acceleration(
-                qi,
-                qdi,
-                &tau[..d],
-                &mut dy[l.qd + i * d..l.qd + (i + 1) * d],
-            );
-            // theta_hat_dot = -Lambda_theta Y^T s
-            let kt = &self.k_theta[self.k_theta_ptr[i]..self.k_theta_ptr[i + 1]];
-            let mut yts = [0.0; 64];
-            let yts = if r <= 64 {
-                &mut yts[..r]
-            } else {
-                unreachable_params()
+        let kernel = Kernel {
+            w,
+            s: &self.s,
+            f: &self.f,
+            injection: &self.observer_injection,
+            nbr_ptr: &self.nbr_ptr,
+            nbr_idx: &self.nbr_idx,
+            nbr_bearing: &self.nbr_bearing,
+            models: &self.models,
+            k_s: &self.k_s,
+            k_theta: &self.k_theta,
+            k_theta_ptr: &self.k_theta_ptr,
+            k_theta_diag: self.k_theta_diag.as_deref(),
+            theta_ptr: &self.theta_ptr,
+            pos: &self.scratch.pos,
+            vel: &self.scratch.vel,
+            vhat: &self.scratch.vhat,
+            eta_hat: &y[l.eta_hat..l.eta_hat + nf * w],
+            theta_hat: &y[l.theta_hat..l.len],
+        };
+        let (head, theta_dot) = dy.split_at_mut(l.theta_hat);
+        let (head, eta_hat_dot) = head.split_at_mut(l.eta_hat);
+        let qdd = &mut head[l.qd..l.qd + nf * d];
+        let theta_scratch = &mut self.scratch.theta_scratch;
+        let r_max = self.scratch.theta_stride;
+        if keep {
+            let diag = &mut self.scratch.diag;
+            let mut out = Outputs {
+                qdd,
+                eta_hat_dot,
+                theta_dot,
+                theta_stride: None,
+                diag: Some((&mut diag.zeta, &mut diag.s, &mut diag.tau)),
             };
-            for c in 0..r {
-                let mut v = 0.0;
-                for p in 0..d {
-                    v += yreg[p * r + c] * s[p];
+            kernel.block(dim, 0..nf, &mut out);
+            return;
+        }
+        let parallel = nf >= PARALLEL_FOLLOWERS && rayon::current_num_threads() > 1;
+        match (self.uniform_params, parallel) {
+            (_, false) => {
+                let mut out = Outputs {
+                    qdd,
+                    eta_hat_dot,
+                    theta_dot,
+                    theta_stride: None,
+                    diag: None,
+                };
+                kernel.block(dim, 0..nf, &mut out);
+            }
+            (Some(r), true) => {
+                // Every follower has r parameters: its theta derivative is a fixed stride of
+                // the state, so blocks of followers own disjoint, equal-sized chunks.
+                qdd.par_chunks_mut(BLOCK * d)
+                    .zip(eta_hat_dot.par_chunks_mut(BLOCK * w))
+                    .zip(theta_dot.par_chunks_mut(BLOCK * r))
+                    .enumerate()
+                    .for_each(|(b, ((qdd, eh), th))| {
+                        let range = b * BLOCK..((b + 1) * BLOCK).min(nf);
+                        let mut out = Outputs {
+                            qdd,
+                            eta_hat_dot: eh,
+                            theta_dot: th,
+                            theta_stride: Some(r),
+                            diag: None,
+                        };
+                        kernel.block(dim, range, &mut out);
+                    });
+            }
+            (None, true) => {
+                // Heterogeneous parameter counts: write into a fixed-stride scratch in
+                // parallel, then gather into the state's packed layout.
+                qdd.par_chunks_mut(BLOCK * d)
+                    .zip(eta_hat_dot.par_chunks_mut(BLOCK * w))
+                    .zip(theta_scratch.par_chunks_mut(BLOCK * r_max))
+                    .enumerate()
+                    .for_each(|(b, ((qdd, eh), th))| {
+                        let range = b * BLOCK..((b + 1) * BLOCK).min(nf);
+                        let mut out = Outputs {
+                            qdd,
+                            eta_hat_dot: eh,
+                            theta_dot: th,
+                            theta_stride: Some(r_max),
+                            diag: None,
+                        };
+                        kernel.block(dim, range, &mut out);
+                    });
+                for i in 0..nf {
+                    let (a, b) = (self.theta_ptr[i], self.theta_ptr[i + 1]);
+                    theta_dot[a..b].copy_from_slice(&theta_scratch[i * r_max..i * r_max + b - a]);
                 }
-                yts[c] = v;
             }
-            let thd = &mut dy[l.theta_hat + self.theta_ptr[i]..l.theta_hat + self.theta_ptr[i + 1]];
-            for a in 0..r {
-                let mut v = 0.0;
-                for c in 0..r {
-                    v += kt[a * r + c] * yts[c];
+        }
+    }
+}
+
+/// Followers per parallel task: large enough that scheduling costs are negligible.
+const BLOCK: usize = 256;
+/// Below this many followers one thread is faster than splitting the work.
+pub const PARALLEL_FOLLOWERS: usize = 2048;
+
+/// The space dimension, either fixed at compile time or read at run time.
+trait Dim: Copy + Send + Sync {
+    fn get(self) -> usize;
+}
+#[derive(Clone, Copy)]
+struct Fixed<const D: usize>;
+impl<const D: usize> Dim for Fixed<D> {
+    #[inline(always)]
+    fn get(self) -> usize {
+        D
+    }
+}
+#[derive(Clone, Copy)]
+struct Runtime(usize);
+impl Dim for Runtime {
+    #[inline(always)]
+    fn get(self) -> usize {
+        self.0
+    }
+}
+
+/// Everything one evaluation reads, shared by all threads.
+struct Kernel<'a> {
+    w: usize,
+    s: &'a [f64],
+    f: &'a [f64],
+    injection: &'a [f64],
+    nbr_ptr: &'a [usize],
+    nbr_idx: &'a [usize],
+    nbr_bearing: &'a [f64],
+    models: &'a [Model],
+    k_s: &'a [f64],
+    k_theta: &'a [f64],
+    k_theta_ptr: &'a [usize],
+    /// The diagonals of every `Lambda_theta`, packed like `theta_hat`, when all are diagonal.
+    k_theta_diag: Option<&'a [f64]>,
+    theta_ptr: &'a [usize],
+    pos: &'a [f64],
+    vel: &'a [f64],
+    vhat: &'a [f64],
+    eta_hat: &'a [f64],
+    theta_hat: &'a [f64],
+}
+
+/// Where one block of followers writes; indices are relative to the block's first follower.
+struct Outputs<'b> {
+    qdd: &'b mut [f64],
+    eta_hat_dot: &'b mut [f64],
+    theta_dot: &'b mut [f64],
+    /// `None`: packed like the state (`theta_ptr`); `Some(r)`: `r` slots per follower.
+    theta_stride: Option<usize>,
+    diag: Option<(&'b mut [f64], &'b mut [f64], &'b mut [f64])>,
+}
+
+impl Kernel<'_> {
+    #[inline(always)]
+    fn block<D: Dim>(&self, dim: D, range: std::ops::Range<usize>, out: &mut Outputs<'_>) {
+        let first = range.start;
+        let theta_base = self.theta_ptr[first];
+        for i in range {
+            let local = i - first;
+            let (a, b) = (self.theta_ptr[i], self.theta_ptr[i + 1]);
+            let th_out = match out.theta_stride {
+                None => &mut out.theta_dot[a - theta_base..b - theta_base],
+                Some(stride) => &mut out.theta_dot[local * stride..local * stride + b - a],
+            };
+            let d = dim.get();
+            let w = self.w;
+            let diag = out.diag.as_mut().map(|(z, s, t)| {
+                (
+                    &mut z[local * d..(local + 1) * d],
+                    &mut s[local * d..(local + 1) * d],
+                    &mut t[local * d..(local + 1) * d],
+                )
+            });
+            self.follower(
+                dim,
+                i,
+                &mut out.qdd[local * d..(local + 1) * d],
+                &mut out.eta_hat_dot[local * w..(local + 1) * w],
+                th_out,
+                diag,
+            );
+        }
+    }
+
+    /// The distributed law of follower `i`: it reads only its own state and its neighbours'.
+    #[inline(always)]
+    fn follower<D: Dim>(
+        &self,
+        dim: D,
+        i: usize,
+        qdd: &mut [f64],
+        ehd: &mut [f64],
+        thd: &mut [f64],
+        diag: Option<(&mut [f64], &mut [f64], &mut [f64])>,
+    ) {
+        let d = dim.get();
+        let w = self.w;
+        let qi = &self.pos[i * d..(i + 1) * d];
+        let qdi = &self.vel[i * d..(i + 1) * d];
+        let vhi = &self.vhat[i * d..(i + 1) * d];
+        // sum_j (vhat_i - vhat_j), sum_j P q_ij, sum_j P qd_ij
+        let mut acc_v = [0.0; MAX_DIM];
+        let mut acc_q = [0.0; MAX_DIM];
+        let mut acc_qd = [0.0; MAX_DIM];
+        for e in self.nbr_ptr[i]..self.nbr_ptr[i + 1] {
+            let j = self.nbr_idx[e];
+            let g = &self.nbr_bearing[e * d..(e + 1) * d];
+            let mut dq = [0.0; MAX_DIM];
+            let mut dqd = [0.0; MAX_DIM];
+            let (mut gq, mut gqd) = (0.0, 0.0);
+            for p in 0..d {
+                acc_v[p] += vhi[p] - self.vhat[j * d + p];
+                dq[p] = qi[p] - self.pos[j * d + p];
+                dqd[p] = qdi[p] - self.vel[j * d + p];
+                gq += g[p] * dq[p];
+                gqd += g[p] * dqd[p];
+            }
+            // P(g) v = v - g (g . v)
+            for p in 0..d {
+                acc_q[p] += dq[p] - g[p] * gq;
+                acc_qd[p] += dqd[p] - g[p] * gqd;
+            }
+        }
+        // Observer: eta_hat_dot_i = S eta_hat_i - mu L sum_j (vhat_i - vhat_j).
+        let eh = &self.eta_hat[i * w..(i + 1) * w];
+        for a in 0..w {
+            let mut v = 0.0;
+            for c in 0..w {
+                v += self.s[a * w + c] * eh[c];
+            }
+            for b in 0..d {
+                v -= self.injection[a * d + b] * acc_v[b];
+            }
+            ehd[a] = v;
+        }
+        // zeta_i = F eta_hat_i - sum P q_ij, zeta_dot_i = F eta_hat_dot_i - sum P qd_ij.
+        let mut zeta = [0.0; MAX_DIM];
+        let mut zeta_dot = [0.0; MAX_DIM];
+        let mut s = [0.0; MAX_DIM];
+        for p in 0..d {
+            let mut fe = 0.0;
+            for c in 0..w {
+                fe += self.f[p * w + c] * ehd[c];
+            }
+            zeta[p] = vhi[p] - acc_q[p];
+            zeta_dot[p] = fe - acc_qd[p];
+            s[p] = qdi[p] - zeta[p];
+        }
+        let model = &self.models[i];
+        let r = thd.len();
+        let mut yreg = [0.0; MAX_REGRESSOR];
+        let yreg = &mut yreg[..d * r];
+        model.regressor(qi, qdi, &zeta[..d], &zeta_dot[..d], yreg);
+        let th = &self.theta_hat[self.theta_ptr[i]..self.theta_ptr[i + 1]];
+        // tau = Y theta_hat - Lambda_s s
+        let ks = &self.k_s[i * d * d..(i + 1) * d * d];
+        let mut tau = [0.0; MAX_DIM];
+        for (p, row) in yreg.chunks_exact(r).enumerate() {
+            let yth: f64 = row.iter().zip(th).map(|(a, b)| a * b).sum();
+            let ks_s: f64 = ks[p * d..(p + 1) * d]
+                .iter()
+                .zip(&s[..d])
+                .map(|(a, b)| a * b)
+                .sum();
+            tau[p] = yth - ks_s;
+        }
+        model.acceleration(qi, qdi, &tau[..d], qdd);
+        // theta_hat_dot = -Lambda_theta Y^T s
+        let mut yts = [0.0; MAX_PARAMS];
+        let yts = &mut yts[..r];
+        for (row, sp) in yreg.chunks_exact(r).zip(&s[..d]) {
+            for (acc, y) in yts.iter_mut().zip(row) {
+                *acc += y * sp;
+            }
+        }
+        match self.k_theta_diag {
+            // Lambda_theta diagonal (the usual choice): r products instead of r^2.
+            Some(diag) => {
+                let kd = &diag[self.theta_ptr[i]..self.theta_ptr[i + 1]];
+                for ((o, k), v) in thd.iter_mut().zip(kd).zip(yts.iter()) {
+                    *o = -k * v;
                 }
-                thd[a] = -v;
             }
-            if keep {
-                sc.diag.zeta[i * d..(i + 1) * d].copy_from_slice(zeta);
-                sc.diag.s[i * d..(i + 1) * d].copy_from_slice(s);
-                sc.diag.tau[i * d..(i + 1) * d].copy_from_slice(&tau[..d]);
+            None => {
+                let kt = &self.k_theta[self.k_theta_ptr[i]..self.k_theta_ptr[i + 1]];
+                for (o, row) in thd.iter_mut().zip(kt.chunks_exact(r)) {
+                    *o = -row.iter().zip(yts.iter()).map(|(a, b)| a * b).sum::<f64>();
+                }
             }
+        }
+        if let Some((z, sv, t)) = diag {
+            z.copy_from_slice(&zeta[..d]);
+            sv.copy_from_slice(&s[..d]);
+            t.copy_from_slice(&tau[..d]);
         }
     }
 }
@@ -409,13 +640,8 @@ impl OdeSystem for ClosedLoop {
 pub const MAX_DIM: usize = 16;
 /// Largest number of parameters of one model the stack buffers hold.
 pub const MAX_PARAMS: usize = 64;
-
-fn unreachable_dim() -> ! {
-    unreachable!("the scenario builder refuses d > MAX_DIM")
-}
-fn unreachable_params() -> ! {
-    unreachable!("the scenario builder refuses r > MAX_PARAMS")
-}
+/// Largest regressor (`d x r` entries) the stack buffers hold.
+pub const MAX_REGRESSOR: usize = 64;
 
 #[inline]
 fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {

@@ -1,6 +1,6 @@
 //! A complete problem: formation, leader system, follower models, gains and initial state.
 
-use crate::closed_loop::{MAX_DIM, MAX_PARAMS};
+use crate::closed_loop::{MAX_DIM, MAX_PARAMS, MAX_REGRESSOR};
 use crate::control::Controller;
 use crate::error::{CoreError, Result};
 use crate::formation::Formation;
@@ -117,7 +117,7 @@ impl Scenario {
             ));
         }
         for (i, m) in models.iter().enumerate() {
-            if m.n_params() > MAX_PARAMS {
+            if m.n_params() > MAX_PARAMS || m.n_params() * m.dim() > MAX_REGRESSOR {
                 return Err(CoreError::invalid(
                     format!("models[{i}]"),
                     format!(

@@ -117,11 +117,11 @@ impl ElModel for Model {
     fn damping(&self, q: &[f64], out: &mut [f64]) {
         dispatch!(self, m => m.damping(q, out))
     }
-    #[inline]
+    #[inline(always)]
     fn regressor(&self, q: &[f64], qdot: &[f64], zeta: &[f64], zeta_dot: &[f64], out: &mut [f64]) {
         dispatch!(self, m => m.regressor(q, qdot, zeta, zeta_dot, out))
     }
-    #[inline]
+    #[inline(always)]
     fn acceleration(&self, q: &[f64], qdot: &[f64], tau: &[f64], out: &mut [f64]) {
         dispatch!(self, m => m.acceleration(q, qdot, tau, out))
     }
