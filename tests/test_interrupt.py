@@ -1,0 +1,38 @@
+"""Ctrl-C stops a long run promptly and keeps what was computed."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+SCRIPT = r"""
+import sys, time
+import bearingrs as br
+sc = br.scenarios.seed_example()
+print("ready", flush=True)
+start = time.monotonic()
+try:
+    sc.simulate(1e5, 1e-4, 10000, progress=False)
+except br.SimulationInterrupted as exc:
+    print("interrupted", exc.time, len(exc.result), round(time.monotonic() - start, 3), flush=True)
+    sys.exit(0)
+sys.exit(1)
+"""
+
+
+def test_sigint_interrupts_a_long_run():
+    p = subprocess.Popen([sys.executable, "-c", SCRIPT], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(1.0)
+    sent = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=30)
+    latency = time.monotonic() - sent
+    assert p.returncode == 0, out
+    words = out.split()
+    assert words[0] == "interrupted"
+    assert float(words[1]) > 0 and int(words[2]) >= 1
+    assert latency < 5.0
+    assert issubclass(__import__("bearingrs").SimulationInterrupted, KeyboardInterrupt)
