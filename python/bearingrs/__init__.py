@@ -10,7 +10,7 @@ Euler-Lagrange multi-agent systems, with a Rust core.
 
 from __future__ import annotations
 
-from . import errors, models, reference, scenarios
+from . import errors, formations, models, reference, scenarios
 from ._core import __version__
 from .errors import (
     AssumptionViolated,
@@ -44,6 +44,7 @@ __all__ = [
     "SimulationInterrupted",
     "__version__",
     "errors",
+    "formations",
     "models",
     "reference",
     "scenarios",

@@ -13,6 +13,10 @@ __all__ = [
     "canonical_problem",
     "certificate",
     "check",
+    "generate_lattice_2d",
+    "generate_lattice_3d",
+    "generate_random_geometric",
+    "generate_ring",
     "seed_example_data",
     "simulate",
     "validate",
@@ -102,7 +106,7 @@ def simulate(
     progress: Callable[[int, int], object] | None = None,
 ) -> dict[str, Any]: ...
 def seed_example_data() -> dict[str, Any]: ...
-def canonical_problem(name: str) -> dict[str, Any]: ...
+def canonical_problem(name: str, nx: int = 10, ny: int = 10, seed: int = 1) -> dict[str, Any]: ...
 def check(
     formation: Formation,
     leader: LeaderSystem,
@@ -153,3 +157,9 @@ def validate(
     theta_hat: list[_F64] | None,
     theta_tilde: list[_F64] | None,
 ) -> None: ...
+def generate_lattice_2d(nx: int, ny: int, spacing: float) -> tuple[Formation, _F64]: ...
+def generate_lattice_3d(nx: int, ny: int, nz: int, spacing: float) -> tuple[Formation, _F64]: ...
+def generate_ring(n: int, radius: float, chords: int) -> tuple[Formation, _F64]: ...
+def generate_random_geometric(
+    n: int, dim: int, radius: float | None, seed: int
+) -> tuple[Formation, _F64]: ...

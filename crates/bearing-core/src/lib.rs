@@ -10,6 +10,7 @@ pub mod distance;
 pub mod energy;
 pub mod error;
 pub mod formation;
+pub mod generators;
 pub mod integrate;
 pub mod laplacian;
 pub mod leader;

@@ -4,6 +4,7 @@ mod certify;
 mod convert;
 mod errors;
 mod formation;
+mod generators;
 mod leader;
 mod models;
 mod simulate;
@@ -23,5 +24,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(certify::certificate, m)?)?;
     m.add_function(wrap_pyfunction!(certify::validate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::canonical_problem, m)?)?;
+    m.add_function(wrap_pyfunction!(generators::generate_lattice_2d, m)?)?;
+    m.add_function(wrap_pyfunction!(generators::generate_lattice_3d, m)?)?;
+    m.add_function(wrap_pyfunction!(generators::generate_ring, m)?)?;
+    m.add_function(wrap_pyfunction!(generators::generate_random_geometric, m)?)?;
     Ok(())
 }
