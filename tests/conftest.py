@@ -36,9 +36,15 @@ def initial_state(sc: br.Scenario):
     if ini.follower_velocities is not None:
         qdot0 = ini.follower_velocities
     else:
-        # zeta_f(0) = F eta_hat_f - (B q)_f, by the reference's own bearing Laplacian
-        B = reference.bearing_laplacian(n, d, f.edges, f.bearings)
-        Bq = (B @ q0.reshape(-1)).reshape(n, d)[f.followers]
+        # zeta_f(0) = F eta_hat_f - (B q)_f with (B q)_i = sum_j P(g*_ij)(q_i - q_j), summed
+        # edge by edge (no dense B, so that benchmarks at 10^5 agents can use it too)
+        e, g = np.asarray(f.edges), np.asarray(f.bearings)
+        diff = q0[e[:, 0]] - q0[e[:, 1]]
+        proj = diff - g * np.sum(g * diff, axis=1, keepdims=True)
+        Bq_all = np.zeros((n, d))
+        np.add.at(Bq_all, e[:, 0], proj)
+        np.add.at(Bq_all, e[:, 1], -proj)
+        Bq = Bq_all[f.followers]
         zeta = eta_hat0 @ sc.leader.F.T - Bq
         s0 = ini.s if ini.s is not None else np.zeros((nf, d))
         qdot0 = s0 + zeta

@@ -107,4 +107,17 @@ def lattice_3d() -> Scenario:
     return _from_data(_core.canonical_problem("lattice_3d"))
 
 
-__all__ = ["heterogeneous_planar", "lattice_3d", "seed_example", "seed_example_corrected"]
+def planar_lattice(nx: int, ny: int, seed: int = 1) -> Scenario:
+    """The benchmark problem: the seed's leader system and printed model on an ``nx x ny``
+    braced lattice (spacing 10), followers at their nominal positions plus offsets in
+    ``[-1, 1)``; the same problem as the Rust benches use."""
+    return _from_data(_core.canonical_problem("planar_lattice", int(nx), int(ny), int(seed)))
+
+
+__all__ = [
+    "heterogeneous_planar",
+    "lattice_3d",
+    "planar_lattice",
+    "seed_example",
+    "seed_example_corrected",
+]

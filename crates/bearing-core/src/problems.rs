@@ -246,3 +246,43 @@ pub fn heterogeneous_planar() -> Result<Scenario> {
     initial.parameters = InitialParameters::ThetaHat(theta_hat);
     Scenario::new(base.formation, base.leader, models, controller, initial)
 }
+
+/// The benchmark problem: the seed's leader system and printed model on an `nx x ny`
+/// braced lattice (spacing 10), followers at their nominal positions plus uniform offsets in
+/// `[-1, 1)`, observer gain 2 (the lattice's `lambda_min(L_ff)` is not computed: at benchmark
+/// sizes only its order matters), `k_s = 2 I`, `k_theta = I`.
+pub fn planar_lattice(nx: usize, ny: usize, seed: u64) -> Result<Scenario> {
+    let g = crate::generators::lattice_2d(nx, ny, 10.0)?;
+    let formation = g.formation()?;
+    let nf = formation.n_followers();
+    let models = vec![Model::SeedPlanar(SeedPlanar::default()); nf];
+    let controller = Controller::new(
+        2.0,
+        vec![DMatrix::identity(2, 2) * 2.0; nf],
+        vec![DMatrix::identity(8, 8); nf],
+    )?;
+    let mut rng = Rng::new(seed);
+    let at = |a: usize| g.positions[2 * a..2 * a + 2].to_vec();
+    let leader_positions = formation.leaders().iter().flat_map(|&a| at(a)).collect();
+    let follower_positions = formation
+        .followers()
+        .iter()
+        .flat_map(|&a| at(a))
+        .map(|x| x + rng.symmetric(1.0))
+        .collect();
+    let s0 = rng.vec(nf * 2, 0.5);
+    let eta_tilde = rng.vec(nf * 3, 1.0);
+    Scenario::new(
+        formation,
+        seed_leader(),
+        models,
+        controller,
+        Initial {
+            leader_positions,
+            follower_positions,
+            velocity: InitialVelocity::Sliding(s0),
+            observer: InitialObserver::EtaTilde(eta_tilde),
+            parameters: InitialParameters::ThetaTilde(vec![vec![0.0; 8]; nf]),
+        },
+    )
+}

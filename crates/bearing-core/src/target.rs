@@ -10,6 +10,9 @@ use nalgebra::DMatrix;
 /// Up to this size of `B_ff` (rows) the dense path is used: Cholesky for the target and a
 /// symmetric eigen-solver for `lambda_min`. Larger formations use sparse iterative methods.
 pub const DENSE_LIMIT: usize = 3000;
+/// Up to this size the target is solved by dense Cholesky; above it by block-Jacobi CG
+/// (dense factorisation without BLAS costs ~0.7 s at 2000 rows).
+pub const DENSE_SOLVE_LIMIT: usize = 800;
 
 /// Relative threshold below which `lambda_min(B_ff) / lambda_max(B_ff)` counts as singular.
 const SINGULAR_RTOL: f64 = 1e-12;
@@ -77,7 +80,7 @@ pub fn target_followers(f: &Formation, leader_positions: &[f64]) -> Result<Vec<f
     bfl.mul_vec(leader_positions, &mut rhs);
     rhs.iter_mut().for_each(|x| *x = -*x);
     let size = rhs.len();
-    if size <= DENSE_LIMIT {
+    if size <= DENSE_SOLVE_LIMIT {
         let bff = bearing_laplacian_dense(f, Block::Followers, Block::Followers);
         let scale = bff.amax().max(f64::MIN_POSITIVE);
         let chol = (bff.clone() / scale).cholesky();

@@ -213,14 +213,22 @@ pub fn seed_example_data(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 }
 
 /// A canonical problem's data by name (`seed_example`, `heterogeneous_planar`,
-/// `lattice_3d`).
+/// `lattice_3d`, `planar_lattice` with `nx`, `ny`, `seed`).
 #[pyfunction]
-pub fn canonical_problem<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+#[pyo3(signature = (name, nx=10, ny=10, seed=1))]
+pub fn canonical_problem<'py>(
+    py: Python<'py>,
+    name: &str,
+    nx: usize,
+    ny: usize,
+    seed: u64,
+) -> PyResult<Bound<'py, PyDict>> {
     let name = name.to_string();
     let sc = run(py, move || match name.as_str() {
         "seed_example" => bearing_core::problems::seed_example(),
         "heterogeneous_planar" => bearing_core::problems::heterogeneous_planar(),
         "lattice_3d" => bearing_core::problems::lattice_3d(3, 3, 2, 4),
+        "planar_lattice" => bearing_core::problems::planar_lattice(nx, ny, seed),
         other => Err(CoreError::invalid(
             "name",
             format!("unknown problem {other:?}"),

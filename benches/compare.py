@@ -1,0 +1,102 @@
+"""Times the Rust engine against the project's NumPy reference on the same scenarios, in one
+process, and prints the ratio table.
+
+    python benches/compare.py            # n = 6, 10^3, 10^4, 10^5
+    python benches/compare.py --quick    # n = 6, 10^3
+
+Per-step costs are differences of two runs with different step counts, so set-up (Riccati,
+target, V2's eigenbasis) cancels. The closed loop is the seed's (printed model, seed leader
+system) on braced lattices, the problem `cargo bench` measures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+
+import bearingrs as br  # noqa: E402
+
+from conftest import reference_run  # noqa: E402
+
+DT = 1e-5  # small enough for the stiff printed model at every size
+
+
+def per_step(run, steps_a: int, steps_b: int, repeats: int = 3) -> float:
+    """Seconds per RK4 step: best over repeats of (t(b) - t(a)) / (b - a)."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run(steps_a)
+        t1 = time.perf_counter()
+        run(steps_b)
+        t2 = time.perf_counter()
+        best = min(best, ((t2 - t1) - (t1 - t0)) / (steps_b - steps_a))
+    return max(best, 1e-12)
+
+
+def measure(name: str, sc: br.Scenario, rust_steps: tuple[int, int], ref_steps: tuple[int, int]):
+    nf = sc.formation.n_followers
+
+    def rust(k):
+        sc.simulate(k * DT, DT, max(k, 1), progress=False)
+
+    def ref(k):
+        reference_run(sc, k * DT, DT, max(k, 1))
+
+    tr = per_step(rust, *rust_steps)
+    tn = per_step(ref, *ref_steps, repeats=2)
+    return {
+        "case": name,
+        "n": sc.formation.n,
+        "followers": nf,
+        "rust_ms": 1e3 * tr,
+        "numpy_ms": 1e3 * tn,
+        "rust_rate": nf / tr,
+        "numpy_rate": nf / tn,
+        "ratio": tn / tr,
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="only n = 6 and 10^3")
+    args = parser.parse_args()
+    cases = [("seed example", br.scenarios.seed_example(), (2000, 22000), (20, 220))]
+    sizes = [(32, 32)] if args.quick else [(32, 32), (100, 100), (317, 316)]
+    for nx, ny in sizes:
+        n = nx * ny
+        rust = (2, 2 + max(10, 10_000_000 // n))
+        ref = (1, 1 + max(5, 10_000_000 // n))
+        cases.append((f"lattice {nx}x{ny}", br.scenarios.planar_lattice(nx, ny), rust, ref))
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}, numpy {np.__version__}, "
+        f"bearingrs {br.__version__}"
+    )
+    header = (
+        f"{'case':<18}{'n':>9}{'rust ms/step':>14}{'numpy ms/step':>15}"
+        f"{'rust fs/s':>12}{'numpy fs/s':>12}{'ratio':>8}"
+    )
+    print(header)
+    print("-" * len(header))
+    for name, sc, rs, ns in cases:
+        r = measure(name, sc, rs, ns)
+        print(
+            f"{r['case']:<18}{r['n']:>9}{r['rust_ms']:>14.4f}{r['numpy_ms']:>15.3f}"
+            f"{r['rust_rate']:>12.3g}{r['numpy_rate']:>12.3g}{r['ratio']:>8.1f}"
+        )
+        sys.stdout.flush()
+    print("fs/s = follower-steps per second; ratio = numpy time / rust time")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

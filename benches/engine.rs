@@ -1,0 +1,96 @@
+//! Criterion benches of the closed loop: one RK4 step at formation sizes from the seed's six
+//! agents to 10^6, in follower-steps per second, and the setup costs at the same sizes.
+//! `BEARINGRS_BENCH_QUICK=1` keeps sizes <= 10^4 and shortens the measurements (for CI).
+
+use bearing_core::closed_loop::ClosedLoop;
+use bearing_core::integrate::Rk4;
+use bearing_core::laplacian::{bearing_laplacian_sparse, Block};
+use bearing_core::problems::{planar_lattice, seed_example};
+use bearing_core::target::{lambda_min_bearing_ff, target_followers, DENSE_LIMIT};
+use bearing_core::Scenario;
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use std::hint::black_box;
+use std::time::Duration;
+
+fn quick() -> bool {
+    std::env::var_os("BEARINGRS_BENCH_QUICK").is_some()
+}
+
+/// Lattice sides giving about 10^2 .. 10^6 agents.
+fn sizes() -> Vec<(usize, usize)> {
+    let all = [(10, 10), (32, 32), (100, 100), (317, 316), (1000, 1000)];
+    all.into_iter()
+        .filter(|(x, y)| !quick() || x * y <= 10_000)
+        .collect()
+}
+
+fn compiled(sc: &Scenario) -> (ClosedLoop, Vec<f64>) {
+    let p = sc.leader.riccati().expect("detectable").p;
+    let w = p.nrows();
+    let flat: Vec<f64> = (0..w * w).map(|k| p[(k / w, k % w)]).collect();
+    let mut sys = ClosedLoop::new(sc, &flat);
+    let y = sys.initial_state(sc).expect("initial state");
+    (sys, y)
+}
+
+fn rk4_step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rk4_step");
+    if quick() {
+        group
+            .sample_size(10)
+            .measurement_time(Duration::from_millis(500));
+    }
+    let seed = seed_example().expect("seed example");
+    let mut cases = vec![("seed_example".to_string(), seed)];
+    for (nx, ny) in sizes() {
+        cases.push((
+            format!("lattice_{}", nx * ny),
+            planar_lattice(nx, ny, 1).expect("lattice"),
+        ));
+    }
+    for (name, sc) in cases {
+        let nf = sc.formation.n_followers();
+        let (mut sys, mut y) = compiled(&sc);
+        let mut rk = Rk4::new(y.len());
+        group.throughput(Throughput::Elements(nf as u64));
+        if nf > 100_000 {
+            group.sample_size(10);
+        }
+        group.bench_function(BenchmarkId::new("followers", &name), |b| {
+            // a small step keeps the stiff planar model stable however long criterion runs
+            b.iter(|| rk.step(&mut sys, black_box(&mut y), 1e-5))
+        });
+    }
+    group.finish();
+}
+
+fn setup(c: &mut Criterion) {
+    let mut group = c.benchmark_group("setup");
+    group.sample_size(10);
+    if quick() {
+        group.measurement_time(Duration::from_millis(500));
+    }
+    for (nx, ny) in sizes() {
+        let sc = planar_lattice(nx, ny, 1).expect("lattice");
+        let n = nx * ny;
+        let f = &sc.formation;
+        group.throughput(Throughput::Elements(n as u64));
+        group.bench_function(BenchmarkId::new("bearing_laplacian_ff", n), |b| {
+            b.iter(|| bearing_laplacian_sparse(f, Block::Followers, Block::Followers))
+        });
+        if n <= 100_000 {
+            group.bench_function(BenchmarkId::new("target", n), |b| {
+                b.iter(|| target_followers(f, &sc.initial.leader_positions).expect("target"))
+            });
+        }
+        if f.n_followers() * f.dim() <= DENSE_LIMIT {
+            group.bench_function(BenchmarkId::new("lambda_min_bff_dense", n), |b| {
+                b.iter(|| lambda_min_bearing_ff(f).expect("lambda_min"))
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, rk4_step, setup);
+criterion_main!(benches);
