@@ -13,6 +13,8 @@ def test_readme_python_example_runs():
     blocks = re.findall(r"```python\n(.*?)```", text, re.S)
     assert blocks, "the README has a Python example"
     namespace: dict = {}
-    exec(compile(blocks[0], str(README), "exec"), namespace)
+    for block in blocks:
+        exec(compile(block, str(README), "exec"), namespace)
+    assert namespace["cert"].valid
     res = namespace["result"]
     assert res.position_error[-1].max() < 0.1 * res.position_error[0].max()

@@ -1,0 +1,101 @@
+"""Property tests: any input either gives finite results or raises a BearingError."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import bearingrs as br
+
+finite = st.floats(-10, 10, allow_nan=False)
+anything = st.one_of(finite, st.just(float("nan")), st.just(float("inf")), st.just(0.0))
+
+
+@st.composite
+def inputs(draw):
+    d = draw(st.integers(2, 3))
+    n = draw(st.integers(3, 6))
+    pos = np.array(draw(st.lists(st.lists(finite, min_size=d, max_size=d), min_size=n, max_size=n)))
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    edges = draw(st.lists(st.sampled_from(pairs), min_size=1, max_size=len(pairs), unique=True))
+    leaders = draw(st.lists(st.integers(0, n - 1), min_size=0, max_size=n, unique=True))
+    w = draw(st.integers(1, 3))
+    S = np.array(draw(st.lists(st.lists(finite, min_size=w, max_size=w), min_size=w, max_size=w)))
+    F = np.array(draw(st.lists(st.lists(finite, min_size=w, max_size=w), min_size=d, max_size=d)))
+    kind = draw(st.sampled_from(["point_mass", "consistent_planar", "seed_planar"]))
+    mass = draw(anything)
+    gain = draw(anything)
+    k_s = draw(anything)
+    spread = draw(anything)
+    dt = draw(st.sampled_from([1e-3, 1e-2, 0.1, 0.0, -1.0]))
+    return d, pos, edges, leaders, S, F, kind, mass, gain, k_s, spread, dt
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(inputs())
+def test_every_call_succeeds_finitely_or_raises_a_bearing_error(data):
+    d, pos, edges, leaders, S, F, kind, mass, gain, k_s, spread, dt = data
+    try:
+        f = br.Formation.from_positions(pos, edges, leaders)
+        leader = br.LeaderSystem(S, F, np.ones(len(S)))
+        if kind == "point_mass":
+            model = br.models.PointMass(d, mass, 0.1)
+        elif kind == "consistent_planar":
+            model = br.models.ConsistentPlanar([2.0, 0.1, 0.1, mass, 0.1])
+        else:
+            model = br.models.SeedPlanar()
+        nf = f.n_followers
+        ini = br.Initial(pos[f.leaders], pos[f.followers] + spread)
+        sc = br.Scenario(f, leader, model, br.Controller(gain, k_s, 1.0), ini)
+        res = sc.simulate(0.05, dt, 5, progress=False)
+    except br.BearingError:
+        return
+    for name in (
+        "q",
+        "qdot",
+        "target",
+        "s",
+        "tau",
+        "eta",
+        "eta_hat",
+        "position_error",
+        "min_distance",
+        "V1",
+    ):
+        assert np.all(np.isfinite(getattr(res, name))), name
+    assert res.q.shape == (len(res.t), f.n, d) and nf >= 1
+
+
+def test_mostly_valid_random_inputs_mostly_run():
+    # Near-valid draws (complete graphs, two or three leaders, positive gains, some broken
+    # entries): every call succeeds with finite results or raises a BearingError, and most
+    # succeed, so the property above is not only exercised on refusals.
+    rng = np.random.default_rng(11)
+    outcomes = {"ok": 0, "refused": 0}
+    for _ in range(100):
+        d = int(rng.integers(2, 4))
+        n = int(rng.integers(4, 7))
+        pos = rng.uniform(-5, 5, (n, d)) + 3 * np.eye(n, d)
+        edges = [(i, j) for i in range(n) for j in range(i + 1, n) if rng.uniform() < 0.8]
+        leaders = sorted(rng.choice(n, size=int(rng.integers(2, 4)), replace=False).tolist())
+        w = int(rng.integers(1, 4))
+        S = rng.normal(size=(w, w)) * rng.choice([0.0, 1.0])
+        F = rng.normal(size=(d, w))
+        gain = float(rng.choice([0.5, 2.0, 10.0, -1.0]))
+        dt = float(rng.choice([1e-3, 5e-3, 0.5]))
+        try:
+            f = br.Formation.from_positions(pos, edges, leaders)
+            leader = br.LeaderSystem(S - np.eye(w) * rng.uniform(0, 1), F, np.ones(w))
+            model = br.models.PointMass(d, float(rng.uniform(0.2, 2)), 0.1)
+            nf = f.n_followers
+            ini = br.Initial(pos[f.leaders], pos[f.followers] + rng.uniform(-0.5, 0.5, (nf, d)))
+            sc = br.Scenario(f, leader, model, br.Controller(gain, 2.0, 1.0), ini)
+            res = sc.simulate(0.2, dt, 10, progress=False)
+        except br.BearingError:
+            outcomes["refused"] += 1
+            continue
+        outcomes["ok"] += 1
+        for name in ("q", "qdot", "s", "tau", "eta_hat", "V1", "min_distance"):
+            assert np.all(np.isfinite(getattr(res, name))), name
+    assert outcomes["ok"] >= 40, outcomes
