@@ -36,7 +36,7 @@ def independent_terms(sc: br.Scenario, gamma: float) -> dict:
     zeta = eta_hat0 @ F.T - (B @ q0.ravel()).reshape(n, d)[fol]
     s0 = qdot0 - zeta
     models = sc.model_list()
-    _, k_theta = sc.controller.expand(d, [m.n_params for m in models])
+    _, k_theta = sc.controller.per_follower(d, [m.n_params for m in models])
     V1 = 0.0
     m_lower = []
     grid = np.linspace(-np.pi, np.pi, 2001)

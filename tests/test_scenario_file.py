@@ -21,7 +21,10 @@ def same_scenario(a: br.Scenario, b: br.Scenario) -> None:
     assert a.formation.leaders == b.formation.leaders
     for x, y in zip(a.model_list(), b.model_list()):
         assert x == y
-    for x, y in zip(a._gains[0] + a._gains[1], b._gains[0] + b._gains[1]):
+    sizes = [m.n_params for m in a.model_list()]
+    ga = a.controller.per_follower(a.formation.dim, sizes)
+    gb = b.controller.per_follower(b.formation.dim, sizes)
+    for x, y in zip(ga[0] + ga[1], gb[0] + gb[1]):
         assert np.array_equal(x, y)
     assert a.controller.observer_gain == b.controller.observer_gain
     for name in (

@@ -35,9 +35,11 @@ class Controller:
         ``mu`` of the observer (the paper's gamma there); the paper needs
         ``2 lambda_min(L_ff) mu > 1``.
     k_s : float, (d,) diagonal, (d, d) matrix, or a list with one per follower
-        ``Lambda_s``, symmetric positive definite.
+        ``Lambda_s``, symmetric positive definite. A list (or tuple) of ``n_f`` entries is
+        read as one gain per follower; give a shared matrix as a numpy array.
     k_theta : float, (r,) diagonal, (r, r) matrix, or a list with one per follower
-        ``Lambda_theta``, symmetric positive definite.
+        ``Lambda_theta``, symmetric positive definite, read like ``k_s``. A shared gain is
+        stored once in the core, whatever the number of followers.
     """
 
     def __init__(self, observer_gain: float, k_s: Any = 1.0, k_theta: Any = 1.0):
@@ -45,20 +47,45 @@ class Controller:
         self.k_s = k_s
         self.k_theta = k_theta
 
-    def _per_follower(self, name: str, value: Any, sizes: list[int]) -> list[np.ndarray]:
-        if (
-            isinstance(value, (list, tuple))
-            and len(value) == len(sizes)
-            and (len(sizes) != sizes[0] or any(np.ndim(v) > 0 for v in value))
-        ):
+    @staticmethod
+    def _is_per_follower(value: Any, count: int) -> bool:
+        """One gain per follower: a list or tuple of ``n_f`` gains, or an ``(n_f, k, k)``
+        array. A single shared matrix is best given as a 2-D numpy array."""
+        if isinstance(value, np.ndarray):
+            return value.ndim == 3 and len(value) == count
+        return isinstance(value, (list, tuple)) and len(value) == count
+
+    def _compact(self, name: str, value: Any, sizes: list[int]) -> list[np.ndarray]:
+        if self._is_per_follower(value, len(sizes)) and len(sizes) > 1:
             return [_gain(f"{name}[{i}]", v, s) for i, (v, s) in enumerate(zip(value, sizes))]
-        return [_gain(name, value, s) for s in sizes]
+        if isinstance(value, (list, tuple)) and len(value) == 1 and np.ndim(value[0]) == 2:
+            value = value[0]
+        if all(s == sizes[0] for s in sizes):
+            return [_gain(name, value, sizes[0])]
+        if np.ndim(value) == 0:
+            return [_gain(name, value, s) for s in sizes]
+        raise InvalidInput(
+            f"{name}: one matrix given for followers with {sorted(set(sizes))} parameters; "
+            "give a scalar or one gain per follower"
+        )
 
     def expand(self, dim: int, n_params: list[int]) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Per-follower ``Lambda_s`` and ``Lambda_theta`` matrices."""
-        k_s = self._per_follower("k_s", self.k_s, [dim] * len(n_params))
-        k_theta = self._per_follower("k_theta", self.k_theta, n_params)
+        """``Lambda_s`` and ``Lambda_theta`` as the core takes them: a one-element list when
+        a gain is shared by every follower (stored once, whatever the formation's size), else
+        one matrix per follower."""
+        k_s = self._compact("k_s", self.k_s, [dim] * len(n_params))
+        k_theta = self._compact("k_theta", self.k_theta, n_params)
         return k_s, k_theta
+
+    def per_follower(
+        self, dim: int, n_params: list[int]
+    ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """One ``Lambda_s`` and one ``Lambda_theta`` matrix per follower."""
+        k_s, k_theta = self.expand(dim, n_params)
+        nf = len(n_params)
+        return (k_s * nf if len(k_s) == 1 else k_s), (
+            k_theta * nf if len(k_theta) == 1 else k_theta
+        )
 
     def __repr__(self) -> str:
         return (

@@ -247,6 +247,17 @@ def from_document(doc: dict, path: str = "<document>"):
     return scenario, settings
 
 
+def _gain_value(value: Any) -> Any:
+    """A gain from a file: a number, or an array (2-D shared, 3-D one per follower); ragged
+    per-follower lists (different parameter counts) stay lists."""
+    if isinstance(value, (int, float)):
+        return value
+    try:
+        return np.asarray(value, dtype=float)
+    except ValueError:
+        return [np.asarray(v, dtype=float) for v in value]
+
+
 def _section_of(message: str) -> str:
     """The file section a cross-check error belongs to, from the field it names."""
     field = message.split(":", 1)[0]

@@ -70,11 +70,13 @@ pub struct ClosedLoop {
     models: Vec<Model>,
     /// `Some(r)` when every follower has `r` parameters.
     uniform_params: Option<usize>,
-    /// `Lambda_s` of every follower, row-major `d x d` each.
+    /// `Lambda_s`, row-major `d x d`: one shared (`k_s_stride = 0`) or one per follower.
     k_s: Vec<f64>,
-    /// `Lambda_theta` of every follower, row-major `r_i x r_i`, at `k_theta_ptr[i]`.
+    k_s_stride: usize,
+    /// `Lambda_theta`, row-major `r_i x r_i`; follower `i`'s starts at `k_theta_start[i]`
+    /// (the same start for every follower when the gain is shared).
     k_theta: Vec<f64>,
-    k_theta_ptr: Vec<usize>,
+    k_theta_start: Vec<usize>,
     /// Diagonals of the `Lambda_theta`, packed like `theta_hat`, when every one is diagonal.
     k_theta_diag: Option<Vec<f64>>,
     /// Start of follower `i`'s parameters within `theta_hat_f`.
@@ -147,22 +149,30 @@ impl ClosedLoop {
             }
             nbr_ptr.push(nbr_idx.len());
         }
-        let mut k_s = Vec::with_capacity(nf * d * d);
+        // Shared gains are stored once (stride 0), per-follower ones back to back.
+        let flat = |m: &nalgebra::DMatrix<f64>| {
+            let r = m.nrows();
+            (0..r * r).map(|k| m[(k / r, k % r)]).collect::<Vec<f64>>()
+        };
+        let k_s: Vec<f64> = sc.controller.k_s().iter().flat_map(flat).collect();
+        let k_s_stride = if sc.controller.k_s().len() == 1 {
+            0
+        } else {
+            d * d
+        };
         let mut k_theta = Vec::new();
-        let mut k_theta_ptr = Vec::with_capacity(nf + 1);
+        let mut starts = Vec::with_capacity(sc.controller.k_theta().len());
+        for kt in sc.controller.k_theta() {
+            starts.push(k_theta.len());
+            k_theta.extend(flat(kt));
+        }
+        let k_theta_start: Vec<usize> = (0..nf).map(|i| starts[i.min(starts.len() - 1)]).collect();
         let mut theta_ptr = Vec::with_capacity(nf + 1);
         let mut off = 0;
-        for i in 0..nf {
-            let ks = &sc.controller.k_s()[i];
-            k_s.extend((0..d * d).map(|k| ks[(k / d, k % d)]));
-            let kt = &sc.controller.k_theta()[i];
-            let r = kt.nrows();
-            k_theta_ptr.push(k_theta.len());
-            k_theta.extend((0..r * r).map(|k| kt[(k / r, k % r)]));
+        for m in &sc.models {
             theta_ptr.push(off);
-            off += sc.models[i].n_params();
+            off += m.n_params();
         }
-        k_theta_ptr.push(k_theta.len());
         theta_ptr.push(off);
         let k_theta_diag = sc
             .controller
@@ -174,10 +184,15 @@ impl ClosedLoop {
                 off.iter().all(|x| *x == 0.0)
             })
             .then(|| {
-                sc.controller
-                    .k_theta()
-                    .iter()
-                    .flat_map(|k| k.diagonal().iter().copied().collect::<Vec<_>>())
+                (0..nf)
+                    .flat_map(|i| {
+                        sc.controller
+                            .k_theta_of(i)
+                            .diagonal()
+                            .iter()
+                            .copied()
+                            .collect::<Vec<_>>()
+                    })
                     .collect()
             });
         let r_max = sc.models.iter().map(|m| m.n_params()).max().unwrap_or(1);
@@ -200,8 +215,9 @@ impl ClosedLoop {
             models: sc.models.clone(),
             uniform_params,
             k_s,
+            k_s_stride,
             k_theta,
-            k_theta_ptr,
+            k_theta_start,
             k_theta_diag,
             theta_ptr,
             scratch: Scratch {
@@ -241,7 +257,8 @@ impl ClosedLoop {
 
     /// `Lambda_theta` of follower `i`, row-major.
     pub fn k_theta(&self, i: usize) -> &[f64] {
-        &self.k_theta[self.k_theta_ptr[i]..self.k_theta_ptr[i + 1]]
+        let r = self.theta_ptr[i + 1] - self.theta_ptr[i];
+        &self.k_theta[self.k_theta_start[i]..self.k_theta_start[i] + r * r]
     }
 
     /// Leaders' positions at state `y`, row-major `n_l x d`.
@@ -337,8 +354,9 @@ impl ClosedLoop {
             nbr_bearing: &self.nbr_bearing,
             models: &self.models,
             k_s: &self.k_s,
+            k_s_stride: self.k_s_stride,
             k_theta: &self.k_theta,
-            k_theta_ptr: &self.k_theta_ptr,
+            k_theta_start: &self.k_theta_start,
             k_theta_diag: self.k_theta_diag.as_deref(),
             theta_ptr: &self.theta_ptr,
             pos: &self.scratch.pos,
@@ -459,8 +477,9 @@ struct Kernel<'a> {
     nbr_bearing: &'a [f64],
     models: &'a [Model],
     k_s: &'a [f64],
+    k_s_stride: usize,
     k_theta: &'a [f64],
-    k_theta_ptr: &'a [usize],
+    k_theta_start: &'a [usize],
     /// The diagonals of every `Lambda_theta`, packed like `theta_hat`, when all are diagonal.
     k_theta_diag: Option<&'a [f64]>,
     theta_ptr: &'a [usize],
@@ -584,7 +603,7 @@ impl Kernel<'_> {
         model.regressor(qi, qdi, &zeta[..d], &zeta_dot[..d], yreg);
         let th = &self.theta_hat[self.theta_ptr[i]..self.theta_ptr[i + 1]];
         // tau = Y theta_hat - Lambda_s s
-        let ks = &self.k_s[i * d * d..(i + 1) * d * d];
+        let ks = &self.k_s[i * self.k_s_stride..i * self.k_s_stride + d * d];
         let mut tau = [0.0; MAX_DIM];
         for (p, row) in yreg.chunks_exact(r).enumerate() {
             let yth: f64 = row.iter().zip(th).map(|(a, b)| a * b).sum();
@@ -613,7 +632,8 @@ impl Kernel<'_> {
                 }
             }
             None => {
-                let kt = &self.k_theta[self.k_theta_ptr[i]..self.k_theta_ptr[i + 1]];
+                let start = self.k_theta_start[i];
+                let kt = &self.k_theta[start..start + r * r];
                 for (o, row) in thd.iter_mut().zip(kt.chunks_exact(r)) {
                     *o = -row.iter().zip(yts.iter()).map(|(a, b)| a * b).sum::<f64>();
                 }

@@ -3,8 +3,9 @@
 use crate::error::{CoreError, Result};
 use nalgebra::DMatrix;
 
-/// Gains of the distributed control law, one `Lambda_s` (`d x d`) and one `Lambda_theta`
-/// (`r_i x r_i`) per follower, both symmetric positive definite.
+/// Gains of the distributed control law: `Lambda_s` (`d x d`) and `Lambda_theta`
+/// (`r_i x r_i`), symmetric positive definite, each either one shared by every follower (no
+/// per-follower copies at 10^6 agents) or one per follower.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Controller {
     observer_gain: f64,
@@ -57,10 +58,10 @@ impl Controller {
                 format!("{observer_gain}; expected a finite positive number"),
             ));
         }
-        if k_s.len() != k_theta.len() {
+        if k_s.is_empty() || k_theta.is_empty() {
             return Err(CoreError::invalid(
-                "k_theta",
-                format!("{} gains for {} followers", k_theta.len(), k_s.len()),
+                "k_s",
+                "no gains; expected one shared by every follower or one per follower",
             ));
         }
         for (i, k) in k_s.iter().enumerate() {
@@ -80,11 +81,19 @@ impl Controller {
     pub fn observer_gain(&self) -> f64 {
         self.observer_gain
     }
-    /// `Lambda_s` of every follower.
+    /// `Lambda_s` of follower `i` (a single gain is shared by every follower).
+    pub fn k_s_of(&self, i: usize) -> &DMatrix<f64> {
+        &self.k_s[if self.k_s.len() == 1 { 0 } else { i }]
+    }
+    /// `Lambda_theta` of follower `i` (a single gain is shared by every follower).
+    pub fn k_theta_of(&self, i: usize) -> &DMatrix<f64> {
+        &self.k_theta[if self.k_theta.len() == 1 { 0 } else { i }]
+    }
+    /// The `Lambda_s` as given: one shared, or one per follower.
     pub fn k_s(&self) -> &[DMatrix<f64>] {
         &self.k_s
     }
-    /// `Lambda_theta` of every follower.
+    /// The `Lambda_theta` as given: one shared, or one per follower.
     pub fn k_theta(&self) -> &[DMatrix<f64>] {
         &self.k_theta
     }

@@ -59,7 +59,7 @@ impl V1 {
                 }
             }
             let r = m.n_params();
-            let kinv = &self.k_theta_inv[i];
+            let kinv = &self.k_theta_inv[i.min(self.k_theta_inv.len() - 1)];
             for a in 0..r {
                 let ta = theta_hat[off + a] - self.theta_true[off + a];
                 for b in 0..r {

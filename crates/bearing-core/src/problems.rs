@@ -77,8 +77,8 @@ pub fn seed_example() -> Result<Scenario> {
     let models = vec![Model::SeedPlanar(SeedPlanar::default()); nf];
     let controller = Controller::new(
         OBSERVER_GAIN,
-        vec![DMatrix::identity(2, 2) * K_S; nf],
-        vec![DMatrix::identity(8, 8) * K_THETA; nf],
+        vec![DMatrix::identity(2, 2) * K_S],
+        vec![DMatrix::identity(8, 8) * K_THETA],
     )?;
     let mut rng = Rng::new(SEED);
     let target = target_followers(&formation, &LEADER_POSITIONS)?;
@@ -177,8 +177,8 @@ pub fn lattice_3d(nx: usize, ny: usize, nz: usize, seed: u64) -> Result<Scenario
         .collect::<Result<Vec<_>>>()?;
     let controller = Controller::new(
         2.0,
-        vec![DMatrix::identity(3, 3) * 3.0; nf],
-        vec![DMatrix::identity(2, 2); nf],
+        vec![DMatrix::identity(3, 3) * 3.0],
+        vec![DMatrix::identity(2, 2)],
     )?;
     let leader_positions: Vec<f64> = formation
         .leaders()
@@ -258,8 +258,8 @@ pub fn planar_lattice(nx: usize, ny: usize, seed: u64) -> Result<Scenario> {
     let models = vec![Model::SeedPlanar(SeedPlanar::default()); nf];
     let controller = Controller::new(
         2.0,
-        vec![DMatrix::identity(2, 2) * 2.0; nf],
-        vec![DMatrix::identity(8, 8); nf],
+        vec![DMatrix::identity(2, 2) * 2.0],
+        vec![DMatrix::identity(8, 8)],
     )?;
     let mut rng = Rng::new(seed);
     let at = |a: usize| g.positions[2 * a..2 * a + 2].to_vec();

@@ -139,14 +139,19 @@ impl Scenario {
                 ));
             }
         }
-        if controller.k_s().len() != nf {
-            return Err(CoreError::invalid(
-                "controller.k_s",
-                format!("{} gains for {nf} followers", controller.k_s().len()),
-            ));
+        for (name, count) in [
+            ("controller.k_s", controller.k_s().len()),
+            ("controller.k_theta", controller.k_theta().len()),
+        ] {
+            if count != 1 && count != nf {
+                return Err(CoreError::invalid(
+                    name,
+                    format!("{count} gains for {nf} followers; expected 1 (shared) or {nf}"),
+                ));
+            }
         }
         for i in 0..nf {
-            let (ks, kt) = (&controller.k_s()[i], &controller.k_theta()[i]);
+            let (ks, kt) = (controller.k_s_of(i), controller.k_theta_of(i));
             if ks.nrows() != d {
                 return Err(CoreError::invalid(
                     format!("controller.k_s[{i}]"),

@@ -191,11 +191,10 @@ pub fn suggested_step(sc: &Scenario, p: &DMatrix<f64>) -> f64 {
     let observer_rate =
         sc.controller.observer_gain() * 2.0 * max_degree * lf.norm() + sc.leader.s().norm();
     let sliding_rate = sc
-        .controller
-        .k_s()
+        .models
         .iter()
-        .zip(&sc.models)
-        .map(|(k, m)| k.norm() / m.inertia_lower_bound())
+        .enumerate()
+        .map(|(i, m)| sc.controller.k_s_of(i).norm() / m.inertia_lower_bound())
         .fold(0.0, f64::max);
     RK4_STABILITY_RADIUS
         / formation_rate

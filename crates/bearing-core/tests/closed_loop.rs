@@ -168,3 +168,35 @@ fn sample_count_and_times_follow_the_grid() {
     assert!((tr.t[5] - 34.0 * 0.003).abs() < 1e-15);
     assert!((tr.t[1] - 7.0 * 0.003).abs() < 1e-15);
 }
+
+#[test]
+fn a_shared_gain_equals_per_follower_copies() {
+    let sc = seed_example().unwrap();
+    let shared = bearing_core::Controller::new(
+        sc.controller.observer_gain(),
+        vec![sc.controller.k_s_of(0).clone()],
+        vec![sc.controller.k_theta_of(0).clone()],
+    )
+    .unwrap();
+    let one = Scenario::new(
+        sc.formation.clone(),
+        sc.leader.clone(),
+        sc.models.clone(),
+        shared,
+        sc.initial.clone(),
+    )
+    .unwrap();
+    let a = run(&sc, 0.2, 1e-3, 10);
+    let b = run(&one, 0.2, 1e-3, 10);
+    assert_eq!(a.q, b.q);
+    assert_eq!(a.v1, b.v1);
+    // a gain count that is neither 1 nor n_f is refused, naming the field
+    let bad = bearing_core::Controller::new(
+        1.0,
+        vec![sc.controller.k_s_of(0).clone(); 2],
+        vec![sc.controller.k_theta_of(0).clone()],
+    )
+    .unwrap();
+    let err = Scenario::new(sc.formation, sc.leader, sc.models, bad, sc.initial).unwrap_err();
+    assert!(err.to_string().contains("controller.k_s"), "{err}");
+}
