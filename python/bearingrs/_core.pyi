@@ -9,17 +9,14 @@ __all__ = [
     "Formation",
     "LeaderSystem",
     "Model",
+    "Scenario",
     "__version__",
     "canonical_problem",
-    "certificate",
-    "check",
     "generate_lattice_2d",
     "generate_lattice_3d",
     "generate_random_geometric",
     "generate_ring",
     "seed_example_data",
-    "simulate",
-    "validate",
 ]
 
 __version__: str
@@ -65,6 +62,37 @@ class LeaderSystem:
     def dim(self) -> int: ...
 
 @final
+@final
+class Scenario:
+    def __new__(
+        cls,
+        formation: Formation,
+        leader: LeaderSystem,
+        models: list[Model],
+        observer_gain: float,
+        k_s: list[_F64],
+        k_theta: list[_F64],
+        leader_positions: _F64,
+        follower_positions: _F64,
+        follower_velocities: _F64 | None,
+        s: _F64 | None,
+        eta_hat: _F64 | None,
+        eta_tilde: _F64 | None,
+        theta_hat: list[_F64] | None,
+        theta_tilde: list[_F64] | None,
+    ) -> Scenario: ...
+    def simulate(
+        self,
+        t_final: float,
+        dt: float,
+        sample_every: int = 1,
+        max_output_bytes: int | None = None,
+        progress: Callable[[int, int], object] | None = None,
+    ) -> dict[str, Any]: ...
+    def check(self, samples: int = 1000) -> list[dict[str, Any]]: ...
+    def certificate(self, safety_distance: float) -> dict[str, Any]: ...
+
+@final
 class Model:
     def __new__(cls, kind: str, dim: int, theta: list[float]) -> Model: ...
     @property
@@ -84,79 +112,8 @@ class Model:
     def regressor(self, q: _F64, qdot: _F64, zeta: _F64, zeta_dot: _F64) -> _F64: ...
     def acceleration(self, q: _F64, qdot: _F64, tau: _F64) -> _F64: ...
 
-def simulate(
-    formation: Formation,
-    leader: LeaderSystem,
-    models: list[Model],
-    observer_gain: float,
-    k_s: list[_F64],
-    k_theta: list[_F64],
-    leader_positions: _F64,
-    follower_positions: _F64,
-    follower_velocities: _F64 | None,
-    s: _F64 | None,
-    eta_hat: _F64 | None,
-    eta_tilde: _F64 | None,
-    theta_hat: list[_F64] | None,
-    theta_tilde: list[_F64] | None,
-    t_final: float,
-    dt: float,
-    sample_every: int = 1,
-    max_output_bytes: int | None = None,
-    progress: Callable[[int, int], object] | None = None,
-) -> dict[str, Any]: ...
 def seed_example_data() -> dict[str, Any]: ...
 def canonical_problem(name: str, nx: int = 10, ny: int = 10, seed: int = 1) -> dict[str, Any]: ...
-def check(
-    formation: Formation,
-    leader: LeaderSystem,
-    models: list[Model],
-    observer_gain: float,
-    k_s: list[_F64],
-    k_theta: list[_F64],
-    leader_positions: _F64,
-    follower_positions: _F64,
-    follower_velocities: _F64 | None,
-    s: _F64 | None,
-    eta_hat: _F64 | None,
-    eta_tilde: _F64 | None,
-    theta_hat: list[_F64] | None,
-    theta_tilde: list[_F64] | None,
-    samples: int = 1000,
-) -> list[dict[str, Any]]: ...
-def certificate(
-    formation: Formation,
-    leader: LeaderSystem,
-    models: list[Model],
-    observer_gain: float,
-    k_s: list[_F64],
-    k_theta: list[_F64],
-    leader_positions: _F64,
-    follower_positions: _F64,
-    follower_velocities: _F64 | None,
-    s: _F64 | None,
-    eta_hat: _F64 | None,
-    eta_tilde: _F64 | None,
-    theta_hat: list[_F64] | None,
-    theta_tilde: list[_F64] | None,
-    safety_distance: float,
-) -> dict[str, Any]: ...
-def validate(
-    formation: Formation,
-    leader: LeaderSystem,
-    models: list[Model],
-    observer_gain: float,
-    k_s: list[_F64],
-    k_theta: list[_F64],
-    leader_positions: _F64,
-    follower_positions: _F64,
-    follower_velocities: _F64 | None,
-    s: _F64 | None,
-    eta_hat: _F64 | None,
-    eta_tilde: _F64 | None,
-    theta_hat: list[_F64] | None,
-    theta_tilde: list[_F64] | None,
-) -> None: ...
 def generate_lattice_2d(nx: int, ny: int, spacing: float) -> tuple[Formation, _F64]: ...
 def generate_lattice_3d(nx: int, ny: int, nz: int, spacing: float) -> tuple[Formation, _F64]: ...
 def generate_ring(n: int, radius: float, chords: int) -> tuple[Formation, _F64]: ...

@@ -188,8 +188,9 @@ class Scenario:
             if not isinstance(m, Model):
                 raise InvalidInput(f"models[{i}]: {type(m).__name__}; expected a bearingrs model")
         self._gains = controller.expand(formation.dim, [m.n_params for m in ms])
-        # every part checked against every other now, before any work is asked for
-        _core.validate(**self._core_args())
+        # every part checked against every other now, before any work is asked for; the
+        # core keeps the checked scenario for simulate, check and certificate
+        self._core = _core.Scenario(**self._core_args())
         #: How a scenario file asked to be run (t_final, dt, sample_every, safety distance).
         self.settings = None
 
@@ -252,14 +253,12 @@ class Scenario:
         """Checks every assumption of the paper (Assumptions 1 to 4, realisability of the
         bearings, the target, the observer gain condition, Properties 2.1 to 2.3 of every
         distinct follower model at ``samples`` random states). Print the report for a table."""
-        items = _core.check(**self._core_args(), samples=int(samples))
+        items = self._core.check(int(samples))
         return CheckReport([CheckItem(**i) for i in items])
 
     def certificate(self, safety_distance: float) -> Certificate:
         """Proposition 1 with every term, for the safety distance ``gamma``."""
-        return Certificate(
-            _core.certificate(**self._core_args(), safety_distance=float(safety_distance))
-        )
+        return Certificate(self._core.certificate(float(safety_distance)))
 
     def __repr__(self) -> str:
         return (
@@ -295,13 +294,8 @@ def simulate(
         raise InvalidInput("t_final and dt must be numbers") from None
     callback = _progress.resolve(progress, "simulating")
     try:
-        data = _core.simulate(
-            **scenario._core_args(),
-            t_final=t_final,
-            dt=dt,
-            sample_every=int(sample_every),
-            max_output_bytes=max_output_bytes,
-            progress=callback,
+        data = scenario._core.simulate(
+            t_final, dt, int(sample_every), max_output_bytes=max_output_bytes, progress=callback
         )
     except (SimulationDiverged, SimulationInterrupted) as exc:
         if exc.partial is not None:

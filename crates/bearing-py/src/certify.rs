@@ -1,62 +1,12 @@
-//! `bearingrs._core.check` and `bearingrs._core.certificate`: assumption reports and
-//! Proposition 1, built on the same scenario assembly as `simulate`.
+//! Conversions of the assumption report and of the Proposition 1 certificate to Python.
 
-use crate::errors::{guard, internal_error, run, to_pyerr};
-use crate::formation::PyFormation;
-use crate::leader::PyLeaderSystem;
-use crate::models::PyModel;
-use crate::simulate::build;
-use bearing_core::{certificate as cert, check as chk};
-use numpy::{PyReadonlyArray1, PyReadonlyArray2};
+use bearing_core::certificate::Certificate;
+use bearing_core::check::CheckItem;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-/// Every assumption of the paper on one scenario: a list of dicts with `name`,
-/// `condition`, `value`, `relation`, `threshold`, `passed`, `detail`.
-#[pyfunction]
-#[pyo3(signature = (formation, leader, models, observer_gain, k_s, k_theta, leader_positions,
-    follower_positions, follower_velocities, s, eta_hat, eta_tilde, theta_hat, theta_tilde,
-    samples=1000))]
-#[allow(clippy::too_many_arguments)]
-pub fn check<'py>(
-    py: Python<'py>,
-    formation: PyRef<'py, PyFormation>,
-    leader: PyRef<'py, PyLeaderSystem>,
-    models: Vec<PyRef<'py, PyModel>>,
-    observer_gain: f64,
-    k_s: Vec<PyReadonlyArray2<'py, f64>>,
-    k_theta: Vec<PyReadonlyArray2<'py, f64>>,
-    leader_positions: PyReadonlyArray2<'py, f64>,
-    follower_positions: PyReadonlyArray2<'py, f64>,
-    follower_velocities: Option<PyReadonlyArray2<'py, f64>>,
-    s: Option<PyReadonlyArray2<'py, f64>>,
-    eta_hat: Option<PyReadonlyArray2<'py, f64>>,
-    eta_tilde: Option<PyReadonlyArray2<'py, f64>>,
-    theta_hat: Option<Vec<PyReadonlyArray1<'py, f64>>>,
-    theta_tilde: Option<Vec<PyReadonlyArray1<'py, f64>>>,
-    samples: usize,
-) -> PyResult<Bound<'py, PyList>> {
-    let sc = guard(|| {
-        build(
-            &formation,
-            &leader,
-            &models,
-            observer_gain,
-            &k_s,
-            &k_theta,
-            &leader_positions,
-            &follower_positions,
-            follower_velocities.as_ref(),
-            s.as_ref(),
-            eta_hat.as_ref(),
-            eta_tilde.as_ref(),
-            theta_hat.as_ref(),
-            theta_tilde.as_ref(),
-        )
-    })
-    .map_err(|m| internal_error(py, m))?
-    .map_err(|e| to_pyerr(py, e))?;
-    let items = run(py, move || chk::check(&sc, samples))?;
+/// The check items as a list of dicts.
+pub fn items_to_py(py: Python<'_>, items: Vec<CheckItem>) -> PyResult<Bound<'_, PyList>> {
     let out = PyList::empty(py);
     for it in items {
         let d = PyDict::new(py);
@@ -72,51 +22,8 @@ pub fn check<'py>(
     Ok(out)
 }
 
-/// Proposition 1 with every term, as a dict.
-#[pyfunction]
-#[pyo3(signature = (formation, leader, models, observer_gain, k_s, k_theta, leader_positions,
-    follower_positions, follower_velocities, s, eta_hat, eta_tilde, theta_hat, theta_tilde,
-    safety_distance))]
-#[allow(clippy::too_many_arguments)]
-pub fn certificate<'py>(
-    py: Python<'py>,
-    formation: PyRef<'py, PyFormation>,
-    leader: PyRef<'py, PyLeaderSystem>,
-    models: Vec<PyRef<'py, PyModel>>,
-    observer_gain: f64,
-    k_s: Vec<PyReadonlyArray2<'py, f64>>,
-    k_theta: Vec<PyReadonlyArray2<'py, f64>>,
-    leader_positions: PyReadonlyArray2<'py, f64>,
-    follower_positions: PyReadonlyArray2<'py, f64>,
-    follower_velocities: Option<PyReadonlyArray2<'py, f64>>,
-    s: Option<PyReadonlyArray2<'py, f64>>,
-    eta_hat: Option<PyReadonlyArray2<'py, f64>>,
-    eta_tilde: Option<PyReadonlyArray2<'py, f64>>,
-    theta_hat: Option<Vec<PyReadonlyArray1<'py, f64>>>,
-    theta_tilde: Option<Vec<PyReadonlyArray1<'py, f64>>>,
-    safety_distance: f64,
-) -> PyResult<Bound<'py, PyDict>> {
-    let sc = guard(|| {
-        build(
-            &formation,
-            &leader,
-            &models,
-            observer_gain,
-            &k_s,
-            &k_theta,
-            &leader_positions,
-            &follower_positions,
-            follower_velocities.as_ref(),
-            s.as_ref(),
-            eta_hat.as_ref(),
-            eta_tilde.as_ref(),
-            theta_hat.as_ref(),
-            theta_tilde.as_ref(),
-        )
-    })
-    .map_err(|m| internal_error(py, m))?
-    .map_err(|e| to_pyerr(py, e))?;
-    let c = run(py, move || cert::certificate(&sc, safety_distance))?;
+/// Every term of the certificate, with the verdicts, as a dict.
+pub fn certificate_to_py<'py>(py: Python<'py>, c: &Certificate) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("safety_distance", c.safety_distance)?;
     d.set_item("n", c.n)?;
@@ -145,50 +52,4 @@ pub fn certificate<'py>(
     }
     d.set_item("premises", premises)?;
     Ok(d)
-}
-
-/// Builds and checks the core scenario without running anything (shapes, finiteness,
-/// gains symmetric positive definite, models matching the formation).
-#[pyfunction]
-#[pyo3(signature = (formation, leader, models, observer_gain, k_s, k_theta, leader_positions,
-    follower_positions, follower_velocities, s, eta_hat, eta_tilde, theta_hat, theta_tilde))]
-#[allow(clippy::too_many_arguments)]
-pub fn validate<'py>(
-    py: Python<'py>,
-    formation: PyRef<'py, PyFormation>,
-    leader: PyRef<'py, PyLeaderSystem>,
-    models: Vec<PyRef<'py, PyModel>>,
-    observer_gain: f64,
-    k_s: Vec<PyReadonlyArray2<'py, f64>>,
-    k_theta: Vec<PyReadonlyArray2<'py, f64>>,
-    leader_positions: PyReadonlyArray2<'py, f64>,
-    follower_positions: PyReadonlyArray2<'py, f64>,
-    follower_velocities: Option<PyReadonlyArray2<'py, f64>>,
-    s: Option<PyReadonlyArray2<'py, f64>>,
-    eta_hat: Option<PyReadonlyArray2<'py, f64>>,
-    eta_tilde: Option<PyReadonlyArray2<'py, f64>>,
-    theta_hat: Option<Vec<PyReadonlyArray1<'py, f64>>>,
-    theta_tilde: Option<Vec<PyReadonlyArray1<'py, f64>>>,
-) -> PyResult<()> {
-    guard(|| {
-        build(
-            &formation,
-            &leader,
-            &models,
-            observer_gain,
-            &k_s,
-            &k_theta,
-            &leader_positions,
-            &follower_positions,
-            follower_velocities.as_ref(),
-            s.as_ref(),
-            eta_hat.as_ref(),
-            eta_tilde.as_ref(),
-            theta_hat.as_ref(),
-            theta_tilde.as_ref(),
-        )
-    })
-    .map_err(|m| internal_error(py, m))?
-    .map_err(|e| to_pyerr(py, e))?;
-    Ok(())
 }

@@ -18,11 +18,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<formation::PyFormation>()?;
     m.add_class::<leader::PyLeaderSystem>()?;
     m.add_class::<models::PyModel>()?;
-    m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
+    m.add_class::<simulate::PyScenario>()?;
     m.add_function(wrap_pyfunction!(simulate::seed_example_data, m)?)?;
-    m.add_function(wrap_pyfunction!(certify::check, m)?)?;
-    m.add_function(wrap_pyfunction!(certify::certificate, m)?)?;
-    m.add_function(wrap_pyfunction!(certify::validate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::canonical_problem, m)?)?;
     m.add_function(wrap_pyfunction!(generators::generate_lattice_2d, m)?)?;
     m.add_function(wrap_pyfunction!(generators::generate_lattice_3d, m)?)?;

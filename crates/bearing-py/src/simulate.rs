@@ -11,7 +11,7 @@ use bearing_core::{
 };
 use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 use std::time::{Duration, Instant};
 
 fn at_most_one<T>(
@@ -121,88 +121,128 @@ impl NParams for bearing_core::Model {
     }
 }
 
-/// Simulates the closed loop with fixed-step RK4 and returns every sampled array in a dict.
-///
-/// `progress(step, total)` is called from time to time with the GIL held; Ctrl-C stops the
-/// run with `SimulationInterrupted` (carrying the samples so far).
-#[pyfunction]
-#[pyo3(signature = (formation, leader, models, observer_gain, k_s, k_theta, leader_positions,
-    follower_positions, follower_velocities, s, eta_hat, eta_tilde, theta_hat, theta_tilde,
-    t_final, dt, sample_every=1, max_output_bytes=None, progress=None))]
-#[allow(clippy::too_many_arguments)]
-pub fn simulate<'py>(
-    py: Python<'py>,
-    formation: PyRef<'py, PyFormation>,
-    leader: PyRef<'py, PyLeaderSystem>,
-    models: Vec<PyRef<'py, PyModel>>,
-    observer_gain: f64,
-    k_s: Vec<PyReadonlyArray2<'py, f64>>,
-    k_theta: Vec<PyReadonlyArray2<'py, f64>>,
-    leader_positions: PyReadonlyArray2<'py, f64>,
-    follower_positions: PyReadonlyArray2<'py, f64>,
-    follower_velocities: Option<PyReadonlyArray2<'py, f64>>,
-    s: Option<PyReadonlyArray2<'py, f64>>,
-    eta_hat: Option<PyReadonlyArray2<'py, f64>>,
-    eta_tilde: Option<PyReadonlyArray2<'py, f64>>,
-    theta_hat: Option<Vec<PyReadonlyArray1<'py, f64>>>,
-    theta_tilde: Option<Vec<PyReadonlyArray1<'py, f64>>>,
-    t_final: f64,
-    dt: f64,
-    sample_every: i64,
-    max_output_bytes: Option<usize>,
-    progress: Option<Py<PyAny>>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let built = guard(|| {
-        build(
-            &formation,
-            &leader,
-            &models,
-            observer_gain,
-            &k_s,
-            &k_theta,
-            &leader_positions,
-            &follower_positions,
-            follower_velocities.as_ref(),
-            s.as_ref(),
-            eta_hat.as_ref(),
-            eta_tilde.as_ref(),
-            theta_hat.as_ref(),
-            theta_tilde.as_ref(),
-        )
-    })
-    .map_err(|m| internal_error(py, m))?;
-    let sc = built.map_err(|e| to_pyerr(py, e))?;
-    if sample_every < 1 {
-        return Err(to_pyerr(
-            py,
-            CoreError::invalid("sample_every", format!("{sample_every}; expected >= 1")),
-        ));
+/// A checked scenario held by the core: built once from the Python-side parts, then
+/// simulated, checked and certified without re-validating.
+#[pyclass(frozen, name = "Scenario", module = "bearingrs._core")]
+pub struct PyScenario {
+    pub inner: Scenario,
+}
+
+#[pymethods]
+impl PyScenario {
+    #[new]
+    #[pyo3(signature = (formation, leader, models, observer_gain, k_s, k_theta, leader_positions,
+        follower_positions, follower_velocities, s, eta_hat, eta_tilde, theta_hat, theta_tilde))]
+    #[allow(clippy::too_many_arguments)]
+    fn new<'py>(
+        py: Python<'py>,
+        formation: PyRef<'py, PyFormation>,
+        leader: PyRef<'py, PyLeaderSystem>,
+        models: Vec<PyRef<'py, PyModel>>,
+        observer_gain: f64,
+        k_s: Vec<PyReadonlyArray2<'py, f64>>,
+        k_theta: Vec<PyReadonlyArray2<'py, f64>>,
+        leader_positions: PyReadonlyArray2<'py, f64>,
+        follower_positions: PyReadonlyArray2<'py, f64>,
+        follower_velocities: Option<PyReadonlyArray2<'py, f64>>,
+        s: Option<PyReadonlyArray2<'py, f64>>,
+        eta_hat: Option<PyReadonlyArray2<'py, f64>>,
+        eta_tilde: Option<PyReadonlyArray2<'py, f64>>,
+        theta_hat: Option<Vec<PyReadonlyArray1<'py, f64>>>,
+        theta_tilde: Option<Vec<PyReadonlyArray1<'py, f64>>>,
+    ) -> PyResult<Self> {
+        let built = guard(|| {
+            build(
+                &formation,
+                &leader,
+                &models,
+                observer_gain,
+                &k_s,
+                &k_theta,
+                &leader_positions,
+                &follower_positions,
+                follower_velocities.as_ref(),
+                s.as_ref(),
+                eta_hat.as_ref(),
+                eta_tilde.as_ref(),
+                theta_hat.as_ref(),
+                theta_tilde.as_ref(),
+            )
+        })
+        .map_err(|m| internal_error(py, m))?;
+        Ok(PyScenario {
+            inner: built.map_err(|e| to_pyerr(py, e))?,
+        })
     }
-    let mut opts = SimOptions::new(t_final, dt, sample_every as usize);
-    if let Some(b) = max_output_bytes {
-        opts.max_output_bytes = b;
+
+    /// Simulates the closed loop with fixed-step RK4 and returns every sampled array in a
+    /// dict. `progress(step, total)` is called from time to time with the GIL held; Ctrl-C
+    /// stops the run with `SimulationInterrupted` (carrying the samples so far).
+    #[pyo3(signature = (t_final, dt, sample_every=1, max_output_bytes=None, progress=None))]
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        t_final: f64,
+        dt: f64,
+        sample_every: i64,
+        max_output_bytes: Option<usize>,
+        progress: Option<Py<PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        if sample_every < 1 {
+            return Err(to_pyerr(
+                py,
+                CoreError::invalid("sample_every", format!("{sample_every}; expected >= 1")),
+            ));
+        }
+        let mut opts = SimOptions::new(t_final, dt, sample_every as usize);
+        if let Some(b) = max_output_bytes {
+            opts.max_output_bytes = b;
+        }
+        let sc = &self.inner;
+        let traj = run(py, move || {
+            let mut last = Instant::now();
+            let mut callback = |p: Progress| {
+                // Re-take the GIL at most ten times a second: for Ctrl-C and the progress bar.
+                if last.elapsed() < Duration::from_millis(100) && p.step < p.total {
+                    return true;
+                }
+                last = Instant::now();
+                Python::attach(|py| {
+                    if py.check_signals().is_err() {
+                        return false;
+                    }
+                    match &progress {
+                        Some(cb) => cb.call1(py, (p.step, p.total)).is_ok(),
+                        None => true,
+                    }
+                })
+            };
+            core_simulate(sc, &opts, &mut callback)
+        })?;
+        trajectory_dict(py, &traj)
     }
-    let traj = run(py, move || {
-        let mut last = Instant::now();
-        let mut callback = |p: Progress| {
-            // Re-take the GIL at most ten times a second: for Ctrl-C and the progress bar.
-            if last.elapsed() < Duration::from_millis(100) && p.step < p.total {
-                return true;
-            }
-            last = Instant::now();
-            Python::attach(|py| {
-                if py.check_signals().is_err() {
-                    return false;
-                }
-                match &progress {
-                    Some(cb) => cb.call1(py, (p.step, p.total)).is_ok(),
-                    None => true,
-                }
-            })
-        };
-        core_simulate(&sc, &opts, &mut callback)
-    })?;
-    trajectory_dict(py, &traj)
+
+    /// Every assumption of the paper: a list of dicts with `name`, `condition`, `value`,
+    /// `relation`, `threshold`, `passed`, `detail`.
+    #[pyo3(signature = (samples=1000))]
+    fn check<'py>(&self, py: Python<'py>, samples: usize) -> PyResult<Bound<'py, PyList>> {
+        let sc = &self.inner;
+        let items = run(py, move || bearing_core::check::check(sc, samples))?;
+        crate::certify::items_to_py(py, items)
+    }
+
+    /// Proposition 1 with every term, as a dict.
+    fn certificate<'py>(
+        &self,
+        py: Python<'py>,
+        safety_distance: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let sc = &self.inner;
+        let c = run(py, move || {
+            bearing_core::certificate::certificate(sc, safety_distance)
+        })?;
+        crate::certify::certificate_to_py(py, &c)
+    }
 }
 
 /// The seed example's data, from the core's canonical problem, as plain arrays.
