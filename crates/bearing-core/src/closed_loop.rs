@@ -383,58 +383,43 @@ impl ClosedLoop {
             return;
         }
         let parallel = nf >= PARALLEL_FOLLOWERS && rayon::current_num_threads() > 1;
-        match (self.uniform_params, parallel) {
-            (_, false) => {
+        if !parallel {
+            let mut out = Outputs {
+                qdd,
+                eta_hat_dot,
+                theta_dot,
+                theta_stride: None,
+                diag: None,
+            };
+            kernel.block(dim, 0..nf, &mut out);
+            return;
+        }
+        // Blocks of followers own disjoint, equal-sized chunks of every output. With a common
+        // parameter count the theta derivatives are such chunks of the state already; with
+        // mixed counts they go to a fixed-stride scratch first and are packed afterwards.
+        let (theta_out, stride) = match self.uniform_params {
+            Some(r) => (&mut *theta_dot, r),
+            None => (&mut theta_scratch[..], r_max),
+        };
+        qdd.par_chunks_mut(BLOCK * d)
+            .zip(eta_hat_dot.par_chunks_mut(BLOCK * w))
+            .zip(theta_out.par_chunks_mut(BLOCK * stride))
+            .enumerate()
+            .for_each(|(b, ((qdd, eh), th))| {
+                let range = b * BLOCK..((b + 1) * BLOCK).min(nf);
                 let mut out = Outputs {
                     qdd,
-                    eta_hat_dot,
-                    theta_dot,
-                    theta_stride: None,
+                    eta_hat_dot: eh,
+                    theta_dot: th,
+                    theta_stride: Some(stride),
                     diag: None,
                 };
-                kernel.block(dim, 0..nf, &mut out);
-            }
-            (Some(r), true) => {
-                // Every follower has r parameters: its theta derivative is a fixed stride of
-                // the state, so blocks of followers own disjoint, equal-sized chunks.
-                qdd.par_chunks_mut(BLOCK * d)
-                    .zip(eta_hat_dot.par_chunks_mut(BLOCK * w))
-                    .zip(theta_dot.par_chunks_mut(BLOCK * r))
-                    .enumerate()
-                    .for_each(|(b, ((qdd, eh), th))| {
-                        let range = b * BLOCK..((b + 1) * BLOCK).min(nf);
-                        let mut out = Outputs {
-                            qdd,
-                            eta_hat_dot: eh,
-                            theta_dot: th,
-                            theta_stride: Some(r),
-                            diag: None,
-                        };
-                        kernel.block(dim, range, &mut out);
-                    });
-            }
-            (None, true) => {
-                // Heterogeneous parameter counts: write into a fixed-stride scratch in
-                // parallel, then gather into the state's packed layout.
-                qdd.par_chunks_mut(BLOCK * d)
-                    .zip(eta_hat_dot.par_chunks_mut(BLOCK * w))
-                    .zip(theta_scratch.par_chunks_mut(BLOCK * r_max))
-                    .enumerate()
-                    .for_each(|(b, ((qdd, eh), th))| {
-                        let range = b * BLOCK..((b + 1) * BLOCK).min(nf);
-                        let mut out = Outputs {
-                            qdd,
-                            eta_hat_dot: eh,
-                            theta_dot: th,
-                            theta_stride: Some(r_max),
-                            diag: None,
-                        };
-                        kernel.block(dim, range, &mut out);
-                    });
-                for i in 0..nf {
-                    let (a, b) = (self.theta_ptr[i], self.theta_ptr[i + 1]);
-                    theta_dot[a..b].copy_from_slice(&theta_scratch[i * r_max..i * r_max + b - a]);
-                }
+                kernel.block(dim, range, &mut out);
+            });
+        if self.uniform_params.is_none() {
+            for i in 0..nf {
+                let (a, b) = (self.theta_ptr[i], self.theta_ptr[i + 1]);
+                theta_dot[a..b].copy_from_slice(&theta_scratch[i * r_max..i * r_max + b - a]);
             }
         }
     }
