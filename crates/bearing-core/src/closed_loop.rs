@@ -585,7 +585,9 @@ impl Kernel<'_> {
         let r = thd.len();
         let mut yreg = [0.0; MAX_REGRESSOR];
         let yreg = &mut yreg[..d * r];
-        model.regressor(qi, qdi, &zeta[..d], &zeta_dot[..d], yreg);
+        // sin/cos and the like once, for the regressor and the dynamics
+        let terms = model.configuration_terms(qi);
+        model.regressor_with(terms, qi, qdi, &zeta[..d], &zeta_dot[..d], yreg);
         let th = &self.theta_hat[self.theta_ptr[i]..self.theta_ptr[i + 1]];
         // tau = Y theta_hat - Lambda_s s
         let ks = &self.k_s[i * self.k_s_stride..i * self.k_s_stride + d * d];
@@ -599,7 +601,7 @@ impl Kernel<'_> {
                 .sum();
             tau[p] = yth - ks_s;
         }
-        model.acceleration(qi, qdi, &tau[..d], qdd);
+        model.acceleration_with(terms, qi, qdi, &tau[..d], qdd);
         // theta_hat_dot = -Lambda_theta Y^T s
         let mut yts = [0.0; MAX_PARAMS];
         let yts = &mut yts[..r];

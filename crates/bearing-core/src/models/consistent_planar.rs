@@ -61,8 +61,21 @@ impl ElModel for ConsistentPlanar {
         out.copy_from_slice(&[self.theta[2], 0.0, 0.0, self.theta[4]]);
     }
     #[inline]
-    fn regressor(&self, q: &[f64], qdot: &[f64], zeta: &[f64], zeta_dot: &[f64], out: &mut [f64]) {
+    fn configuration_terms(&self, q: &[f64]) -> [f64; 2] {
         let (s, c) = q[1].sin_cos();
+        [s, c]
+    }
+    #[inline]
+    fn regressor_with(
+        &self,
+        terms: [f64; 2],
+        _q: &[f64],
+        qdot: &[f64],
+        zeta: &[f64],
+        zeta_dot: &[f64],
+        out: &mut [f64],
+    ) {
+        let [s, c] = terms;
         let h = 0.5 * s;
         out.copy_from_slice(&[
             zeta_dot[0],
@@ -78,9 +91,16 @@ impl ElModel for ConsistentPlanar {
         ]);
     }
     #[inline]
-    fn acceleration(&self, q: &[f64], qdot: &[f64], tau: &[f64], out: &mut [f64]) {
+    fn acceleration_with(
+        &self,
+        terms: [f64; 2],
+        _q: &[f64],
+        qdot: &[f64],
+        tau: &[f64],
+        out: &mut [f64],
+    ) {
         let [a, b, d1, m2, d2] = self.theta;
-        let (s, c) = q[1].sin_cos();
+        let [s, c] = terms;
         let h = 0.5 * b * s;
         let cq0 = -2.0 * h * qdot[0] * qdot[1];
         let cq1 = h * qdot[0] * qdot[0];

@@ -30,10 +30,41 @@ pub trait ElModel {
     fn coriolis(&self, q: &[f64], qdot: &[f64], out: &mut [f64]);
     /// Damping matrix `D(q)` (`d x d`).
     fn damping(&self, q: &[f64], out: &mut [f64]);
+    /// Terms of the configuration that the regressor and the dynamics share, computed once
+    /// per evaluation (`sin q_2`, `cos q_2` for the planar models; unused otherwise).
+    #[inline(always)]
+    fn configuration_terms(&self, _q: &[f64]) -> [f64; 2] {
+        [0.0; 2]
+    }
+    /// [`ElModel::regressor`] given [`ElModel::configuration_terms`] of `q`.
+    fn regressor_with(
+        &self,
+        terms: [f64; 2],
+        q: &[f64],
+        qdot: &[f64],
+        zeta: &[f64],
+        zeta_dot: &[f64],
+        out: &mut [f64],
+    );
+    /// [`ElModel::acceleration`] given [`ElModel::configuration_terms`] of `q`.
+    fn acceleration_with(
+        &self,
+        terms: [f64; 2],
+        q: &[f64],
+        qdot: &[f64],
+        tau: &[f64],
+        out: &mut [f64],
+    );
     /// Regressor `Y(q, qd, zeta, zeta_dot)` (`d x r`).
-    fn regressor(&self, q: &[f64], qdot: &[f64], zeta: &[f64], zeta_dot: &[f64], out: &mut [f64]);
+    #[inline(always)]
+    fn regressor(&self, q: &[f64], qdot: &[f64], zeta: &[f64], zeta_dot: &[f64], out: &mut [f64]) {
+        self.regressor_with(self.configuration_terms(q), q, qdot, zeta, zeta_dot, out)
+    }
     /// Acceleration of the true model, `qdd = M^{-1} (tau - C qd - D qd)`.
-    fn acceleration(&self, q: &[f64], qdot: &[f64], tau: &[f64], out: &mut [f64]);
+    #[inline(always)]
+    fn acceleration(&self, q: &[f64], qdot: &[f64], tau: &[f64], out: &mut [f64]) {
+        self.acceleration_with(self.configuration_terms(q), q, qdot, tau, out)
+    }
     /// `inf_q lambda_min(M(q))`, the `m_i` of the paper's Remark 1 (exact for these models).
     fn inertia_lower_bound(&self) -> f64;
 }
@@ -118,12 +149,31 @@ impl ElModel for Model {
         dispatch!(self, m => m.damping(q, out))
     }
     #[inline(always)]
-    fn regressor(&self, q: &[f64], qdot: &[f64], zeta: &[f64], zeta_dot: &[f64], out: &mut [f64]) {
-        dispatch!(self, m => m.regressor(q, qdot, zeta, zeta_dot, out))
+    fn configuration_terms(&self, q: &[f64]) -> [f64; 2] {
+        dispatch!(self, m => m.configuration_terms(q))
     }
     #[inline(always)]
-    fn acceleration(&self, q: &[f64], qdot: &[f64], tau: &[f64], out: &mut [f64]) {
-        dispatch!(self, m => m.acceleration(q, qdot, tau, out))
+    fn regressor_with(
+        &self,
+        terms: [f64; 2],
+        q: &[f64],
+        qdot: &[f64],
+        zeta: &[f64],
+        zeta_dot: &[f64],
+        out: &mut [f64],
+    ) {
+        dispatch!(self, m => m.regressor_with(terms, q, qdot, zeta, zeta_dot, out))
+    }
+    #[inline(always)]
+    fn acceleration_with(
+        &self,
+        terms: [f64; 2],
+        q: &[f64],
+        qdot: &[f64],
+        tau: &[f64],
+        out: &mut [f64],
+    ) {
+        dispatch!(self, m => m.acceleration_with(terms, q, qdot, tau, out))
     }
     fn inertia_lower_bound(&self) -> f64 {
         dispatch!(self, m => m.inertia_lower_bound())

@@ -59,8 +59,9 @@ impl ElModel for PointMass {
         diagonal(self.dim, self.theta[1], out);
     }
     #[inline]
-    fn regressor(
+    fn regressor_with(
         &self,
+        _terms: [f64; 2],
         _q: &[f64],
         qdot: &[f64],
         _zeta: &[f64],
@@ -73,7 +74,14 @@ impl ElModel for PointMass {
         }
     }
     #[inline]
-    fn acceleration(&self, _q: &[f64], qdot: &[f64], tau: &[f64], out: &mut [f64]) {
+    fn acceleration_with(
+        &self,
+        _terms: [f64; 2],
+        _q: &[f64],
+        qdot: &[f64],
+        tau: &[f64],
+        out: &mut [f64],
+    ) {
         let inv_m = 1.0 / self.theta[0];
         for k in 0..self.dim {
             out[k] = (tau[k] - self.theta[1] * qdot[k]) * inv_m;

@@ -64,8 +64,21 @@ impl ElModel for SeedPlanar {
         out.copy_from_slice(&[self.theta[4], 0.0, 0.0, self.theta[7]]);
     }
     #[inline]
-    fn regressor(&self, q: &[f64], qdot: &[f64], zeta: &[f64], zeta_dot: &[f64], out: &mut [f64]) {
+    fn configuration_terms(&self, q: &[f64]) -> [f64; 2] {
         let (s, c) = q[1].sin_cos();
+        [s, c]
+    }
+    #[inline]
+    fn regressor_with(
+        &self,
+        terms: [f64; 2],
+        _q: &[f64],
+        qdot: &[f64],
+        zeta: &[f64],
+        zeta_dot: &[f64],
+        out: &mut [f64],
+    ) {
+        let [s, c] = terms;
         out.copy_from_slice(&[
             zeta_dot[0],
             c * zeta_dot[0],
@@ -86,9 +99,16 @@ impl ElModel for SeedPlanar {
         ]);
     }
     #[inline]
-    fn acceleration(&self, q: &[f64], qdot: &[f64], tau: &[f64], out: &mut [f64]) {
+    fn acceleration_with(
+        &self,
+        terms: [f64; 2],
+        _q: &[f64],
+        qdot: &[f64],
+        tau: &[f64],
+        out: &mut [f64],
+    ) {
         let [a, b, c11, c12, d1, m2, c21, d2] = self.theta;
-        let (s, c) = q[1].sin_cos();
+        let [s, c] = terms;
         let cq0 = (c11 + c12) * s * qdot[0] * qdot[1];
         let cq1 = c21 * s * qdot[0] * qdot[0];
         out[0] = (tau[0] - cq0 - d1 * qdot[0]) / (a + b * c);
