@@ -25,20 +25,7 @@ def compare(sc, t_final, dt, every):
     res = sc.simulate(t_final, dt, every, progress=False)
     ref = reference_run(sc, t_final, dt, every)
     assert round(t_final / dt) >= 1000
-    for name in (
-        "t",
-        "q",
-        "qdot",
-        "target",
-        "eta",
-        "eta_hat",
-        "s",
-        "tau",
-        "position_error",
-        "min_distance",
-        "V1",
-        "V2",
-    ):
+    for name in br.Result._ARRAYS:
         assert_close(name, getattr(res, name), ref[name])
     for i, (a, b) in enumerate(zip(res.theta_hat, ref["theta_hat"])):
         assert_close(f"theta_hat[{i}]", a, b)

@@ -1,7 +1,7 @@
 //! Every assumption of the paper checked on one scenario, each with its number, its
 //! threshold and a verdict.
 
-use crate::distance::min_pairwise_distance;
+use crate::distance::closest_pair;
 use crate::error::Result;
 use crate::lyapunov::{eigenvalues, spectral_abscissa};
 use crate::models::properties::check_properties;
@@ -176,25 +176,9 @@ pub fn check(sc: &Scenario, samples: usize) -> Result<Vec<CheckItem>> {
             1e-6,
             format!("worst edge {} {:?}", worst.1, fm.edges()[worst.1]),
         ));
-        let mut order = Vec::new();
-        let dmin = min_pairwise_distance(&t, d, &mut order);
+        let (dmin, i, j) = closest_pair(&t, d, &mut Vec::new());
         let scale = t.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1.0);
-        let (mut pair, mut best) = ((0, 0), f64::INFINITY);
-        for i in 0..fm.n() {
-            for j in i + 1..fm.n() {
-                let dist = (0..d)
-                    .map(|p| (t[i * d + p] - t[j * d + p]).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
-                if dist < best {
-                    best = dist;
-                    pair = (i, j);
-                }
-            }
-            if fm.n() > 2000 {
-                break;
-            }
-        }
+        let pair = (i, j);
         out.push(item(
             "Target separation",
             "the target keeps every pair of agents apart (least target distance)",

@@ -6,11 +6,18 @@
 /// exceeds the best distance found (exact; near-linear for formations that are not
 /// collapsed onto a line orthogonal to that axis). `order` is scratch space.
 pub fn min_pairwise_distance(points: &[f64], dim: usize, order: &mut Vec<usize>) -> f64 {
+    closest_pair(points, dim, order).0
+}
+
+/// The least distance and the pair `(i, j)`, `i < j`, that attains it (`(inf, 0, 0)` for
+/// fewer than two points); the same sweep as [`min_pairwise_distance`].
+pub fn closest_pair(points: &[f64], dim: usize, order: &mut Vec<usize>) -> (f64, usize, usize) {
     let n = points.len() / dim;
     order.clear();
     order.extend(0..n);
     order.sort_unstable_by(|&a, &b| points[a * dim].total_cmp(&points[b * dim]));
     let mut best2 = f64::INFINITY;
+    let mut pair = (0, 0);
     for a in 0..n {
         let pa = &points[order[a] * dim..(order[a] + 1) * dim];
         for &ob in &order[a + 1..] {
@@ -22,10 +29,11 @@ pub fn min_pairwise_distance(points: &[f64], dim: usize, order: &mut Vec<usize>)
             let d2: f64 = pa.iter().zip(pb).map(|(x, y)| (x - y) * (x - y)).sum();
             if d2 < best2 {
                 best2 = d2;
+                pair = (order[a].min(ob), order[a].max(ob));
             }
         }
     }
-    best2.sqrt()
+    (best2.sqrt(), pair.0, pair.1)
 }
 
 #[cfg(test)]

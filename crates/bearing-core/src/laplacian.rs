@@ -33,15 +33,6 @@ fn size(f: &Formation, block: Block) -> usize {
     }
 }
 
-/// `P(g) = I - g g^T` applied to `v`, written into `out`: `v - g (g . v)`.
-#[inline]
-pub fn project(g: &[f64], v: &[f64], out: &mut [f64]) {
-    let dot: f64 = g.iter().zip(v).map(|(a, b)| a * b).sum();
-    for k in 0..g.len() {
-        out[k] = v[k] - g[k] * dot;
-    }
-}
-
 /// Triplets of the `(rows, cols)` block of the bearing Laplacian `B`:
 /// `B_ij = -P(g*_ij)` for an edge, `B_ii = sum_j P(g*_ij)`.
 pub fn bearing_laplacian_triplets(

@@ -6,7 +6,6 @@ use crate::distance::min_pairwise_distance;
 use crate::energy::{V1, V2};
 use crate::error::{CoreError, Result};
 use crate::integrate::{jacobian_spectral_radius, Rk4};
-use crate::laplacian::{laplacian_dense, Block};
 use crate::models::ElModel;
 use crate::scenario::Scenario;
 use crate::target::target_followers;
@@ -102,7 +101,6 @@ struct Recorder {
     qf_buf: Vec<f64>,
     leader_buf: Vec<f64>,
     eta_tilde: Vec<f64>,
-    all_pos: Vec<f64>,
 }
 
 fn record(
@@ -130,7 +128,6 @@ fn record(
     traj.qdot.resize(base + n * d, 0.0);
     traj.target.resize(base + n * d, 0.0);
     let delta = &y[l.delta..l.delta + d];
-    rec.all_pos.resize(n * d, 0.0);
     for (k, &a) in fm.leaders().iter().enumerate() {
         let lp = &rec.leader_buf[k * d..(k + 1) * d];
         traj.q[base + a * d..base + (a + 1) * d].copy_from_slice(lp);
@@ -242,7 +239,6 @@ pub fn simulate(
         qf_buf: vec![0.0; nf * d],
         leader_buf: vec![0.0; fm.n_leaders() * d],
         eta_tilde: vec![0.0; nf * w],
-        all_pos: Vec::new(),
     };
     let mut traj = Trajectory {
         n,
@@ -345,11 +341,4 @@ fn follower_of(l: &Layout, sc: &Scenario, index: usize) -> usize {
         slot
     };
     followers[slot]
-}
-
-/// `lambda_min(L_ff)`, dense (used by checks and tests on small formations).
-pub fn lambda_min_laplacian_ff(sc: &Scenario) -> f64 {
-    laplacian_dense(&sc.formation, Block::Followers, Block::Followers)
-        .symmetric_eigenvalues()
-        .min()
 }

@@ -21,6 +21,14 @@ impl Rng {
     pub fn symmetric(&mut self, scale: f64) -> f64 {
         scale * (2.0 * self.uniform() - 1.0)
     }
+    /// A `rows x cols` matrix with entries uniform in `[-1, 1)`.
+    pub fn matrix(&mut self, rows: usize, cols: usize) -> nalgebra::DMatrix<f64> {
+        nalgebra::DMatrix::from_fn(rows, cols, |_, _| self.symmetric(1.0))
+    }
+    /// An integer uniform in `0..n`.
+    pub fn below(&mut self, n: usize) -> usize {
+        ((self.uniform() * n as f64) as usize).min(n - 1)
+    }
     /// A vector of `n` values uniform in `[-scale, scale)`.
     pub fn vec(&mut self, n: usize, scale: f64) -> Vec<f64> {
         (0..n).map(|_| self.symmetric(scale)).collect()

@@ -2,28 +2,14 @@
 
 use super::*;
 
-/// Small deterministic xorshift generator in [-1, 1).
-struct XorShift(u64);
-
-impl XorShift {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-
-    fn matrix(&mut self, r: usize, c: usize) -> DMatrix<f64> {
-        DMatrix::from_fn(r, c, |_, _| self.next())
-    }
-}
+use crate::testing::Rng;
 
 fn relative_residual(a: &DMatrix<f64>, x: &DMatrix<f64>, q: &DMatrix<f64>) -> f64 {
     lyapunov_residual(a, x, q).norm() / (2.0 * a.norm() * x.norm() + q.norm())
 }
 
 /// A random matrix shifted so its spectral abscissa is exactly `-margin`.
-fn random_stable(rng: &mut XorShift, n: usize, margin: f64) -> DMatrix<f64> {
+fn random_stable(rng: &mut Rng, n: usize, margin: f64) -> DMatrix<f64> {
     let m = rng.matrix(n, n);
     let shift = spectral_abscissa(&m) + margin;
     m - DMatrix::identity(n, n) * shift
@@ -59,7 +45,7 @@ fn scalar_closed_form() {
 
 #[test]
 fn random_stable_residual_and_kronecker_agreement() {
-    let mut rng = XorShift(0x9e37_79b9_7f4a_7c15);
+    let mut rng = Rng::new(0x9e37_79b9_7f4a_7c15);
     let mut worst = 0.0_f64;
     for &n in &[1, 2, 3, 5, 8, 13, 20] {
         for _ in 0..5 {
@@ -87,7 +73,7 @@ fn random_stable_residual_and_kronecker_agreement() {
 #[test]
 fn unstable_and_nonsymmetric_cases() {
     // A need not be Hurwitz, and Q need not be symmetric: only lambda_i + lambda_j != 0.
-    let mut rng = XorShift(12345);
+    let mut rng = Rng::new(12345);
     for &n in &[2, 4, 7] {
         let a = rng.matrix(n, n) * 2.0 + DMatrix::identity(n, n) * 3.0;
         let q = rng.matrix(n, n);

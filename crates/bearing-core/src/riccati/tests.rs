@@ -4,25 +4,7 @@ use super::*;
 use crate::lyapunov::is_hurwitz;
 use std::f64::consts::{FRAC_PI_2, PI, SQRT_2};
 
-/// Small deterministic xorshift generator in [-1, 1).
-struct XorShift(u64);
-
-impl XorShift {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-
-    fn matrix(&mut self, r: usize, c: usize) -> DMatrix<f64> {
-        DMatrix::from_fn(r, c, |_, _| self.next())
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (((self.next() + 1.0) * 0.5 * n as f64) as usize).min(n - 1)
-    }
-}
+use crate::testing::Rng;
 
 fn m(r: usize, c: usize, rows: &[f64]) -> DMatrix<f64> {
     DMatrix::from_row_slice(r, c, rows)
@@ -286,7 +268,7 @@ fn diagonal_detectable_but_unobservable() {
 
 #[test]
 fn random_detectable_pairs() {
-    let mut rng = XorShift(0x2545_f491_4f6c_dd1d);
+    let mut rng = Rng::new(0x2545_f491_4f6c_dd1d);
     let mut worst = 0.0_f64;
     let mut most_steps = 0;
     let mut worst_backward = 0.0_f64;
