@@ -80,9 +80,13 @@ fn imaginary_axis_defect(s: &DMatrix<f64>) -> (usize, Option<Complex<f64>>) {
         let a = DMatrix::from_fn(w, w, |r, c| {
             Complex::new(s[(r, c)], 0.0) - if r == c { *z } else { Complex::new(0.0, 0.0) }
         });
-        let sv = a.svd(false, false).singular_values;
-        let rank = sv.iter().filter(|x| **x > 1e-6 * scale).count();
-        let geometric = w - rank;
+        // An SVD that hits its bound counts against the check: the least geometric
+        // multiplicity an eigenvalue can have, so the defect is over- rather than
+        // under-reported.
+        let geometric = match crate::spectral::singular_values("imaginary_axis_defect", a, None) {
+            Ok(sv) => w - sv.iter().filter(|x| **x > 1e-6 * scale).count(),
+            Err(_) => 1,
+        };
         let defect = algebraic.saturating_sub(geometric);
         if defect > worst.0 {
             worst = (defect, Some(*z));

@@ -35,7 +35,7 @@ pub(crate) fn check_spd(field: &str, m: &DMatrix<f64>) -> Result<()> {
             format!("not symmetric (max |K - K^T| = {asym:.3e}); expected a symmetric positive definite gain"),
         ));
     }
-    let lmin = m.clone().symmetric_eigenvalues().min();
+    let lmin = crate::spectral::symmetric_eigenvalues(field, m.clone())?.min();
     if lmin <= 0.0 {
         return Err(CoreError::invalid(
             field,

@@ -23,6 +23,7 @@ pub mod riccati;
 pub mod scenario;
 pub mod simulate;
 pub mod sparse;
+pub mod spectral;
 pub mod target;
 pub mod testing;
 pub mod trajectory;

@@ -61,9 +61,14 @@ pub fn check_properties(
         let asym = (&mm - mm.transpose()).amax();
         rep.max_inertia_asymmetry = rep.max_inertia_asymmetry.max(asym);
         let sym = (&mm + mm.transpose()) * 0.5;
-        rep.min_inertia_eigenvalue = rep
-            .min_inertia_eigenvalue
-            .min(sym.symmetric_eigenvalues().min());
+        // A decomposition that fails (non-finite M) reads as NaN, so the property fails.
+        let lmin = crate::spectral::symmetric_eigenvalues("check_properties", sym)
+            .map_or(f64::NAN, |e| e.min());
+        rep.min_inertia_eigenvalue = if lmin.is_nan() {
+            f64::NAN
+        } else {
+            rep.min_inertia_eigenvalue.min(lmin)
+        };
         let theta = model.theta();
         let mut lhs_norm: f64 = 0.0;
         let mut res: f64 = 0.0;
