@@ -531,9 +531,13 @@ impl Tableau {
                 return Err(CoreError::numerical(
                     "simplex",
                     format!(
-                        "no optimum after {} pivots (rule {:?}, {m} rows, {w} columns); \
-                         the program is degenerate or badly scaled",
-                        self.iterations, self.rule
+                        "no optimum after {} pivots (the iteration bound; rule {:?}, {m} rows, \
+                         {w} columns); the best reduced cost was still {:.3e} against the \
+                         optimality tolerance {cost_tolerance:.1e}; the program is degenerate \
+                         or badly scaled",
+                        self.iterations,
+                        self.rule,
+                        self.gain(q)
                     ),
                 ));
             }

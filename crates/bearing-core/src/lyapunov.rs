@@ -52,7 +52,7 @@ pub fn solve_continuous_lyapunov(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<D
     ensure_finite("A", a)?;
     ensure_finite("Q", q)?;
 
-    let schur = ComplexSchur::new(a)?;
+    let schur = ComplexSchur::new(a, max_qr_iterations(n))?;
     let mut x = schur.solve(q)?;
     // Substitution is backward stable, but one refinement step on the true residual removes
     // what rounding in the two unitary transformations left behind; keep it only if it helps.
@@ -130,7 +130,7 @@ pub(crate) fn ensure_finite(field: &str, m: &DMatrix<f64>) -> Result<()> {
 }
 
 /// Generous bound on total QR sweeps: a few per eigenvalue is typical.
-fn max_qr_iterations(n: usize) -> usize {
+pub(crate) fn max_qr_iterations(n: usize) -> usize {
     100 * n.max(10)
 }
 
@@ -144,8 +144,18 @@ fn schur_retrying<T>(a: &DMatrix<T>) -> Option<RestartedSchur<T>>
 where
     T: ComplexField<RealField = f64>,
 {
+    schur_retrying_within(a, max_qr_iterations(a.nrows()))
+}
+
+/// [`schur_retrying`] with `sweeps` QR sweeps allowed per attempt (at least 1: nalgebra
+/// reads 0 as no bound).
+fn schur_retrying_within<T>(a: &DMatrix<T>, sweeps: usize) -> Option<RestartedSchur<T>>
+where
+    T: ComplexField<RealField = f64>,
+{
     let n = a.nrows();
-    if let Some(schur) = Schur::try_new(a.clone(), f64::EPSILON, max_qr_iterations(n)) {
+    let sweeps = sweeps.max(1);
+    if let Some(schur) = Schur::try_new(a.clone(), f64::EPSILON, sweeps) {
         return Some(RestartedSchur {
             schur,
             similarity: None,
@@ -155,7 +165,7 @@ where
         let q = pseudo_random_orthogonal(n, seed);
         let qt = q.map(T::from_real);
         let similar = &qt * a * qt.transpose();
-        if let Some(schur) = Schur::try_new(similar, f64::EPSILON, max_qr_iterations(n)) {
+        if let Some(schur) = Schur::try_new(similar, f64::EPSILON, sweeps) {
             return Some(RestartedSchur {
                 schur,
                 similarity: Some(q),
@@ -204,19 +214,22 @@ struct ComplexSchur {
 }
 
 impl ComplexSchur {
-    fn new(a: &DMatrix<f64>) -> Result<Self> {
+    /// The complex Schur form of `a`, each attempt bounded by `sweeps` QR sweeps.
+    fn new(a: &DMatrix<f64>, sweeps: usize) -> Result<Self> {
         let n = a.nrows();
         let ac = a.map(|v| Complex::new(v, 0.0));
-        let RestartedSchur { schur, similarity } = schur_retrying(&ac).ok_or_else(|| {
-            CoreError::numerical(
-                ROUTINE,
-                format!(
-                    "the Schur decomposition of A did not converge within {} QR sweeps, \
-                     even after orthogonal restarts",
-                    max_qr_iterations(n)
-                ),
-            )
-        })?;
+        let RestartedSchur { schur, similarity } =
+            schur_retrying_within(&ac, sweeps).ok_or_else(|| {
+                CoreError::numerical(
+                    ROUTINE,
+                    format!(
+                        "the Schur decomposition of the {n} x {n} matrix A did not converge \
+                         within {} QR sweeps (the iteration bound), even after 3 orthogonal \
+                         restarts",
+                        sweeps.max(1)
+                    ),
+                )
+            })?;
         let (mut u, t) = schur.unpack();
         if let Some(q) = similarity {
             u = q.map(|v| Complex::new(v, 0.0)).tr_mul(&u);

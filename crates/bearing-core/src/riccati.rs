@@ -3,15 +3,39 @@
 use nalgebra::{Complex, DMatrix, SVD};
 
 use crate::error::{CoreError, Result};
-use crate::lyapunov::{eigenvalues, ensure_finite, solve_continuous_lyapunov, spectral_abscissa};
+use crate::lyapunov::{
+    eigenvalues, ensure_finite, max_qr_iterations, solve_continuous_lyapunov, spectral_abscissa,
+};
 
 /// Bound on Newton steps of the sign iteration; it converges quadratically once it is close,
 /// and determinant scaling gets it close in a handful of steps for any reasonable problem.
-const MAX_SIGN_ITERATIONS: usize = 100;
+pub const MAX_SIGN_ITERATIONS: usize = 100;
 /// Largest accepted `||residual||_F / max(1, ||P||_F)`.
-const RESIDUAL_TOLERANCE: f64 = 1e-8;
+pub const RESIDUAL_TOLERANCE: f64 = 1e-8;
 /// Bound on Newton–Kleinman steps after the sign function; one usually reaches rounding level.
-const MAX_POLISH_STEPS: usize = 50;
+pub const MAX_POLISH_STEPS: usize = 50;
+
+/// Iteration bounds of [`solve_riccati_with`]. The default is what [`solve_riccati`] uses;
+/// smaller bounds exist so that tests can force each bound to be hit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RiccatiOptions {
+    /// Newton steps of the matrix sign iteration; reaching it is a
+    /// [`CoreError::Numerical`] naming the bound and the last relative change.
+    pub max_sign_iterations: usize,
+    /// Newton–Kleinman polishing steps. Reaching it is not an error by itself: the answer
+    /// is then judged by its residual like any other, and a refusal says that the bound was
+    /// reached.
+    pub max_polish_steps: usize,
+}
+
+impl Default for RiccatiOptions {
+    fn default() -> Self {
+        RiccatiOptions {
+            max_sign_iterations: MAX_SIGN_ITERATIONS,
+            max_polish_steps: MAX_POLISH_STEPS,
+        }
+    }
+}
 
 /// The stabilizing solution of `P S^T + S P - P F^T F P + I = 0`, with the numbers that
 /// certify it.
@@ -26,6 +50,11 @@ pub struct RiccatiSolution {
     pub closed_loop_abscissa: f64,
     /// Newton steps the matrix sign iteration took (the polishing steps are not counted).
     pub iterations: usize,
+    /// Newton–Kleinman polishing steps taken (at most [`RiccatiOptions::max_polish_steps`]).
+    pub polish_steps: usize,
+    /// Whether polishing stopped at [`RiccatiOptions::max_polish_steps`] rather than because
+    /// the residual stalled; the residual above is verified either way.
+    pub polish_bound_hit: bool,
 }
 
 /// Solves the paper's Riccati equation `P S^T + S P - P F^T F P + I = 0` for the symmetric
@@ -49,6 +78,15 @@ pub struct RiccatiSolution {
 ///   unobservable eigenvalue of `S`) or the computed `P` fails a check.
 /// * [`CoreError::Numerical`] if an eigenvalue, sign or Lyapunov computation breaks down.
 pub fn solve_riccati(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<RiccatiSolution> {
+    solve_riccati_with(s, f, &RiccatiOptions::default())
+}
+
+/// [`solve_riccati`] with explicit iteration bounds.
+pub fn solve_riccati_with(
+    s: &DMatrix<f64>,
+    f: &DMatrix<f64>,
+    options: &RiccatiOptions,
+) -> Result<RiccatiSolution> {
     validate(s, f)?;
     if let Some(mode) = unstable_unobservable_mode(s, f)? {
         return Err(CoreError::Riccati {
@@ -64,7 +102,7 @@ pub fn solve_riccati(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<RiccatiSoluti
     let a = s.transpose();
     let g = f.tr_mul(f);
     let hamiltonian = hamiltonian(&a, &g);
-    let (sign, iterations) = matrix_sign(&hamiltonian)?;
+    let (sign, iterations) = matrix_sign(&hamiltonian, options.max_sign_iterations)?;
     let mut p = stable_subspace_solution(&sign, w)?;
 
     // Newton–Kleinman steps are exact Newton on the Riccati operator: from the sign
@@ -75,13 +113,18 @@ pub fn solve_riccati(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<RiccatiSoluti
     let mut best = riccati_residual(s, &g, &p);
     let mut current = p.clone();
     let mut stalls = 0;
-    for _ in 0..MAX_POLISH_STEPS {
+    let mut polish_steps = 0;
+    let mut polish_bound_hit = true;
+    for _ in 0..options.max_polish_steps {
+        polish_steps += 1;
         // Failure means the iterate was far off; the checks below judge what we have.
         let Ok(next) = kleinman_step(&a, &g, &current) else {
+            polish_bound_hit = false;
             break;
         };
         let res = riccati_residual(s, &g, &next);
         if !res.is_finite() {
+            polish_bound_hit = false;
             break;
         }
         if res < best {
@@ -91,6 +134,7 @@ pub fn solve_riccati(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<RiccatiSoluti
         } else {
             stalls += 1;
             if stalls == 2 {
+                polish_bound_hit = false;
                 break;
             }
         }
@@ -102,6 +146,8 @@ pub fn solve_riccati(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<RiccatiSoluti
         p,
         residual: best,
         iterations,
+        polish_steps,
+        polish_bound_hit,
     };
     verify(&solution)?;
     Ok(solution)
@@ -165,7 +211,11 @@ fn unstable_unobservable_mode(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<Opti
     let eig = eigenvalues(s).ok_or_else(|| {
         CoreError::numerical(
             "is_detectable",
-            "the eigenvalues of S could not be computed (QR iteration did not converge)",
+            format!(
+                "the eigenvalues of S did not converge within {} QR sweeps (the iteration \
+                 bound), even after orthogonal restarts",
+                max_qr_iterations(w)
+            ),
         )
     })?;
     let root_eps = f64::EPSILON.sqrt();
@@ -200,13 +250,16 @@ fn unstable_unobservable_mode(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<Opti
                 Complex::new(f_scaled[(i - w, j)], 0.0)
             }
         });
-        let svd =
-            SVD::try_new(pbh, false, false, f64::EPSILON, 1000 * (w + 1)).ok_or_else(|| {
-                CoreError::numerical(
-                    "is_detectable",
-                    "the SVD of the PBH matrix [lambda I - S; F] did not converge",
-                )
-            })?;
+        let sweeps = 1000 * (w + 1);
+        let svd = SVD::try_new(pbh, false, false, f64::EPSILON, sweeps).ok_or_else(|| {
+            CoreError::numerical(
+                "is_detectable",
+                format!(
+                    "the SVD of the PBH matrix [lambda I - S; F] did not converge within \
+                     {sweeps} QR sweeps (the iteration bound)"
+                ),
+            )
+        })?;
         let sigma_min = svd
             .singular_values
             .iter()
@@ -247,13 +300,13 @@ fn hamiltonian(a: &DMatrix<f64>, g: &DMatrix<f64>) -> DMatrix<f64> {
 /// Determinant scaling `c = |det Z|^{-1/n}` moves all eigenvalues towards the unit circle,
 /// which removes the long linear phase the plain iteration has for eigenvalues far from
 /// `±1`; it is dropped once close, where it would spoil quadratic convergence.
-fn matrix_sign(h: &DMatrix<f64>) -> Result<(DMatrix<f64>, usize)> {
+fn matrix_sign(h: &DMatrix<f64>, max_iterations: usize) -> Result<(DMatrix<f64>, usize)> {
     const ROUTINE: &str = "solve_riccati (matrix sign iteration)";
     let n = h.nrows();
     let mut z = h.clone();
     let mut scaling = true;
     let mut previous_change = f64::INFINITY;
-    for iteration in 1..=MAX_SIGN_ITERATIONS {
+    for iteration in 1..=max_iterations {
         let lu = z.clone().lu();
         let z_inv = lu.try_inverse().ok_or_else(|| {
             CoreError::numerical(
@@ -291,8 +344,9 @@ fn matrix_sign(h: &DMatrix<f64>) -> Result<(DMatrix<f64>, usize)> {
     Err(CoreError::numerical(
         ROUTINE,
         format!(
-            "no convergence within {MAX_SIGN_ITERATIONS} Newton steps; the Hamiltonian has \
-             eigenvalues on or near the imaginary axis"
+            "no convergence within {max_iterations} Newton steps (the iteration bound); the \
+             last relative change ||Z_k+1 - Z_k|| / ||Z_k+1|| was {previous_change:.3e}; the \
+             Hamiltonian has eigenvalues on or near the imaginary axis"
         ),
     ))
 }
@@ -346,15 +400,25 @@ fn verify(solution: &RiccatiSolution) -> Result<()> {
         return fail("the computed P is not symmetric".into());
     }
     if p.clone().cholesky().is_none() {
-        let min_eig = p.symmetric_eigenvalues().min();
+        let min_eig =
+            crate::spectral::symmetric_eigenvalues("solve_riccati (check of P)", p.clone())
+                .map_or(f64::NAN, |e| e.min());
         return fail(format!(
             "the computed P is not positive definite (smallest eigenvalue {min_eig:e})"
         ));
     }
     // Written so that NaN fails too.
     if solution.residual.is_nan() || solution.residual >= RESIDUAL_TOLERANCE {
+        let bound = if solution.polish_bound_hit {
+            format!(
+                " after {} Newton–Kleinman steps (the iteration bound)",
+                solution.polish_steps
+            )
+        } else {
+            format!(" after {} Newton–Kleinman steps", solution.polish_steps)
+        };
         return fail(format!(
-            "the residual {:e} of the computed P exceeds {RESIDUAL_TOLERANCE:e} \
+            "the residual {:e} of the computed P exceeds {RESIDUAL_TOLERANCE:e}{bound} \
              (||P||_F = {:e}); (S, F) is too close to undetectable for this precision",
             solution.residual,
             p.norm()

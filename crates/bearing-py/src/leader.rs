@@ -29,7 +29,8 @@ impl PyLeaderSystem {
         run(py, move || LeaderSystem::new(s, f, e)).map(|inner| PyLeaderSystem { inner })
     }
 
-    /// Riccati solution as a dict: `P`, `residual`, `closed_loop_abscissa`, `iterations`.
+    /// Riccati solution as a dict: `P`, `residual`, `closed_loop_abscissa`, `iterations` (sign
+    /// steps), `polish_steps` and `polish_bound_hit` (Newton–Kleinman steps, bound reached).
     fn riccati<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let ls = &self.inner;
         let sol = run(py, move || ls.riccati())?;
@@ -38,6 +39,8 @@ impl PyLeaderSystem {
         out.set_item("residual", sol.residual)?;
         out.set_item("closed_loop_abscissa", sol.closed_loop_abscissa)?;
         out.set_item("iterations", sol.iterations)?;
+        out.set_item("polish_steps", sol.polish_steps)?;
+        out.set_item("polish_bound_hit", sol.polish_bound_hit)?;
         Ok(out)
     }
 

@@ -110,7 +110,9 @@ fn dantzig_cycles_on_a_degenerate_program_and_bland_does_not() {
     };
     let err = maximise_inequality(&c, &a, &b, &dantzig).unwrap_err();
     assert!(
-        err.to_string().contains("no optimum after 1000 pivots"),
+        err.to_string()
+            .contains("no optimum after 1000 pivots (the iteration bound")
+            && err.to_string().contains("best reduced cost"),
         "{err}"
     );
     for rule in [PivotRule::Bland, PivotRule::DantzigThenBland] {

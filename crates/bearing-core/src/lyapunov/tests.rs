@@ -197,3 +197,21 @@ fn stability_tests() {
     assert!(!is_hurwitz(&DMatrix::from_element(1, 1, f64::NAN)));
     assert_eq!(spectral_abscissa(&DMatrix::zeros(0, 0)), f64::NEG_INFINITY);
 }
+
+#[test]
+fn schur_bound_is_reported_when_every_restart_hits_it() {
+    // One sweep cannot triangularise the cyclic shift, nor any similar copy of it: the
+    // error must name the routine and the bound rather than loop.
+    let a = cyclic_shift(6);
+    let err = match ComplexSchur::new(&a, 1) {
+        Err(e) => e,
+        Ok(_) => panic!("one QR sweep triangularised a 6 x 6 cyclic shift"),
+    };
+    let msg = err.to_string();
+    assert!(matches!(err, CoreError::Numerical { .. }), "{err:?}");
+    assert!(
+        msg.starts_with("solve_continuous_lyapunov:") && msg.contains("within 1 QR sweeps"),
+        "{msg}"
+    );
+    assert!(ComplexSchur::new(&a, max_qr_iterations(6)).is_ok());
+}

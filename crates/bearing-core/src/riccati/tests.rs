@@ -434,3 +434,50 @@ fn bad_inputs_name_the_argument() {
         }
     }
 }
+
+#[test]
+fn sign_iteration_bound_is_an_error_with_bound_and_change() {
+    let (s, f) = seed_pair();
+    let options = RiccatiOptions {
+        max_sign_iterations: 2,
+        ..RiccatiOptions::default()
+    };
+    let err = solve_riccati_with(&s, &f, &options).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, CoreError::Numerical { .. }), "{err:?}");
+    assert!(
+        msg.starts_with("solve_riccati (matrix sign iteration):")
+            && msg.contains("within 2 Newton steps (the iteration bound)")
+            && msg.contains("last relative change"),
+        "{msg}"
+    );
+    // and the default bound is far from what the same problem needs
+    let sol = solve_riccati(&s, &f).unwrap();
+    assert!(
+        sol.iterations < MAX_SIGN_ITERATIONS / 5,
+        "{}",
+        sol.iterations
+    );
+    assert!(!sol.polish_bound_hit && sol.polish_steps < MAX_POLISH_STEPS);
+}
+
+#[test]
+fn polish_bound_is_named_when_the_residual_is_refused() {
+    // A weakly observable pair: the sign function alone leaves a residual above the
+    // tolerance here (see weakly_observable_seed_follows_the_small_gain_law), so without
+    // polishing the residual check refuses P, and says that polishing stopped at its bound.
+    let (s, f) = seed_pair();
+    let fc = &f * 3e-8;
+    let options = RiccatiOptions {
+        max_polish_steps: 0,
+        ..RiccatiOptions::default()
+    };
+    let err = solve_riccati_with(&s, &fc, &options).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, CoreError::Riccati { .. }), "{err:?}");
+    assert!(
+        msg.contains("after 0 Newton–Kleinman steps (the iteration bound)"),
+        "{msg}"
+    );
+    assert!(solve_riccati(&s, &fc).is_ok());
+}
