@@ -27,6 +27,52 @@ pub struct Formation {
     follower_slot: Vec<Option<usize>>,
 }
 
+/// The error for edge `k` repeating edge `first`: a bearing that contradicts the first one
+/// (`g*_ji != -g*_ij`, or a second, different `g*_ij`) is named as such, since that is the
+/// likelier mistake; a consistent repeat is still refused, each undirected edge being given
+/// once.
+fn repeated_edge(
+    edges: &[(usize, usize)],
+    bearings: &[f64],
+    dim: usize,
+    first: usize,
+    k: usize,
+) -> CoreError {
+    let (i, j) = edges[k];
+    let (i0, j0) = edges[first];
+    let sign = if (i, j) == (i0, j0) { 1.0 } else { -1.0 };
+    let g = &bearings[k * dim..(k + 1) * dim];
+    let expected: Vec<f64> = bearings[first * dim..(first + 1) * dim]
+        .iter()
+        .map(|x| sign * x)
+        .collect();
+    let consistent = g
+        .iter()
+        .zip(&expected)
+        .all(|(a, b)| (a - b).abs() <= BEARING_UNIT_TOLERANCE);
+    if consistent {
+        return CoreError::invalid(
+            format!("edges[{k}]"),
+            format!(
+                "edge ({i}, {j}) repeats edges[{first}] = ({i0}, {j0}); give each undirected \
+                 edge once (g*_ji = -g*_ij is implied)"
+            ),
+        );
+    }
+    let law = if sign < 0.0 {
+        format!("g*_ji = -g*_ij = {expected:?}")
+    } else {
+        format!("the same bearing {expected:?}")
+    };
+    CoreError::invalid(
+        format!("bearings[{k}]"),
+        format!(
+            "g*_{i}{j} = {g:?} for edge ({i}, {j}) is inconsistent with g*_{i0}{j0} of \
+             edges[{first}] = ({i0}, {j0}): expected {law}; give each undirected edge once"
+        ),
+    )
+}
+
 impl Formation {
     /// Builds a formation from explicit bearings, checking every input.
     ///
@@ -70,7 +116,6 @@ impl Formation {
             ));
         }
         let mut seen = std::collections::HashMap::with_capacity(edges.len());
-        let mut degree = vec![0usize; n];
         for (k, &(i, j)) in edges.iter().enumerate() {
             if i >= n || j >= n {
                 return Err(CoreError::invalid(
@@ -86,18 +131,20 @@ impl Formation {
             }
             let key = (i.min(j), i.max(j));
             if let Some(first) = seen.insert(key, k) {
-                return Err(CoreError::invalid(
-                    format!("edges[{k}]"),
-                    format!(
-                        "edge ({i}, {j}) repeats edges[{first}]; give each undirected edge once \
-                         (g*_ji = -g*_ij is implied)"
-                    ),
-                ));
+                return Err(repeated_edge(edges, bearings, dim, first, k));
             }
-            degree[i] += 1;
-            degree[j] += 1;
         }
-        if let Some(a) = degree.iter().position(|&d| d == 0) {
+        // The agents that lie on an edge, found without an n-sized buffer: an absurd n (say
+        // one more than a stray huge index) must be refused here, not sized into memory.
+        let mut touched: Vec<usize> = edges.iter().flat_map(|&(i, j)| [i, j]).collect();
+        touched.sort_unstable();
+        touched.dedup();
+        if touched.len() < n {
+            let a = touched
+                .iter()
+                .enumerate()
+                .find(|(slot, &agent)| *slot != agent)
+                .map_or(touched.len(), |(slot, _)| slot);
             return Err(CoreError::invalid(
                 "edges",
                 format!("agent {a} lies on no edge; every agent needs a neighbour"),
@@ -322,8 +369,16 @@ mod tests {
         let g = [1.0, 0.0].repeat(e.len());
         let dup = [e.clone(), vec![(2, 1)]].concat();
         let gd = [1.0, 0.0].repeat(dup.len());
+        // (2, 1) repeats (1, 2) with g*_21 = g*_12 rather than -g*_12: inconsistent
         let err = Formation::new(4, 2, &dup, &gd, &[0]).unwrap_err();
-        assert!(err.to_string().contains("edges[5]"), "{err}");
+        assert!(err.to_string().starts_with("bearings[5]"), "{err}");
+        assert!(err.to_string().contains("inconsistent"), "{err}");
+        // with g*_21 = -g*_12 the repeat is consistent, and still refused as a repeat
+        let mut gc = gd.clone();
+        gc[10] = -1.0;
+        let err = Formation::new(4, 2, &dup, &gc, &[0]).unwrap_err();
+        assert!(err.to_string().starts_with("edges[5]"), "{err}");
+        assert!(err.to_string().contains("repeats edges[1]"), "{err}");
         let err = Formation::new(4, 2, &[(0, 0)], &[1.0, 0.0], &[0]).unwrap_err();
         assert!(err.to_string().contains("self-loop"));
         let err = Formation::new(4, 2, &e, &g, &[]).unwrap_err();
