@@ -26,6 +26,7 @@ from .formation import Formation
 from .leader import LeaderSystem
 from .result import Result
 from .scenario import Controller, Initial, Scenario, simulate
+from .sweep import sweep
 
 __all__ = [
     "AssumptionViolated",
@@ -49,4 +50,5 @@ __all__ = [
     "reference",
     "scenarios",
     "simulate",
+    "sweep",
 ]

@@ -1,0 +1,353 @@
+"""What one run of a campaign computes (its scenario, its metrics, its record) and what a
+campaign's rows say about Proposition 1 (the summary and figure of ``bearingrs sweep``)."""
+
+from __future__ import annotations
+
+import copy
+import time
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from . import scenario_file
+from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
+
+#: What a run can report. ``certificate`` stands for every column of :data:`CERTIFICATE`.
+METRICS = (
+    "final_position_error",
+    "max_position_error",
+    "max_formation_error",
+    "min_distance",
+    "convergence_time",
+    "certificate",
+    "wall_time",
+)
+
+#: The certificate's columns: Proposition 1's terms and verdicts (see
+#: :class:`bearingrs.report.Certificate`) and the two least distances it guarantees,
+#: ``paper_bound = target_min_distance - sqrt(n) (|q~_f(0)| + D_bar / lambda_min(B_ff))``
+#: and ``sharp_bound = target_min_distance - sqrt(2) max(|q~_f(0)|, D_bar / lambda_min(B_ff))``
+#: (``sqrt(2)`` is 1 with one follower), which hold along the whole run when ``valid``.
+CERTIFICATE = (
+    "safety_distance",
+    "target_min_distance",
+    "q_tilde0",
+    "lambda_min_bff",
+    "D_s",
+    "D_v",
+    "D_bar",
+    "envelope",
+    "paper_rhs",
+    "sharp_rhs",
+    "paper_bound",
+    "sharp_bound",
+    "valid",
+    "paper_holds",
+    "sharp_holds",
+)
+
+
+def _assign(doc: dict, path: str, value: Any) -> None:
+    """Sets (or, for ``None``, removes) the field at ``path`` (dotted; list indices as
+    numbers) of ``doc``."""
+    parts = path.split(".")
+    node: Any = doc
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        if isinstance(node, list):
+            try:
+                idx = int(part)
+                node[idx]
+            except (ValueError, IndexError):
+                raise InvalidInput(
+                    f"{path}: {'.'.join(parts[:depth])} has {len(node)} entries; "
+                    f"{part!r} is not one of their indices"
+                ) from None
+            if last:
+                node[idx] = copy.deepcopy(value)
+                return
+            node = node[idx]
+        elif isinstance(node, dict):
+            if last:
+                if value is None:
+                    node.pop(part, None)
+                else:
+                    node[part] = copy.deepcopy(value)
+                return
+            node = node.setdefault(part, {})
+        else:
+            raise InvalidInput(
+                f"{path}: {'.'.join(parts[:depth])} is a value, not a table or a list"
+            )
+
+
+def convergence_time(t: Any, position_error: Any, tolerance: float) -> float:
+    """The first sample time after which the position error stays below ``tolerance``.
+
+    With ``e_k = max_i position_error[k, i]`` (the worst follower at sample ``k``), the
+    result is ``t[k*]`` with ``k* = min {k : e_j < tolerance for every j >= k}``: ``t[0]``
+    when the error is below the tolerance throughout, and NaN when it is not below it at the
+    last sample (the run did not converge within its ``t_final``). Only the samples are
+    looked at, so the time is known to the sampling interval.
+    """
+    e = np.asarray(position_error, dtype=float)
+    if e.ndim == 2:
+        e = e.max(axis=1)
+    t = np.asarray(t, dtype=float)
+    below = e < tolerance
+    if len(below) == 0 or not below[-1]:
+        return float("nan")
+    above = np.flatnonzero(~below)
+    return float(t[0] if len(above) == 0 else t[above[-1] + 1])
+
+
+def build_document(base: Mapping, overrides: Mapping[str, Any], seed: int, source: str = ""):
+    """``(Scenario, RunSettings, document)`` of one run: ``base`` with ``overrides`` and
+    ``[initial].seed = seed``, read by :func:`bearingrs.scenario_file.from_document`."""
+    doc = copy.deepcopy(dict(base))
+    for k, v in overrides.items():
+        _assign(doc, k, v)
+    if not isinstance(doc.get("initial"), dict):
+        raise InvalidInput(f"{source}: [initial]: missing section")
+    doc["initial"]["seed"] = int(seed)
+    scenario, settings = scenario_file.from_document(doc, source or "<campaign>")
+    return scenario, settings, doc
+
+
+def nan_metrics(metrics: Sequence[str]) -> dict[str, Any]:
+    """Every column of ``metrics`` as NaN (a run that failed before computing them)."""
+    out: dict[str, Any] = {}
+    for m in metrics:
+        if m == "certificate":
+            out.update({c: float("nan") for c in CERTIFICATE})
+        else:
+            out[m] = float("nan")
+    return out
+
+
+def _certificate_columns(cert) -> dict[str, Any]:
+    gamma = cert.safety_distance
+    bounds = {
+        "paper_bound": cert.target_min_distance - (cert.paper_rhs - gamma),
+        "sharp_bound": cert.target_min_distance - (cert.sharp_rhs - gamma),
+    }
+    out: dict[str, Any] = {}
+    for c in CERTIFICATE:
+        v = bounds[c] if c in bounds else getattr(cert, c)
+        out[c] = bool(v) if c in ("valid", "paper_holds", "sharp_holds") else float(v)
+    return out
+
+
+def trajectory_metrics(result, metrics: Sequence[str], tolerance: float) -> dict[str, float]:
+    """The per-run numbers of a :class:`bearingrs.Result` (see :func:`sweep`)."""
+    out: dict[str, float] = {}
+    err = result.position_error
+    if "final_position_error" in metrics:
+        out["final_position_error"] = float(err[-1].max())
+    if "max_position_error" in metrics:
+        out["max_position_error"] = float(err.max())
+    if "max_formation_error" in metrics:
+        out["max_formation_error"] = float(np.sqrt((err**2).sum(axis=1)).max())
+    if "min_distance" in metrics:
+        out["min_distance"] = float(result.min_distance.min())
+    if "convergence_time" in metrics:
+        out["convergence_time"] = convergence_time(result.t, err, tolerance)
+    return out
+
+
+def _simulate(scenario, settings):
+    # one indirection so that the tests can make a chosen run fail
+    return scenario.simulate(settings.t_final, settings.dt, settings.sample_every, progress=False)
+
+
+def run_task(
+    base: Mapping,
+    overrides: Mapping[str, Any],
+    seed: int,
+    metrics: Sequence[str],
+    tolerance: float,
+    index: int = 0,
+    key: str = "",
+    inputs: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Computes one run and returns its record; never raises for a failing run.
+
+    A pure function of its arguments (``wall_time`` aside): the same arguments give the same
+    numbers on any machine, thread or worker. The record has ``status`` ``"ok"``,
+    ``"diverged"`` (:class:`SimulationDiverged`; the certificate columns are kept) or
+    ``"error"`` (any other exception, with its type and message in ``error``).
+    """
+    record: dict[str, Any] = {
+        "index": int(index),
+        "key": key,
+        "seed": int(seed),
+        "inputs": dict(inputs or {}),
+        "status": "ok",
+        "error": "",
+    }
+    values = nan_metrics(metrics)
+    try:
+        scenario, settings, _ = build_document(base, overrides, seed, f"run {index}")
+        if "certificate" in metrics:
+            gamma = settings.safety_distance if settings.safety_distance is not None else 0.0
+            values.update(_certificate_columns(scenario.certificate(gamma)))
+        start = time.perf_counter()
+        result = _simulate(scenario, settings)
+        wall = time.perf_counter() - start
+        values.update(trajectory_metrics(result, metrics, tolerance))
+        if "wall_time" in metrics:
+            values["wall_time"] = wall
+    except SimulationInterrupted:
+        raise
+    except SimulationDiverged as exc:
+        record["status"] = "diverged"
+        record["error"] = f"SimulationDiverged: {exc}"
+    except Exception as exc:  # a failing run is a row, not the end of the campaign
+        record["status"] = "error"
+        record["error"] = f"{type(exc).__name__}: {exc}"
+    record["metrics"] = values
+    return record
+
+
+# ----------------------------------------------------------------------------------------
+# Over a campaign: how the certified least distances compare with the simulated ones
+
+
+def certificate_summary(frame, by: Sequence[str] = ()) -> list[dict[str, Any]]:
+    """Proposition 1 against the simulation, over the finished runs of a campaign (rows with
+    ``status == "ok"`` and the ``min_distance`` and certificate columns), one dict per group
+    of the columns ``by`` (all runs together when empty).
+
+    For each group: ``runs``; ``paper_certified`` / ``sharp_certified``, how many runs the
+    condition certifies at their safety distance; ``paper_violations`` /
+    ``sharp_violations``, runs whose premises hold (``valid``) and whose simulated least
+    distance is below the bound (a theorem says none); the least and median simulated
+    least distance; the median bounds; and, over runs with a positive bound, the median
+    and least ratio ``min_distance / bound``. ``*_loss_ratio`` is the median of
+    ``(target_min_distance - min_distance) / (target_min_distance - bound)``: the share of
+    the distance the bound allows to be lost that the run actually lost (1 would be a tight
+    bound).
+    """
+    ok = frame[frame["status"] == "ok"]
+    groups = ok.groupby(list(by), sort=True) if by else [((), ok)]
+    out = []
+    for key, g in groups:
+        row: dict[str, Any] = dict(zip(by, key if isinstance(key, tuple) else (key,)))
+        row["runs"] = len(g)
+        dist = g["min_distance"].to_numpy(float)
+        row["min_distance_least"] = float(dist.min()) if len(g) else float("nan")
+        row["min_distance_median"] = float(np.median(dist)) if len(g) else float("nan")
+        valid = g["valid"].to_numpy(bool)
+        target = g["target_min_distance"].to_numpy(float)
+        for form in ("paper", "sharp"):
+            bound = g[f"{form}_bound"].to_numpy(float)
+            row[f"{form}_certified"] = int(g[f"{form}_holds"].to_numpy(bool).sum())
+            # a relative slack for the rounding of the sampled distance and of the bound
+            slack = 1e-9 * np.maximum(1.0, np.abs(target))
+            row[f"{form}_violations"] = int(np.sum(valid & (dist < bound - slack)))
+            row[f"{form}_bound_median"] = float(np.median(bound)) if len(g) else float("nan")
+            positive = bound > 0
+            ratio = dist[positive] / bound[positive]
+            row[f"{form}_positive_bounds"] = int(positive.sum())
+            row[f"{form}_ratio_median"] = float(np.median(ratio)) if len(ratio) else float("nan")
+            row[f"{form}_ratio_least"] = float(ratio.min()) if len(ratio) else float("nan")
+            loss = (target - dist) / (target - bound)
+            row[f"{form}_loss_ratio"] = float(np.median(loss)) if len(g) else float("nan")
+        out.append(row)
+    return out
+
+
+def summary_markdown(rows: list[dict[str, Any]], by: Sequence[str] = ()) -> str:
+    """The rows of :func:`certificate_summary` as a Markdown table."""
+
+    def f(x: Any) -> str:
+        if isinstance(x, float):
+            return "-" if np.isnan(x) else f"{x:.3g}"
+        return str(x)
+
+    head = [
+        *by,
+        "runs",
+        "certified (paper)",
+        "certified (sharper)",
+        "least d (simulated)",
+        "median d",
+        "median bound (paper)",
+        "median bound (sharper)",
+        "median d / bound (sharper, bound > 0)",
+        "median loss ratio (paper)",
+        "median loss ratio (sharper)",
+        "violations (paper, sharper)",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [
+            *(f(r[b]) for b in by),
+            f(r["runs"]),
+            f(r["paper_certified"]),
+            f(r["sharp_certified"]),
+            f(r["min_distance_least"]),
+            f(r["min_distance_median"]),
+            f(r["paper_bound_median"]),
+            f(r["sharp_bound_median"]),
+            f(r["sharp_ratio_median"]),
+            f(r["paper_loss_ratio"]),
+            f(r["sharp_loss_ratio"]),
+            f"{r['paper_violations']}, {r['sharp_violations']}",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_certificate(frame, path, by: Sequence[str] = ()) -> None:
+    """Two panels over the finished runs: the simulated least distance against each run's
+    certified least distance (paper's form hollow, sharper form filled; every point must
+    lie above the diagonal when the premises hold), and histograms of the loss ratio."""
+    # a bare Figure, as bearingrs.plotting does: no pyplot state, no backend switched
+    from matplotlib import rcParams
+    from matplotlib.figure import Figure
+
+    ok = frame[frame["status"] == "ok"]
+    groups = list(ok.groupby(list(by), sort=True)) if by else [("all runs", ok)]
+    fig = Figure(figsize=(11, 4.4), layout="constrained")
+    ax, bx = fig.subplots(1, 2)
+    colors = rcParams["axes.prop_cycle"].by_key()["color"]
+    lo = float(min(ok["paper_bound"].min(), ok["sharp_bound"].min()))
+    hi = float(ok["min_distance"].max())
+    ax.plot([lo, hi], [lo, hi], color="0.5", lw=1, label="simulated = bound")
+    gamma = float(ok["safety_distance"].iloc[0]) if len(ok) else 0.0
+    for k, (key, g) in enumerate(groups):
+        c = colors[k % len(colors)]
+        name = key if isinstance(key, str) else ", ".join(map(str, np.atleast_1d(key)))
+        ax.scatter(
+            g["paper_bound"],
+            g["min_distance"],
+            s=9,
+            facecolors="none",
+            edgecolors=c,
+            lw=0.6,
+            label=f"{name}: paper",
+        )
+        ax.scatter(g["sharp_bound"], g["min_distance"], s=7, color=c, label=f"{name}: sharper")
+        target = g["target_min_distance"].to_numpy(float)
+        for form, style in (("paper", "--"), ("sharp", "-")):
+            loss = (target - g["min_distance"].to_numpy(float)) / (
+                target - g[f"{form}_bound"].to_numpy(float)
+            )
+            bx.hist(
+                loss,
+                bins=40,
+                range=(0, 1),
+                histtype="step",
+                ls=style,
+                color=c,
+                label=f"{name}: {'paper' if form == 'paper' else 'sharper'}",
+            )
+    ax.axvline(gamma, color="k", lw=0.8, ls=":", label=f"gamma = {gamma:g}")
+    ax.set_xlabel("certified least distance (Proposition 1)")
+    ax.set_ylabel("simulated least distance")
+    ax.legend(fontsize=7, loc="lower right")
+    bx.set_xlabel("distance lost / distance the bound allows to lose")
+    bx.set_ylabel("runs")
+    bx.legend(fontsize=7)
+    fig.savefig(path, dpi=130)
