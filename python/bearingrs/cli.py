@@ -1,4 +1,4 @@
-"""The ``bearingrs`` command: demo, run, check and plot."""
+"""The ``bearingrs`` command: demo, run, check, plot and sweep."""
 
 from __future__ import annotations
 
@@ -174,6 +174,57 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    # the module, not br.sweep (the function of the same name that __init__ exports)
+    from . import _sweep_metrics
+    from .sweep import Campaign, execute
+
+    campaign = Campaign.from_file(args.sweep)
+    out = pathlib.Path(args.out)
+    client = None
+    if args.scheduler is not None:
+        try:
+            from distributed import Client
+        except ImportError:
+            sys.stderr.write(
+                "bearingrs: --scheduler needs dask.distributed: pip install 'bearingrs[dask]'\n"
+            )
+            return 2
+        client = Client(args.scheduler)
+    _say(args, f"{args.sweep}: {len(campaign)} runs (campaign {campaign.fingerprint})")
+    start = time.perf_counter()
+    try:
+        frame = execute(
+            campaign,
+            client=client,
+            workers=args.workers,
+            out=out,
+            progress=False if args.quiet else None,
+        )
+    finally:
+        if client is not None:
+            client.close()
+    wall = time.perf_counter() - start
+    frame.to_csv(out / "runs.csv", index=False)
+    counts = frame["status"].value_counts().to_dict()
+    _say(
+        args,
+        f"  {len(frame)} runs in {wall:.1f} s: "
+        + ", ".join(f"{n} {status}" for status, n in sorted(counts.items())),
+    )
+    columns = set(frame.columns)
+    if {"min_distance", "paper_bound", "sharp_bound"} <= columns and counts.get("ok", 0):
+        by = [k for k in campaign.grid if k in columns]
+        rows = _sweep_metrics.certificate_summary(frame, by)
+        table = _sweep_metrics.summary_markdown(rows, by)
+        (out / "summary.md").write_text(table)
+        (out / "summary.json").write_text(json.dumps(rows, indent=2) + "\n")
+        _sweep_metrics.plot_certificate(frame, out / "certificate.png", by)
+        _say(args, table.rstrip())
+    _say(args, f"  wrote {out}/")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="bearingrs",
@@ -261,6 +312,27 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("--no-gif", action="store_true", help="write no animation")
     plot.add_argument("--quiet", action="store_true", help="print nothing")
     plot.set_defaults(func=_plot)
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a campaign of simulations (parameter sweep, Monte Carlo)",
+        description="Runs every run of a sweep file (see bearingrs.sweep) on the local cores "
+        "or on a Dask cluster, appending each finished run to OUT/runs.jsonl (a rerun skips "
+        "the runs already there), then writes OUT/runs.csv and, when the certificate and the "
+        "least distance were collected, OUT/summary.md, summary.json and certificate.png.",
+    )
+    sweep.add_argument("sweep", help="a TOML sweep file (see scenarios/conservativeness.toml)")
+    sweep.add_argument("--out", required=True, help="output folder")
+    sweep.add_argument(
+        "--scheduler", help="address of a Dask scheduler (default: run on this machine)"
+    )
+    sweep.add_argument(
+        "--workers",
+        type=int,
+        help="threads on this machine (default: one per core; ignored with --scheduler)",
+    )
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    sweep.set_defaults(func=_sweep)
     return parser
 
 
