@@ -6,6 +6,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "BEARING_UNIT_TOLERANCE",
     "Formation",
     "LeaderSystem",
     "Model",
@@ -20,6 +21,7 @@ __all__ = [
 ]
 
 __version__: str
+BEARING_UNIT_TOLERANCE: float
 
 _F64 = npt.NDArray[np.float64]
 _I64 = npt.NDArray[np.int64]

@@ -7,8 +7,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import _core
-from ._arrays import float_array, index_array
+from ._arrays import float_array, index_array, integer
 from .errors import InvalidInput
+
+#: A bearing whose length is within this of 1 is normalised; any other is refused.
+BEARING_UNIT_TOLERANCE: float = _core.BEARING_UNIT_TOLERANCE
 
 _PARTS = {
     "ff": ("followers", "followers"),
@@ -36,7 +39,20 @@ class Formation:
     (unit vectors, ``g*_ji = -g*_ij``) and a non-empty proper subset of leaders.
 
     Agents keep the user's numbering ``0 .. n-1``; followers are the other agents in
-    ascending order. Bearings within 1e-6 of unit length are normalised; others are refused.
+    ascending order.
+
+    Every input is checked here, before anything is computed, and a problem raises
+    :class:`bearingrs.InvalidInput` whose message starts with the field and index, e.g.
+    ``bearings[3]: bearing for edge (2, 5) has length 0.000000; ...``: wrong shapes, NaN or
+    infinite entries, self-loops, edges given twice (a repeated ``(j, i)`` whose bearing is
+    not ``-g*_ij`` is reported as inconsistent), agent indices out of range, an empty or
+    complete set of leaders, and agents on no edge.
+
+    **Bearing normalisation.** A bearing whose length differs from 1 by at most
+    :data:`BEARING_UNIT_TOLERANCE` (``1e-6``) is divided by its length, so that rounded or
+    single-precision unit vectors are accepted; any other length, zero included, is refused,
+    since a bearing of length 0.9 is far more likely a wrong entry than a rounding error.
+    ``bearings`` returns the normalised vectors.
 
     Parameters
     ----------
@@ -53,9 +69,14 @@ class Formation:
     def __init__(self, edges: Any, bearings: Any, leaders: Sequence[int], n: int | None = None):
         e = _edges(edges)
         g = float_array("bearings", bearings, 2, (e.shape[0], None))
+        if g.shape[1] < 2:
+            raise InvalidInput(f"bearings: shape {g.shape}; expected (m, d) with dimension d >= 2")
         if n is None:
-            n = int(e.max()) + 1 if e.size else 0
-        self._core = _core.Formation(int(n), e, g, _leaders(leaders))
+            # a negative index is refused by the core with its edge named; max(.., 0) only
+            # keeps it from turning into a negative n first
+            n = max(int(e.max()), 0) + 1 if e.size else 0
+        n = integer("n", n, 0)
+        self._core = _core.Formation(n, e, g, _leaders(leaders))
 
     @classmethod
     def from_positions(cls, positions: Any, edges: Any, leaders: Sequence[int]) -> Formation:
