@@ -9,13 +9,29 @@ import numpy as np
 from .errors import InvalidInput
 
 
-def float_array(name: str, value: Any, ndim: int, shape: tuple[int | None, ...] | None = None):
-    """``value`` as a C-contiguous float64 array of ``ndim`` dimensions (copying only when
-    needed), checked for finiteness and, where given, for ``shape`` (``None`` = any)."""
+def as_float(name: str, value: Any) -> np.ndarray:
+    """``value`` as a C-contiguous float64 array (copying only when needed: other dtypes,
+    Fortran order and strided views are copied, a C-contiguous float64 array is not)."""
     try:
-        arr = np.ascontiguousarray(np.asarray(value, dtype=np.float64))
-    except (TypeError, ValueError) as exc:
+        # asarray with order="C", not ascontiguousarray, which turns a scalar into shape (1,)
+        return np.asarray(value, dtype=np.float64, order="C")
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidInput(f"{name}: cannot be read as an array of numbers ({exc})") from None
+
+
+def float_array(
+    name: str,
+    value: Any,
+    ndim: int,
+    shape: tuple[int | None, ...] | None = None,
+    at_least_1d: bool = False,
+):
+    """``value`` as a C-contiguous float64 array of ``ndim`` dimensions (copying only when
+    needed), checked for finiteness and, where given, for ``shape`` (``None`` = any).
+    ``at_least_1d`` reads a scalar as a vector of one."""
+    arr = as_float(name, value)
+    if at_least_1d and arr.ndim == 0:
+        arr = arr.reshape(1)
     if arr.ndim != ndim:
         raise InvalidInput(f"{name}: has {arr.ndim} dimensions, shape {arr.shape}; expected {ndim}")
     if shape is not None:
@@ -50,12 +66,43 @@ def index_array(name: str, value: Any, ndim: int):
     return arr
 
 
+def finite_scalar(name: str, value: Any) -> float:
+    """A finite float (a bool is not a number here)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise InvalidInput(f"{name}: {value!r}; expected a number")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{name}: {value!r} is not a number") from None
+    if not np.isfinite(v):
+        raise InvalidInput(f"{name}: {v}; expected a finite number")
+    return v
+
+
 def positive_scalar(name: str, value: Any) -> float:
     """A finite positive float."""
+    if isinstance(value, (bool, np.bool_)):
+        raise InvalidInput(f"{name}: {value!r}; expected a number")
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise InvalidInput(f"{name}: {value!r} is not a number") from None
     if not np.isfinite(v) or v <= 0:
         raise InvalidInput(f"{name}: {v}; expected a finite positive number")
+    return v
+
+
+def integer(name: str, value: Any, minimum: int) -> int:
+    """An integer ``>= minimum``: Python or NumPy integers, or floats that are integral
+    (``2.0``); not bools, not ``2.5``."""
+    if isinstance(value, (bool, np.bool_)):
+        raise InvalidInput(f"{name}: {value!r}; expected an integer >= {minimum}")
+    if isinstance(value, (int, np.integer)):
+        v = int(value)
+    elif isinstance(value, (float, np.floating)) and np.isfinite(value) and value == int(value):
+        v = int(value)
+    else:
+        raise InvalidInput(f"{name}: {value!r}; expected an integer >= {minimum}")
+    if v < minimum:
+        raise InvalidInput(f"{name}: {v}; expected an integer >= {minimum}")
     return v

@@ -15,9 +15,16 @@ class BearingError(Exception):
 
 
 class InvalidInput(BearingError, ValueError):
-    """An argument is malformed. ``field`` names it (with an index where it applies)."""
+    """An argument is malformed. ``field`` names it (with an index where it applies), e.g.
+    ``bearings[3]``; the message starts with it: ``"bearings[3]: ..."``."""
 
     field: str = ""
+
+    def __init__(self, message: str = "", field: str | None = None):
+        super().__init__(message)
+        # Every message is "field: problem"; reading the field back from it keeps errors
+        # raised in Python and in the core alike (the core also sets it explicitly).
+        self.field = field if field is not None else message.split(": ", 1)[0]
 
 
 class AssumptionViolated(BearingError, ValueError):

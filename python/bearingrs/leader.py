@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from ._arrays import float_array
+from ._arrays import finite_scalar, float_array
 
 
 class LeaderSystem:
@@ -24,7 +24,7 @@ class LeaderSystem:
     def __init__(self, S: Any, F: Any, eta0: Any):
         s = float_array("S", S, 2)
         f = float_array("F", F, 2)
-        e = float_array("eta0", np.atleast_1d(np.asarray(eta0, dtype=float)), 1)
+        e = float_array("eta0", eta0, 1, at_least_1d=True)
         self._core = _core.LeaderSystem(s, f, e)
         self.S, self.F, self.eta0 = s, f, e
 
@@ -54,11 +54,11 @@ class LeaderSystem:
 
     def state(self, t: float) -> np.ndarray:
         """``eta(t) = exp(S t) eta0``."""
-        return self._core.state(float(t))
+        return self._core.state(finite_scalar("t", t))
 
     def velocity(self, t: float) -> np.ndarray:
         """``v_c(t) = F eta(t)``."""
-        return self._core.velocity(float(t))
+        return self._core.velocity(finite_scalar("t", t))
 
     def __repr__(self) -> str:
         return f"LeaderSystem(w={self.w}, d={self.dim})"

@@ -12,7 +12,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import _core
-from ._arrays import float_array
+from ._arrays import float_array, integer
 
 SEED_THETA = (2.35, 0.16, -0.16, -0.08, 0.3, 0.1, 0.08, 0.5)
 CONSISTENT_THETA = (2.35, 0.16, 0.3, 0.1, 0.5)
@@ -24,8 +24,9 @@ class Model:
     kind: str = ""
 
     def __init__(self, dim: int, theta: Sequence[float]):
-        t = float_array("theta", np.atleast_1d(np.asarray(theta, dtype=float)), 1)
-        self._core = _core.Model(self.kind, int(dim), [float(x) for x in t])
+        d = integer("dim", dim, 1)
+        t = float_array("theta", theta, 1, at_least_1d=True)
+        self._core = _core.Model(self.kind, d, [float(x) for x in t])
 
     @property
     def theta(self) -> np.ndarray:

@@ -7,7 +7,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from . import _core, _progress
-from ._arrays import float_array, positive_scalar
+from ._arrays import as_float, finite_scalar, float_array, integer, positive_scalar
 from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
 from .formation import Formation
 from .leader import LeaderSystem
@@ -17,7 +17,7 @@ from .result import Result
 
 
 def _gain(name: str, value: Any, size: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
+    arr = as_float(name, value)
     if np.ndim(arr) == 0:
         return np.eye(size) * positive_scalar(name, arr)
     if np.ndim(arr) == 1:
@@ -138,12 +138,11 @@ class Initial:
         def opt_list(name, v):
             if v is None:
                 return None
+            if isinstance(v, (str, bytes)) or not hasattr(v, "__len__"):
+                raise InvalidInput(f"{name}: {type(v).__name__}; expected one vector per follower")
             if len(v) != nf:
                 raise InvalidInput(f"{name}: {len(v)} vectors for {nf} followers")
-            return [
-                float_array(f"{name}[{i}]", np.atleast_1d(np.asarray(x, dtype=float)), 1)
-                for i, x in enumerate(v)
-            ]
+            return [float_array(f"{name}[{i}]", x, 1, at_least_1d=True) for i, x in enumerate(v)]
 
         self.theta_hat = opt_list("theta_hat", theta_hat)
         self.theta_tilde = opt_list("theta_tilde", theta_tilde)
@@ -187,6 +186,13 @@ class Scenario:
         for i, m in enumerate(ms):
             if not isinstance(m, Model):
                 raise InvalidInput(f"models[{i}]: {type(m).__name__}; expected a bearingrs model")
+            # before the gains are shaped by the models, so that a model of the wrong
+            # dimension is named as such rather than as a gain of the wrong shape
+            if m.dim != formation.dim:
+                raise InvalidInput(
+                    f"models[{i}]: {type(m).__name__} of follower {formation.followers[i]} has "
+                    f"dimension {m.dim}; the formation is in dimension {formation.dim}"
+                )
         self._gains = controller.expand(formation.dim, [m.n_params for m in ms])
         # every part checked against every other now, before any work is asked for; the
         # core keeps the checked scenario for simulate, check and certificate
@@ -253,12 +259,14 @@ class Scenario:
         """Checks every assumption of the paper (Assumptions 1 to 4, realisability of the
         bearings, the target, the observer gain condition, Properties 2.1 to 2.3 of every
         distinct follower model at ``samples`` random states). Print the report for a table."""
-        items = self._core.check(int(samples))
+        items = self._core.check(integer("samples", samples, 1))
         return CheckReport([CheckItem(**i) for i in items])
 
     def certificate(self, safety_distance: float) -> Certificate:
         """Proposition 1 with every term, for the safety distance ``gamma``."""
-        return Certificate(self._core.certificate(float(safety_distance)))
+        return Certificate(
+            self._core.certificate(finite_scalar("safety_distance", safety_distance))
+        )
 
     def __repr__(self) -> str:
         return (
@@ -286,12 +294,30 @@ def simulate(
     """
     if not isinstance(scenario, Scenario):
         raise InvalidInput(f"scenario: {type(scenario).__name__}; expected a Scenario")
-    if isinstance(sample_every, bool) or not isinstance(sample_every, (int, np.integer)):
+    if isinstance(sample_every, (bool, np.bool_)) or not isinstance(
+        sample_every, (int, np.integer)
+    ):
         raise InvalidInput(f"sample_every: {sample_every!r}; expected an integer >= 1")
-    try:
-        t_final, dt = float(t_final), float(dt)
-    except (TypeError, ValueError):
-        raise InvalidInput("t_final and dt must be numbers") from None
+    # The core refuses more than 1e12 steps, so any larger sample_every samples the same
+    # steps (the first and the last); clamping keeps it within the core's 64-bit integer.
+    sample_every = min(integer("sample_every", sample_every, 1), 2**62)
+    # finiteness and sign are the core's to check (with the same field names); here only
+    # what cannot cross the boundary as a float or an integer is refused
+    for name, value in (("t_final", t_final), ("dt", dt)):
+        if isinstance(value, (bool, np.bool_)):
+            raise InvalidInput(f"{name}: {value!r}; expected a number")
+        try:
+            float(value)
+        except (TypeError, ValueError):
+            raise InvalidInput(f"{name}: {value!r} is not a number") from None
+    t_final, dt = float(t_final), float(dt)
+    if max_output_bytes is not None:
+        max_output_bytes = min(integer("max_output_bytes", max_output_bytes, 1), 2**63 - 1)
+    if not (progress is None or isinstance(progress, bool) or callable(progress)):
+        raise InvalidInput(
+            f"progress: {type(progress).__name__}; expected None, True, False or a callable "
+            "progress(step, total)"
+        )
     callback = _progress.resolve(progress, "simulating")
     try:
         data = scenario._core.simulate(
