@@ -32,7 +32,9 @@ def inputs(draw):
     return d, pos, edges, leaders, S, F, kind, mass, gain, k_s, spread, dt
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# Bounded: 80 examples, each a formation of at most 6 agents run for at most 50 steps; the
+# deadline is generous (runs take milliseconds) and only stops an example that hangs.
+@settings(max_examples=80, deadline=20_000, suppress_health_check=[HealthCheck.too_slow])
 @given(inputs())
 def test_every_call_succeeds_finitely_or_raises_a_bearing_error(data):
     d, pos, edges, leaders, S, F, kind, mass, gain, k_s, spread, dt = data
