@@ -101,3 +101,50 @@ def test_mostly_valid_random_inputs_mostly_run():
         for name in ("q", "qdot", "s", "tau", "eta_hat", "V1", "min_distance"):
             assert np.all(np.isfinite(getattr(res, name))), name
     assert outcomes["ok"] >= 40, outcomes
+
+
+def test_many_threads_simulating_different_scenarios_neither_deadlock_nor_interfere():
+    # Eight threads, three different scenarios (the 48 x 48 lattice has more followers than
+    # the core's PARALLEL_FOLLOWERS, 2048, so its runs use the thread pool from many Python
+    # threads at once), some runs refused and some diverging: each thread's outcome equals
+    # the serial one bit for bit, and every thread finishes (a generous join bound, not a
+    # timing).
+    import threading
+
+    scenarios = [
+        br.scenarios.seed_example(),
+        br.scenarios.heterogeneous_planar(),
+        br.scenarios.planar_lattice(48, 48),
+    ]
+    jobs = [(k % 3, (0.05, 1e-3, 10)) for k in range(6)] + [
+        (0, (50.0, 0.05, 1)),
+        (1, (1.0, 0.0, 1)),
+    ]
+
+    def run(job):
+        k, (t_final, dt, every) = job
+        try:
+            res = scenarios[k].simulate(t_final, dt, every, progress=False)
+            return ("ok", res.q, res.V1)
+        except br.BearingError as exc:
+            partial = getattr(exc, "result", None)
+            return (type(exc).__name__, None if partial is None else partial.q, str(exc))
+
+    serial = [run(job) for job in jobs]
+    threaded = [None] * len(jobs)
+
+    def work(i):
+        threaded[i] = run(jobs[i])
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(len(jobs))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=300)
+        assert not t.is_alive(), "a simulating thread did not finish"
+    kinds = {s[0] for s in serial}
+    assert {"ok", "SimulationDiverged", "InvalidInput"} <= kinds, kinds
+    for a, b in zip(serial, threaded):
+        assert a[0] == b[0]
+        for x, y in zip(a[1:], b[1:]):
+            assert (x is None and y is None) or np.array_equal(x, y) or x == y
