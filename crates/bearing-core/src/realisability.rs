@@ -203,11 +203,13 @@ pub fn realisability(f: &Formation) -> Result<Realisability> {
 fn null_space(f: &Formation) -> Result<DMatrix<f64>> {
     let b = bearing_laplacian_dense(f, Block::All, Block::All);
     let size = b.nrows();
-    let eig = SymmetricEigen::try_new(b, f64::EPSILON, 100 * size + 1000).ok_or_else(|| {
+    let sweeps = 100 * size + 1000;
+    let eig = SymmetricEigen::try_new(b, f64::EPSILON, sweeps).ok_or_else(|| {
         CoreError::numerical(
             "realisability",
             format!(
-                "the eigen-decomposition of the {size} x {size} bearing Laplacian did not converge"
+                "the eigen-decomposition of the {size} x {size} bearing Laplacian did not \
+                 converge within {sweeps} QR sweeps (the iteration bound)"
             ),
         )
     })?;
