@@ -251,15 +251,25 @@ fn unstable_unobservable_mode(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<Opti
             }
         });
         let sweeps = 1000 * (w + 1);
-        let svd = SVD::try_new(pbh, false, false, f64::EPSILON, sweeps).ok_or_else(|| {
-            CoreError::numerical(
-                "is_detectable",
-                format!(
-                    "the SVD of the PBH matrix [lambda I - S; F] did not converge within \
+        // Unordered: nalgebra's ordered SVD panics while sorting when an entry overflowed
+        // to NaN (S with entries near f64::MAX), and only the least value is needed.
+        let svd =
+            SVD::try_new_unordered(pbh, false, false, f64::EPSILON, sweeps).ok_or_else(|| {
+                CoreError::numerical(
+                    "is_detectable",
+                    format!(
+                        "the SVD of the PBH matrix [lambda I - S; F] did not converge within \
                      {sweeps} QR sweeps (the iteration bound)"
-                ),
-            )
-        })?;
+                    ),
+                )
+            })?;
+        if svd.singular_values.iter().any(|v| !v.is_finite()) {
+            return Err(CoreError::numerical(
+                "is_detectable",
+                "the SVD of the PBH matrix [lambda I - S; F] overflowed; S or F has entries \
+                 too large for double precision",
+            ));
+        }
         let sigma_min = svd
             .singular_values
             .iter()

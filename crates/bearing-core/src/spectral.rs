@@ -38,6 +38,12 @@ pub fn symmetric_eigen_bounded(
     bound: Option<usize>,
 ) -> Result<SymmetricEigen<f64, nalgebra::Dyn>> {
     let (rows, cols) = m.shape();
+    if rows == 0 || rows != cols {
+        return Err(CoreError::numerical(
+            routine,
+            format!("a symmetric eigen-decomposition needs a non-empty square matrix, not {rows} x {cols}"),
+        ));
+    }
     // nalgebra reads 0 as "no bound"; the smallest real bound is 1.
     let bound = bound.unwrap_or_else(|| max_sweeps(rows)).max(1);
     if m.iter().any(|v| !v.is_finite()) {
@@ -50,8 +56,8 @@ pub fn symmetric_eigen_bounded(
         .ok_or_else(|| not_converged(routine, "symmetric eigen-decomposition", rows, cols, bound))
 }
 
-/// Singular values of `m` (real or complex) within `bound` QR sweeps (default
-/// [`max_sweeps`] of the larger side).
+/// Singular values of `m` (real or complex), in no particular order, within `bound` QR
+/// sweeps (default [`max_sweeps`] of the larger side).
 pub fn singular_values<T>(
     routine: &str,
     m: DMatrix<T>,
@@ -61,6 +67,10 @@ where
     T: ComplexField<RealField = f64>,
 {
     let (rows, cols) = m.shape();
+    if rows == 0 || cols == 0 {
+        // nalgebra asserts on an empty matrix; it has no singular values
+        return Ok(DVector::zeros(0));
+    }
     let bound = bound.unwrap_or_else(|| max_sweeps(rows.max(cols))).max(1);
     if m.iter().any(|v| !v.clone().is_finite()) {
         return Err(CoreError::numerical(
@@ -68,9 +78,17 @@ where
             format!("the {rows} x {cols} matrix has a non-finite entry"),
         ));
     }
-    SVD::try_new(m, false, false, f64::EPSILON, bound)
+    // Unordered: the ordered variant panics while sorting if a value overflowed to NaN.
+    let values = SVD::try_new_unordered(m, false, false, f64::EPSILON, bound)
         .map(|svd| svd.singular_values)
-        .ok_or_else(|| not_converged(routine, "singular value decomposition", rows, cols, bound))
+        .ok_or_else(|| not_converged(routine, "singular value decomposition", rows, cols, bound))?;
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err(CoreError::numerical(
+            routine,
+            format!("the singular values of a {rows} x {cols} matrix overflowed"),
+        ));
+    }
+    Ok(values)
 }
 
 #[cfg(test)]
@@ -86,8 +104,11 @@ mod tests {
         a.as_mut_slice().sort_by(f64::total_cmp);
         b.as_mut_slice().sort_by(f64::total_cmp);
         assert!((a - b).amax() < 1e-14);
-        let s = singular_values("t", m.clone(), None).unwrap();
-        assert!((s - m.svd(false, false).singular_values).amax() < 1e-14);
+        let mut s = singular_values("t", m.clone(), None).unwrap();
+        let mut t = m.svd(false, false).singular_values;
+        s.as_mut_slice().sort_by(f64::total_cmp);
+        t.as_mut_slice().sort_by(f64::total_cmp);
+        assert!((s - t).amax() < 1e-14);
     }
 
     #[test]
@@ -101,6 +122,21 @@ mod tests {
         let c = m.map(|v| Complex::new(v, 0.5 * v));
         let err = singular_values("rank(Y)", c, Some(1)).unwrap_err();
         assert!(err.to_string().contains("within 1 QR sweeps"), "{err}");
+    }
+
+    #[test]
+    fn entries_near_overflow_give_an_error_not_a_panic() {
+        // the ordered SVD of nalgebra panics sorting NaN singular values here
+        let m = DMatrix::from_row_slice(2, 2, &[-1e300, 1e300, 1e300, -1e300]);
+        let _ = singular_values("t", m.clone(), None);
+        let _ = symmetric_eigenvalues("t", m);
+        assert!(symmetric_eigenvalues("t", DMatrix::zeros(0, 0)).is_err());
+        assert_eq!(
+            singular_values("t", DMatrix::<f64>::zeros(0, 3), None)
+                .unwrap()
+                .len(),
+            0
+        );
     }
 
     #[test]
