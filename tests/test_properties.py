@@ -51,6 +51,8 @@ def test_every_call_succeeds_finitely_or_raises_a_bearing_error(data):
         ini = br.Initial(pos[f.leaders], pos[f.followers] + spread)
         sc = br.Scenario(f, leader, model, br.Controller(gain, k_s, 1.0), ini)
         res = sc.simulate(0.05, dt, 5, progress=False)
+    except br.InternalError:
+        raise  # a caught Rust panic is a bug, not a refusal
     except br.BearingError:
         return
     for name in (
@@ -94,6 +96,8 @@ def test_mostly_valid_random_inputs_mostly_run():
             ini = br.Initial(pos[f.leaders], pos[f.followers] + rng.uniform(-0.5, 0.5, (nf, d)))
             sc = br.Scenario(f, leader, model, br.Controller(gain, 2.0, 1.0), ini)
             res = sc.simulate(0.2, dt, 10, progress=False)
+        except br.InternalError:
+            raise
         except br.BearingError:
             outcomes["refused"] += 1
             continue
