@@ -312,15 +312,17 @@ def plot_certificate(frame, path, by: Sequence[str] = ()) -> None:
     fig = Figure(figsize=(11, 4.4), layout="constrained")
     ax, bx = fig.subplots(1, 2)
     colors = rcParams["axes.prop_cycle"].by_key()["color"]
-    lo = float(min(ok["paper_bound"].min(), ok["sharp_bound"].min()))
     hi = float(ok["min_distance"].max())
+    # bounds far below zero certify nothing and would squeeze the rest: drawn at the edge
+    floor = -hi
+    lo = max(float(min(ok["paper_bound"].min(), ok["sharp_bound"].min())), floor)
     ax.plot([lo, hi], [lo, hi], color="0.5", lw=1, label="simulated = bound")
     gamma = float(ok["safety_distance"].iloc[0]) if len(ok) else 0.0
     for k, (key, g) in enumerate(groups):
         c = colors[k % len(colors)]
         name = key if isinstance(key, str) else ", ".join(map(str, np.atleast_1d(key)))
         ax.scatter(
-            g["paper_bound"],
+            np.maximum(g["paper_bound"], floor),
             g["min_distance"],
             s=9,
             facecolors="none",
@@ -328,7 +330,13 @@ def plot_certificate(frame, path, by: Sequence[str] = ()) -> None:
             lw=0.6,
             label=f"{name}: paper",
         )
-        ax.scatter(g["sharp_bound"], g["min_distance"], s=7, color=c, label=f"{name}: sharper")
+        ax.scatter(
+            np.maximum(g["sharp_bound"], floor),
+            g["min_distance"],
+            s=7,
+            color=c,
+            label=f"{name}: sharper",
+        )
         target = g["target_min_distance"].to_numpy(float)
         for form, style in (("paper", "--"), ("sharp", "-")):
             loss = (target - g["min_distance"].to_numpy(float)) / (
@@ -344,7 +352,7 @@ def plot_certificate(frame, path, by: Sequence[str] = ()) -> None:
                 label=f"{name}: {'paper' if form == 'paper' else 'sharper'}",
             )
     ax.axvline(gamma, color="k", lw=0.8, ls=":", label=f"gamma = {gamma:g}")
-    ax.set_xlabel("certified least distance (Proposition 1)")
+    ax.set_xlabel(f"certified least distance (Proposition 1; below {floor:.3g} drawn at the edge)")
     ax.set_ylabel("simulated least distance")
     ax.legend(fontsize=7, loc="lower right")
     bx.set_xlabel("distance lost / distance the bound allows to lose")
