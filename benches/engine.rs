@@ -3,7 +3,6 @@
 //! `BEARINGRS_BENCH_QUICK=1` keeps sizes <= 10^4 and shortens the measurements (for CI).
 
 use bearing_core::closed_loop::ClosedLoop;
-use bearing_core::integrate::Rk4;
 use bearing_core::laplacian::{bearing_laplacian_sparse, Block};
 use bearing_core::problems::{planar_lattice, seed_example};
 use bearing_core::target::{lambda_min_bearing_ff, target_followers, DENSE_LIMIT};
@@ -51,14 +50,17 @@ fn rk4_step(c: &mut Criterion) {
     for (name, sc) in cases {
         let nf = sc.formation.n_followers();
         let (mut sys, mut y) = compiled(&sc);
-        let mut rk = Rk4::new(y.len());
+        let mut next = vec![0.0; y.len()];
         group.throughput(Throughput::Elements(nf as u64));
         if nf > 100_000 {
             group.sample_size(10);
         }
         group.bench_function(BenchmarkId::new("followers", &name), |b| {
             // a small step keeps the stiff planar model stable however long criterion runs
-            b.iter(|| rk.step(&mut sys, black_box(&mut y), 1e-5))
+            b.iter(|| {
+                sys.step_into(black_box(&y), &mut next, 1e-5);
+                std::mem::swap(&mut y, &mut next);
+            })
         });
     }
     group.finish();

@@ -3,7 +3,6 @@
 //! Usage: `profile_step [SIDE] [STEPS]` (default a 100 x 100 lattice, 20 steps).
 
 use bearing_core::closed_loop::ClosedLoop;
-use bearing_core::integrate::Rk4;
 use bearing_core::problems::planar_lattice;
 use std::time::Instant;
 
@@ -17,10 +16,11 @@ fn main() {
     let flat: Vec<f64> = (0..w * w).map(|k| p[(k / w, k % w)]).collect();
     let mut sys = ClosedLoop::new(&sc, &flat);
     let mut y = sys.initial_state(&sc).expect("initial state");
-    let mut rk = Rk4::new(y.len());
+    let mut next = vec![0.0; y.len()];
     let start = Instant::now();
     for _ in 0..steps {
-        rk.step(&mut sys, &mut y, 1e-5);
+        sys.step_into(&y, &mut next, 1e-5);
+        std::mem::swap(&mut y, &mut next);
     }
     let per = start.elapsed().as_secs_f64() / steps as f64;
     let nf = sc.formation.n_followers();

@@ -4,12 +4,26 @@
 //! State layout (one flat vector): `eta (w) | delta (d) | q_f (n_f d) | qd_f (n_f d) |
 //! eta_hat_f (n_f w) | theta_hat_f (sum r_i)`, where `delta(t) = q_l(t) - q_l(0)` is the
 //! common displacement of the leaders (they share one velocity `v_c = F eta`).
+//!
+//! Two ways in: [`OdeSystem::rhs`] evaluates the right-hand side (for diagnostics and
+//! generic integrators), and [`ClosedLoop::step_into`] takes a whole RK4 step with the stage
+//! combinations fused into the parallel sweep over followers (see `rk4.rs`).
+
+mod law;
+mod rk4;
+
+pub use law::{MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS, MAX_REGRESSOR};
 
 use crate::error::Result;
 use crate::integrate::OdeSystem;
-use crate::models::{ElModel, Model};
+use crate::models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlanar};
 use crate::scenario::{InitialVelocity, Scenario};
-use rayon::prelude::*;
+use law::{Dim, Fixed, Law, Runtime, Stage};
+
+/// Followers per parallel task: large enough that scheduling costs are negligible.
+const BLOCK: usize = 256;
+/// Below this many followers one thread is faster than splitting the work.
+pub const PARALLEL_FOLLOWERS: usize = 2048;
 
 /// Offsets of the parts of the state vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,6 +61,93 @@ pub struct Diagnostics {
     pub tau: Vec<f64>,
 }
 
+/// The followers' models, by concrete type when every follower has the same kind, so that
+/// the hot loop is compiled for that model (its regressor inlined) rather than dispatching.
+#[derive(Debug, Clone)]
+enum Followers {
+    Seed(Vec<SeedPlanar>),
+    Consistent(Vec<ConsistentPlanar>),
+    PointMass(Vec<PointMass>),
+    Mixed(Vec<Model>),
+}
+
+impl Followers {
+    fn new(models: &[Model]) -> Self {
+        let all = |kind: &str| models.iter().all(|m| m.kind() == kind);
+        if !models.is_empty() && all("seed_planar") {
+            return Followers::Seed(
+                models
+                    .iter()
+                    .filter_map(|m| match m {
+                        Model::SeedPlanar(m) => Some(m.clone()),
+                        _ => None,
+                    })
+                    .collect(),
+            );
+        }
+        if !models.is_empty() && all("consistent_planar") {
+            return Followers::Consistent(
+                models
+                    .iter()
+                    .filter_map(|m| match m {
+                        Model::ConsistentPlanar(m) => Some(m.clone()),
+                        _ => None,
+                    })
+                    .collect(),
+            );
+        }
+        if !models.is_empty() && all("point_mass") {
+            return Followers::PointMass(
+                models
+                    .iter()
+                    .filter_map(|m| match m {
+                        Model::PointMass(m) => Some(m.clone()),
+                        _ => None,
+                    })
+                    .collect(),
+            );
+        }
+        Followers::Mixed(models.to_vec())
+    }
+}
+
+/// Work over every follower, compiled for one dimension pair and one model type.
+trait Visitor {
+    type Out;
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(self, dim: D, wdim: W, models: &[M]) -> Self::Out;
+}
+
+/// Calls `v` with `d` and `w` as compile-time constants where they are common (`d` in 2, 3;
+/// `w` in 2, 3, 4) and with the concrete model type when the followers share one.
+fn dispatch<V: Visitor>(models: &Followers, d: usize, w: usize, v: V) -> V::Out {
+    macro_rules! by_w {
+        ($dim:expr, $m:expr) => {
+            match w {
+                2 => v.run($dim, Fixed::<2>, $m),
+                3 => v.run($dim, Fixed::<3>, $m),
+                4 => v.run($dim, Fixed::<4>, $m),
+                _ => v.run($dim, Runtime(w), $m),
+            }
+        };
+    }
+    macro_rules! by_d {
+        ($m:expr) => {
+            match d {
+                2 => by_w!(Fixed::<2>, $m),
+                3 => by_w!(Fixed::<3>, $m),
+                _ => by_w!(Runtime(d), $m),
+            }
+        };
+    }
+    match models {
+        // the planar models exist in d = 2 only (the scenario checks it)
+        Followers::Seed(m) => by_w!(Fixed::<2>, m),
+        Followers::Consistent(m) => by_w!(Fixed::<2>, m),
+        Followers::PointMass(m) => by_d!(m),
+        Followers::Mixed(m) => by_d!(m),
+    }
+}
+
 /// The compiled closed loop: everything the right-hand side needs, in flat arrays, plus the
 /// scratch space it writes into (allocated once).
 #[derive(Debug, Clone)]
@@ -57,19 +158,20 @@ pub struct ClosedLoop {
     s: Vec<f64>,
     /// `F`, row-major `d x w`.
     f: Vec<f64>,
-    /// `mu P F^T`, row-major `w x d`.
+    /// `mu P F^T F`, row-major `w x w`.
     observer_injection: Vec<f64>,
     /// Leaders' initial positions, row-major `n_l x d`.
     leader_pos0: Vec<f64>,
-    /// CSR neighbour lists of the followers over the internal numbering
-    /// (followers `0..n_f`, then leaders `n_f..n`).
-    nbr_ptr: Vec<usize>,
-    nbr_idx: Vec<usize>,
-    /// The bearing `g*_ij` of every neighbour entry (`d` values each).
-    nbr_bearing: Vec<f64>,
-    models: Vec<Model>,
-    /// `Some(r)` when every follower has `r` parameters.
-    uniform_params: Option<usize>,
+    /// Each follower's follower neighbours (CSR, follower slots) and their bearings, then
+    /// its leader neighbours (leader slots): two lists so that the inner loop never asks
+    /// which kind of agent it reads.
+    follower_ptr: Vec<usize>,
+    follower_idx: Vec<u32>,
+    follower_bearing: Vec<f64>,
+    leader_ptr: Vec<usize>,
+    leader_idx: Vec<u32>,
+    leader_bearing: Vec<f64>,
+    models: Followers,
     /// `Lambda_s`, row-major `d x d`: one shared (`k_s_stride = 0`) or one per follower.
     k_s: Vec<f64>,
     k_s_stride: usize,
@@ -81,21 +183,15 @@ pub struct ClosedLoop {
     k_theta_diag: Option<Vec<f64>>,
     /// Start of follower `i`'s parameters within `theta_hat_f`.
     theta_ptr: Vec<usize>,
-    scratch: Scratch,
-}
-
-#[derive(Debug, Clone)]
-struct Scratch {
-    /// Positions, velocities and `v_hat` of every agent in the internal numbering.
-    pos: Vec<f64>,
-    vel: Vec<f64>,
-    vhat: Vec<f64>,
-    /// Fixed-stride parameter derivatives for the parallel path of heterogeneous models.
-    theta_scratch: Vec<f64>,
-    theta_stride: usize,
+    /// Leaders' positions and common velocity at the state being evaluated.
+    leader_pos: Vec<f64>,
+    leader_vel: Vec<f64>,
     diag: Diagnostics,
-    /// Derivative buffer for [`ClosedLoop::diagnostics`].
-    dy: Vec<f64>,
+    /// The packed followers of the state [`OdeSystem::rhs`] evaluates (sized on first use).
+    agents: Vec<f64>,
+    /// RK4 buffers (`acc`, two stage states and their packed followers), allocated by the
+    /// first step.
+    rk4: rk4::Buffers,
 }
 
 impl ClosedLoop {
@@ -125,29 +221,43 @@ impl ClosedLoop {
         let s: Vec<f64> = (0..w * w).map(|k| sc.leader.s()[(k / w, k % w)]).collect();
         let f: Vec<f64> = (0..d * w).map(|k| sc.leader.f()[(k / w, k % w)]).collect();
         let mu = sc.controller.observer_gain();
-        // L = P F^T (w x d), scaled by mu once here rather than every evaluation.
-        let mut observer_injection = vec![0.0; w * d];
+        // mu P F^T F (w x w), formed once here rather than every evaluation.
+        let mut pft = vec![0.0; w * d];
         for a in 0..w {
             for b in 0..d {
-                observer_injection[a * d + b] =
-                    mu * (0..w).map(|c| p[a * w + c] * f[b * w + c]).sum::<f64>();
+                pft[a * d + b] = mu * (0..w).map(|c| p[a * w + c] * f[b * w + c]).sum::<f64>();
             }
         }
-        let internal = |agent: usize| match fm.follower_slot(agent) {
-            Some(k) => k,
-            None => nf + fm.leader_slot(agent).expect("agent is a leader"),
-        };
+        let mut observer_injection = vec![0.0; w * w];
+        for a in 0..w {
+            for c in 0..w {
+                observer_injection[a * w + c] =
+                    (0..d).map(|b| pft[a * d + b] * f[b * w + c]).sum::<f64>();
+            }
+        }
+        // Agent counts fit in u32 (the scenario checks it): half the index traffic of usize.
+        let slot = |k: usize| u32::try_from(k).expect("agent slots fit in u32");
         let adjacency = fm.adjacency();
-        let mut nbr_ptr = vec![0];
-        let mut nbr_idx = Vec::new();
-        let mut nbr_bearing = Vec::new();
+        let (mut follower_ptr, mut leader_ptr) = (vec![0], vec![0]);
+        let (mut follower_idx, mut leader_idx) = (Vec::new(), Vec::new());
+        let (mut follower_bearing, mut leader_bearing) = (Vec::new(), Vec::new());
         for &agent in fm.followers() {
             for &(j, k) in &adjacency[agent] {
-                nbr_idx.push(internal(j));
                 // P(g) = P(-g): the orientation of the stored bearing does not matter.
-                nbr_bearing.extend_from_slice(fm.bearing(k));
+                match fm.follower_slot(j) {
+                    Some(fj) => {
+                        follower_idx.push(slot(fj));
+                        follower_bearing.extend_from_slice(fm.bearing(k));
+                    }
+                    None => {
+                        let lj = fm.leader_slot(j).expect("agent is a leader");
+                        leader_idx.push(slot(lj));
+                        leader_bearing.extend_from_slice(fm.bearing(k));
+                    }
+                }
             }
-            nbr_ptr.push(nbr_idx.len());
+            follower_ptr.push(follower_idx.len());
+            leader_ptr.push(leader_idx.len());
         }
         // Shared gains are stored once (stride 0), per-follower ones back to back.
         let flat = |m: &nalgebra::DMatrix<f64>| {
@@ -195,13 +305,6 @@ impl ClosedLoop {
                     })
                     .collect()
             });
-        let r_max = sc.models.iter().map(|m| m.n_params()).max().unwrap_or(1);
-        let uniform_params = sc
-            .models
-            .iter()
-            .all(|m| m.n_params() == r_max)
-            .then_some(r_max);
-        let n = nf + nl;
         ClosedLoop {
             layout,
             nl,
@@ -209,56 +312,34 @@ impl ClosedLoop {
             f,
             observer_injection,
             leader_pos0: sc.initial.leader_positions.clone(),
-            nbr_ptr,
-            nbr_idx,
-            nbr_bearing,
-            models: sc.models.clone(),
-            uniform_params,
+            follower_ptr,
+            follower_idx,
+            follower_bearing,
+            leader_ptr,
+            leader_idx,
+            leader_bearing,
+            models: Followers::new(&sc.models),
             k_s,
             k_s_stride,
             k_theta,
             k_theta_start,
             k_theta_diag,
             theta_ptr,
-            scratch: Scratch {
-                pos: vec![0.0; n * d],
-                vel: vec![0.0; n * d],
-                vhat: vec![0.0; n * d],
-                theta_scratch: if uniform_params.is_none() {
-                    vec![0.0; nf * r_max]
-                } else {
-                    Vec::new()
-                },
-                theta_stride: r_max,
-                dy: vec![0.0; layout.len],
-                diag: Diagnostics {
-                    zeta: vec![0.0; nf * d],
-                    s: vec![0.0; nf * d],
-                    tau: vec![0.0; nf * d],
-                },
+            leader_pos: vec![0.0; nl * d],
+            leader_vel: vec![0.0; d],
+            diag: Diagnostics {
+                zeta: vec![0.0; nf * d],
+                s: vec![0.0; nf * d],
+                tau: vec![0.0; nf * d],
             },
+            agents: Vec::new(),
+            rk4: rk4::Buffers::default(),
         }
     }
 
     /// The state layout.
     pub fn layout(&self) -> Layout {
         self.layout
-    }
-
-    /// The follower models.
-    pub fn models(&self) -> &[Model] {
-        &self.models
-    }
-
-    /// Start of follower `i`'s parameters within `theta_hat_f` (and `theta_ptr[n_f]` the total).
-    pub fn theta_ptr(&self) -> &[usize] {
-        &self.theta_ptr
-    }
-
-    /// `Lambda_theta` of follower `i`, row-major.
-    pub fn k_theta(&self, i: usize) -> &[f64] {
-        let r = self.theta_ptr[i + 1] - self.theta_ptr[i];
-        &self.k_theta[self.k_theta_start[i]..self.k_theta_start[i] + r * r]
     }
 
     /// Leaders' positions at state `y`, row-major `n_l x d`.
@@ -285,7 +366,7 @@ impl ClosedLoop {
                 // zeta(0) does not depend on qd, so one evaluation with qd = 0 gives it.
                 self.diagnostics(&y);
                 for k in 0..l.nf * l.d {
-                    y[l.qd + k] = s0[k] + self.scratch.diag.zeta[k];
+                    y[l.qd + k] = s0[k] + self.diag.zeta[k];
                 }
             }
         }
@@ -294,342 +375,144 @@ impl ClosedLoop {
 
     /// Evaluates `zeta`, `s` and `tau` of every follower at state `y`.
     pub fn diagnostics(&mut self, y: &[f64]) -> &Diagnostics {
-        let mut dy = std::mem::take(&mut self.scratch.dy);
+        let mut dy = vec![0.0; self.layout.len];
         self.evaluate(y, &mut dy, true);
-        self.scratch.dy = dy;
-        &self.scratch.diag
+        &self.diag
     }
 
-    /// Fills the per-agent arrays of the internal numbering for one evaluation.
-    fn prepare(&mut self, y: &[f64]) {
+    /// Sets the leaders' positions and common velocity at state `y`; returns nothing but
+    /// leaves them where [`ClosedLoop::stage`] reads them.
+    fn prepare_leaders(&mut self, y: &[f64]) {
         let l = self.layout;
-        let (d, w, nf) = (l.d, l.w, l.nf);
+        let (d, w) = (l.d, l.w);
         let eta = &y[l.eta..l.eta + w];
-        let sc = &mut self.scratch;
-        let mut vc = [0.0; MAX_DIM];
-        matvec(&self.f, eta, &mut vc[..d]);
-        sc.pos[..nf * d].copy_from_slice(&y[l.q..l.q + nf * d]);
-        sc.vel[..nf * d].copy_from_slice(&y[l.qd..l.qd + nf * d]);
-        let eta_hat = &y[l.eta_hat..l.eta_hat + nf * w];
-        for (eh, vh) in eta_hat.chunks_exact(w).zip(sc.vhat.chunks_exact_mut(d)) {
-            matvec(&self.f, eh, vh);
-        }
+        matvec(&self.f, eta, &mut self.leader_vel);
         let delta = &y[l.delta..l.delta + d];
         for k in 0..self.nl {
             for p in 0..d {
-                let at = (nf + k) * d + p;
-                sc.pos[at] = self.leader_pos0[k * d + p] + delta[p];
-                sc.vel[at] = vc[p];
-                sc.vhat[at] = vc[p];
+                self.leader_pos[k * d + p] = self.leader_pos0[k * d + p] + delta[p];
             }
         }
     }
 
-    fn evaluate(&mut self, y: &[f64], dy: &mut [f64], keep: bool) {
-        match self.layout.d {
-            2 => self.evaluate_with(Fixed::<2>, y, dy, keep),
-            3 => self.evaluate_with(Fixed::<3>, y, dy, keep),
-            d => self.evaluate_with(Runtime(d), y, dy, keep),
-        }
+    /// The leader system's part of the derivative, `(S eta, F eta)`, into `dy[..q]`.
+    fn leader_rates(&self, y: &[f64], dy: &mut [f64]) {
+        let l = self.layout;
+        let eta = &y[l.eta..l.eta + l.w];
+        let (eta_dot, delta_dot) = dy[..l.q].split_at_mut(l.delta);
+        matvec(&self.s, eta, eta_dot);
+        matvec(&self.f, eta, delta_dot);
     }
 
-    /// One evaluation of the right-hand side; `D` makes the dimension a compile-time
-    /// constant for the common planar and spatial cases so the small loops unroll.
-    fn evaluate_with<D: Dim>(&mut self, dim: D, y: &[f64], dy: &mut [f64], keep: bool) {
-        let l = self.layout;
-        let (d, w, nf) = (l.d, l.w, l.nf);
-        self.prepare(y);
-        // Leader system and leaders' common displacement.
-        let (eta_dot, rest) = dy.split_at_mut(l.delta);
-        matvec(&self.s, &y[l.eta..l.eta + w], eta_dot);
-        matvec(&self.f, &y[l.eta..l.eta + w], &mut rest[..d]);
-        dy[l.q..l.q + nf * d].copy_from_slice(&y[l.qd..l.qd + nf * d]);
-        let kernel = Kernel {
-            w,
+    /// What the law reads, borrowed from the compiled loop.
+    fn law(&self) -> Law<'_> {
+        Law {
             s: &self.s,
             f: &self.f,
             injection: &self.observer_injection,
-            nbr_ptr: &self.nbr_ptr,
-            nbr_idx: &self.nbr_idx,
-            nbr_bearing: &self.nbr_bearing,
-            models: &self.models,
+            follower_ptr: &self.follower_ptr,
+            follower_idx: &self.follower_idx,
+            follower_bearing: &self.follower_bearing,
+            leader_ptr: &self.leader_ptr,
+            leader_idx: &self.leader_idx,
+            leader_bearing: &self.leader_bearing,
             k_s: &self.k_s,
             k_s_stride: self.k_s_stride,
             k_theta: &self.k_theta,
             k_theta_start: &self.k_theta_start,
             k_theta_diag: self.k_theta_diag.as_deref(),
             theta_ptr: &self.theta_ptr,
-            pos: &self.scratch.pos,
-            vel: &self.scratch.vel,
-            vhat: &self.scratch.vhat,
-            eta_hat: &y[l.eta_hat..l.eta_hat + nf * w],
+        }
+    }
+
+    /// Length of the packed followers of one state ([`Stage::agents`]).
+    fn agents_len(&self) -> usize {
+        let l = self.layout;
+        l.nf * (2 * l.d + l.w)
+    }
+
+    /// The followers' part of state `y` (packed in `agents`) with the leaders' data of the
+    /// last [`ClosedLoop::prepare_leaders`].
+    fn stage<'a>(&'a self, y: &'a [f64], agents: &'a [f64]) -> Stage<'a> {
+        let l = self.layout;
+        Stage {
+            agents,
             theta_hat: &y[l.theta_hat..l.len],
-        };
+            eta: &y[l.eta..l.eta + l.w],
+            leader_pos: &self.leader_pos,
+            leader_vel: &self.leader_vel,
+        }
+    }
+
+    /// One evaluation of the right-hand side (one thread), keeping the diagnostics when
+    /// `keep` is set.
+    fn evaluate(&mut self, y: &[f64], dy: &mut [f64], keep: bool) {
+        let l = self.layout;
+        self.prepare_leaders(y);
+        self.leader_rates(y, dy);
+        let mut diag = std::mem::take(&mut self.diag);
+        let mut agents = std::mem::take(&mut self.agents);
+        agents.resize(self.agents_len(), 0.0);
+        law::pack(
+            Runtime(l.d),
+            Runtime(l.w),
+            &y[l.q..l.qd],
+            &y[l.qd..l.eta_hat],
+            &y[l.eta_hat..l.theta_hat],
+            &mut agents,
+        );
         let (head, theta_dot) = dy.split_at_mut(l.theta_hat);
         let (head, eta_hat_dot) = head.split_at_mut(l.eta_hat);
-        let qdd = &mut head[l.qd..l.qd + nf * d];
-        let theta_scratch = &mut self.scratch.theta_scratch;
-        let r_max = self.scratch.theta_stride;
-        if keep {
-            let diag = &mut self.scratch.diag;
-            let mut out = Outputs {
-                qdd,
-                eta_hat_dot,
-                theta_dot,
-                theta_stride: None,
-                diag: Some((&mut diag.zeta, &mut diag.s, &mut diag.tau)),
-            };
-            kernel.block(dim, 0..nf, &mut out);
-            return;
-        }
-        let parallel = nf >= PARALLEL_FOLLOWERS && rayon::current_num_threads() > 1;
-        if !parallel {
-            let mut out = Outputs {
-                qdd,
-                eta_hat_dot,
-                theta_dot,
-                theta_stride: None,
-                diag: None,
-            };
-            kernel.block(dim, 0..nf, &mut out);
-            return;
-        }
-        // Blocks of followers own disjoint, equal-sized chunks of every output. With a common
-        // parameter count the theta derivatives are such chunks of the state already; with
-        // mixed counts they go to a fixed-stride scratch first and are packed afterwards.
-        let (theta_out, stride) = match self.uniform_params {
-            Some(r) => (&mut *theta_dot, r),
-            None => (&mut theta_scratch[..], r_max),
+        let (head, qdd) = head.split_at_mut(l.qd);
+        head[l.q..].copy_from_slice(&y[l.qd..l.eta_hat]);
+        let v = Evaluate {
+            law: self.law(),
+            stage: self.stage(y, &agents),
+            qdd,
+            eta_hat_dot,
+            theta_dot,
+            diag: keep.then_some(&mut diag),
         };
-        qdd.par_chunks_mut(BLOCK * d)
-            .zip(eta_hat_dot.par_chunks_mut(BLOCK * w))
-            .zip(theta_out.par_chunks_mut(BLOCK * stride))
-            .enumerate()
-            .for_each(|(b, ((qdd, eh), th))| {
-                let range = b * BLOCK..((b + 1) * BLOCK).min(nf);
-                let mut out = Outputs {
-                    qdd,
-                    eta_hat_dot: eh,
-                    theta_dot: th,
-                    theta_stride: Some(stride),
-                    diag: None,
-                };
-                kernel.block(dim, range, &mut out);
-            });
-        if self.uniform_params.is_none() {
-            for i in 0..nf {
-                let (a, b) = (self.theta_ptr[i], self.theta_ptr[i + 1]);
-                theta_dot[a..b].copy_from_slice(&theta_scratch[i * r_max..i * r_max + b - a]);
-            }
+        // Not on the hot path: run-time dimensions keep one compiled copy per model type
+        // (the arithmetic, and so every bit of the result, is the same as the fixed ones').
+        match &self.models {
+            Followers::Seed(m) => v.run(Runtime(l.d), Runtime(l.w), m),
+            Followers::Consistent(m) => v.run(Runtime(l.d), Runtime(l.w), m),
+            Followers::PointMass(m) => v.run(Runtime(l.d), Runtime(l.w), m),
+            Followers::Mixed(m) => v.run(Runtime(l.d), Runtime(l.w), m),
         }
+        self.diag = diag;
+        self.agents = agents;
     }
 }
 
-/// Followers per parallel task: large enough that scheduling costs are negligible.
-const BLOCK: usize = 256;
-/// Below this many followers one thread is faster than splitting the work.
-pub const PARALLEL_FOLLOWERS: usize = 2048;
-
-/// The space dimension, either fixed at compile time or read at run time.
-trait Dim: Copy + Send + Sync {
-    fn get(self) -> usize;
-}
-#[derive(Clone, Copy)]
-struct Fixed<const D: usize>;
-impl<const D: usize> Dim for Fixed<D> {
-    #[inline(always)]
-    fn get(self) -> usize {
-        D
-    }
-}
-#[derive(Clone, Copy)]
-struct Runtime(usize);
-impl Dim for Runtime {
-    #[inline(always)]
-    fn get(self) -> usize {
-        self.0
-    }
-}
-
-/// Everything one evaluation reads, shared by all threads.
-struct Kernel<'a> {
-    w: usize,
-    s: &'a [f64],
-    f: &'a [f64],
-    injection: &'a [f64],
-    nbr_ptr: &'a [usize],
-    nbr_idx: &'a [usize],
-    nbr_bearing: &'a [f64],
-    models: &'a [Model],
-    k_s: &'a [f64],
-    k_s_stride: usize,
-    k_theta: &'a [f64],
-    k_theta_start: &'a [usize],
-    /// The diagonals of every `Lambda_theta`, packed like `theta_hat`, when all are diagonal.
-    k_theta_diag: Option<&'a [f64]>,
-    theta_ptr: &'a [usize],
-    pos: &'a [f64],
-    vel: &'a [f64],
-    vhat: &'a [f64],
-    eta_hat: &'a [f64],
-    theta_hat: &'a [f64],
-}
-
-/// Where one block of followers writes; indices are relative to the block's first follower.
-struct Outputs<'b> {
+/// The right-hand side over every follower, in order.
+struct Evaluate<'a, 'b> {
+    law: Law<'a>,
+    stage: Stage<'a>,
     qdd: &'b mut [f64],
     eta_hat_dot: &'b mut [f64],
     theta_dot: &'b mut [f64],
-    /// `None`: packed like the state (`theta_ptr`); `Some(r)`: `r` slots per follower.
-    theta_stride: Option<usize>,
-    diag: Option<(&'b mut [f64], &'b mut [f64], &'b mut [f64])>,
+    diag: Option<&'b mut Diagnostics>,
 }
 
-impl Kernel<'_> {
-    #[inline(always)]
-    fn block<D: Dim>(&self, dim: D, range: std::ops::Range<usize>, out: &mut Outputs<'_>) {
-        let first = range.start;
-        let theta_base = self.theta_ptr[first];
-        for i in range {
-            let local = i - first;
-            let (a, b) = (self.theta_ptr[i], self.theta_ptr[i + 1]);
-            let th_out = match out.theta_stride {
-                None => &mut out.theta_dot[a - theta_base..b - theta_base],
-                Some(stride) => &mut out.theta_dot[local * stride..local * stride + b - a],
-            };
-            let d = dim.get();
-            let w = self.w;
-            let diag = out.diag.as_mut().map(|(z, s, t)| {
-                (
-                    &mut z[local * d..(local + 1) * d],
-                    &mut s[local * d..(local + 1) * d],
-                    &mut t[local * d..(local + 1) * d],
-                )
-            });
-            self.follower(
-                dim,
-                i,
-                &mut out.qdd[local * d..(local + 1) * d],
-                &mut out.eta_hat_dot[local * w..(local + 1) * w],
-                th_out,
-                diag,
-            );
-        }
-    }
-
-    /// The distributed law of follower `i`: it reads only its own state and its neighbours'.
-    #[inline(always)]
-    fn follower<D: Dim>(
-        &self,
-        dim: D,
-        i: usize,
-        qdd: &mut [f64],
-        ehd: &mut [f64],
-        thd: &mut [f64],
-        diag: Option<(&mut [f64], &mut [f64], &mut [f64])>,
-    ) {
-        let d = dim.get();
-        let w = self.w;
-        let qi = &self.pos[i * d..(i + 1) * d];
-        let qdi = &self.vel[i * d..(i + 1) * d];
-        let vhi = &self.vhat[i * d..(i + 1) * d];
-        // sum_j (vhat_i - vhat_j), sum_j P q_ij, sum_j P qd_ij
-        let mut acc_v = [0.0; MAX_DIM];
-        let mut acc_q = [0.0; MAX_DIM];
-        let mut acc_qd = [0.0; MAX_DIM];
-        for e in self.nbr_ptr[i]..self.nbr_ptr[i + 1] {
-            let j = self.nbr_idx[e];
-            let g = &self.nbr_bearing[e * d..(e + 1) * d];
-            let mut dq = [0.0; MAX_DIM];
-            let mut dqd = [0.0; MAX_DIM];
-            let (mut gq, mut gqd) = (0.0, 0.0);
-            for p in 0..d {
-                acc_v[p] += vhi[p] - self.vhat[j * d + p];
-                dq[p] = qi[p] - self.pos[j * d + p];
-                dqd[p] = qdi[p] - self.vel[j * d + p];
-                gq += g[p] * dq[p];
-                gqd += g[p] * dqd[p];
+impl Visitor for Evaluate<'_, '_> {
+    type Out = ();
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(mut self, dim: D, wdim: W, models: &[M]) {
+        let (d, w) = (dim.get(), wdim.get());
+        for (i, model) in models.iter().enumerate() {
+            let th = &mut self.theta_dot[self.law.theta_ptr[i]..self.law.theta_ptr[i + 1]];
+            let terms = law::terms_of(dim, wdim, model, i, &self.stage);
+            let rates = self
+                .law
+                .follower(dim, wdim, model, i, &self.stage, terms, th);
+            self.qdd[i * d..(i + 1) * d].copy_from_slice(&rates.qdd[..d]);
+            self.eta_hat_dot[i * w..(i + 1) * w].copy_from_slice(&rates.eta_hat_dot[..w]);
+            if let Some(diag) = self.diag.as_mut() {
+                diag.zeta[i * d..(i + 1) * d].copy_from_slice(&rates.zeta[..d]);
+                diag.s[i * d..(i + 1) * d].copy_from_slice(&rates.s[..d]);
+                diag.tau[i * d..(i + 1) * d].copy_from_slice(&rates.tau[..d]);
             }
-            // P(g) v = v - g (g . v)
-            for p in 0..d {
-                acc_q[p] += dq[p] - g[p] * gq;
-                acc_qd[p] += dqd[p] - g[p] * gqd;
-            }
-        }
-        // Observer: eta_hat_dot_i = S eta_hat_i - mu L sum_j (vhat_i - vhat_j).
-        let eh = &self.eta_hat[i * w..(i + 1) * w];
-        for a in 0..w {
-            let mut v = 0.0;
-            for c in 0..w {
-                v += self.s[a * w + c] * eh[c];
-            }
-            for b in 0..d {
-                v -= self.injection[a * d + b] * acc_v[b];
-            }
-            ehd[a] = v;
-        }
-        // zeta_i = F eta_hat_i - sum P q_ij, zeta_dot_i = F eta_hat_dot_i - sum P qd_ij.
-        let mut zeta = [0.0; MAX_DIM];
-        let mut zeta_dot = [0.0; MAX_DIM];
-        let mut s = [0.0; MAX_DIM];
-        for p in 0..d {
-            let mut fe = 0.0;
-            for c in 0..w {
-                fe += self.f[p * w + c] * ehd[c];
-            }
-            zeta[p] = vhi[p] - acc_q[p];
-            zeta_dot[p] = fe - acc_qd[p];
-            s[p] = qdi[p] - zeta[p];
-        }
-        let model = &self.models[i];
-        let r = thd.len();
-        let mut yreg = [0.0; MAX_REGRESSOR];
-        let yreg = &mut yreg[..d * r];
-        // sin/cos and the like once, for the regressor and the dynamics
-        let terms = model.configuration_terms(qi);
-        model.regressor_with(terms, qi, qdi, &zeta[..d], &zeta_dot[..d], yreg);
-        let th = &self.theta_hat[self.theta_ptr[i]..self.theta_ptr[i + 1]];
-        // tau = Y theta_hat - Lambda_s s
-        let ks = &self.k_s[i * self.k_s_stride..i * self.k_s_stride + d * d];
-        let mut tau = [0.0; MAX_DIM];
-        for (p, row) in yreg.chunks_exact(r).enumerate() {
-            let yth: f64 = row.iter().zip(th).map(|(a, b)| a * b).sum();
-            let ks_s: f64 = ks[p * d..(p + 1) * d]
-                .iter()
-                .zip(&s[..d])
-                .map(|(a, b)| a * b)
-                .sum();
-            tau[p] = yth - ks_s;
-        }
-        model.acceleration_with(terms, qi, qdi, &tau[..d], qdd);
-        // theta_hat_dot = -Lambda_theta Y^T s
-        let mut yts = [0.0; MAX_PARAMS];
-        let yts = &mut yts[..r];
-        for (row, sp) in yreg.chunks_exact(r).zip(&s[..d]) {
-            for (acc, y) in yts.iter_mut().zip(row) {
-                *acc += y * sp;
-            }
-        }
-        match self.k_theta_diag {
-            // Lambda_theta diagonal (the usual choice): r products instead of r^2.
-            Some(diag) => {
-                let kd = &diag[self.theta_ptr[i]..self.theta_ptr[i + 1]];
-                for ((o, k), v) in thd.iter_mut().zip(kd).zip(yts.iter()) {
-                    *o = -k * v;
-                }
-            }
-            None => {
-                let start = self.k_theta_start[i];
-                let kt = &self.k_theta[start..start + r * r];
-                for (o, row) in thd.iter_mut().zip(kt.chunks_exact(r)) {
-                    *o = -row.iter().zip(yts.iter()).map(|(a, b)| a * b).sum::<f64>();
-                }
-            }
-        }
-        if let Some((z, sv, t)) = diag {
-            z.copy_from_slice(&zeta[..d]);
-            sv.copy_from_slice(&s[..d]);
-            t.copy_from_slice(&tau[..d]);
         }
     }
 }
@@ -643,13 +526,6 @@ impl OdeSystem for ClosedLoop {
     }
 }
 
-/// Largest space dimension the fixed-size stack buffers of the right-hand side hold.
-pub const MAX_DIM: usize = 16;
-/// Largest number of parameters of one model the stack buffers hold.
-pub const MAX_PARAMS: usize = 64;
-/// Largest regressor (`d x r` entries) the stack buffers hold.
-pub const MAX_REGRESSOR: usize = 64;
-
 #[inline]
 fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
     let cols = x.len();
@@ -661,3 +537,6 @@ fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
         *o = v;
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -26,6 +26,7 @@ pub mod sparse;
 pub mod target;
 pub mod testing;
 pub mod trajectory;
+pub mod trig;
 
 pub use control::Controller;
 pub use error::{CoreError, Result};

@@ -1,6 +1,6 @@
 //! A complete problem: formation, leader system, follower models, gains and initial state.
 
-use crate::closed_loop::{MAX_DIM, MAX_PARAMS, MAX_REGRESSOR};
+use crate::closed_loop::{MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS, MAX_REGRESSOR};
 use crate::control::Controller;
 use crate::error::{CoreError, Result};
 use crate::formation::Formation;
@@ -99,6 +99,24 @@ impl Scenario {
             return Err(CoreError::invalid(
                 "formation",
                 format!("dimension {d} exceeds the supported maximum {MAX_DIM}"),
+            ));
+        }
+        if w > MAX_LEADER_STATE {
+            return Err(CoreError::invalid(
+                "leader.S",
+                format!(
+                    "leader-system dimension {w} exceeds the supported maximum {MAX_LEADER_STATE}"
+                ),
+            ));
+        }
+        if nf + nl > u32::MAX as usize {
+            return Err(CoreError::invalid(
+                "formation",
+                format!(
+                    "{} agents exceed the supported maximum {}",
+                    nf + nl,
+                    u32::MAX
+                ),
             ));
         }
         if leader.dim() != d {

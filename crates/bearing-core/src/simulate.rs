@@ -5,7 +5,7 @@ use crate::closed_loop::{ClosedLoop, Layout};
 use crate::distance::min_pairwise_distance;
 use crate::energy::{V1, V2};
 use crate::error::{CoreError, Result};
-use crate::integrate::{jacobian_spectral_radius, Rk4};
+use crate::integrate::jacobian_spectral_radius;
 use crate::models::ElModel;
 use crate::scenario::Scenario;
 use crate::target::target_followers;
@@ -253,12 +253,11 @@ pub fn simulate(
     let n_steps = opts.n_steps();
     let report_every = (20_000 / nf.max(1)).max(1);
     let y0 = y.clone();
-    let mut rk = Rk4::new(y.len());
     let mut next = vec![0.0; y.len()];
     let layout = sys.layout();
     for step in 1..=n_steps {
         let t = step as f64 * opts.dt;
-        if !rk.step_into(&mut sys, &y, &mut next, opts.dt) {
+        if !sys.step_into(&y, &mut next, opts.dt) {
             let bad = next.iter().position(|v| !v.is_finite()).unwrap_or(0);
             let follower = follower_of(&layout, sc, bad);
             // The last finite state is usually already blowing up, its Jacobian meaningless;

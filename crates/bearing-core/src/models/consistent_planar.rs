@@ -39,6 +39,7 @@ impl Default for ConsistentPlanar {
 }
 
 impl ElModel for ConsistentPlanar {
+    const PARAMS: Option<usize> = Some(5);
     fn dim(&self) -> usize {
         2
     }
@@ -62,7 +63,7 @@ impl ElModel for ConsistentPlanar {
     }
     #[inline]
     fn configuration_terms(&self, q: &[f64]) -> [f64; 2] {
-        let (s, c) = q[1].sin_cos();
+        let (s, c) = crate::trig::sin_cos(q[1]);
         [s, c]
     }
     #[inline]
@@ -89,6 +90,30 @@ impl ElModel for ConsistentPlanar {
             zeta_dot[1],
             qdot[1],
         ]);
+    }
+    #[inline(always)]
+    fn regressor_products(
+        &self,
+        terms: [f64; 2],
+        q: &[f64],
+        qdot: &[f64],
+        zeta: &[f64],
+        zeta_dot: &[f64],
+        theta_hat: &[f64],
+        s: &[f64],
+        y_theta: &mut [f64],
+        yt_s: &mut [f64],
+    ) {
+        // A 2 x 5 regressor of constant shape: after inlining its zeros fold away.
+        let mut y = [0.0; 10];
+        self.regressor_with(terms, q, qdot, zeta, zeta_dot, &mut y);
+        super::regressor_times(
+            &y,
+            &theta_hat[..5],
+            &s[..2],
+            &mut y_theta[..2],
+            &mut yt_s[..5],
+        );
     }
     #[inline]
     fn acceleration_with(

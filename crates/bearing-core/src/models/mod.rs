@@ -10,6 +10,7 @@ pub use consistent_planar::ConsistentPlanar;
 pub use point_mass::PointMass;
 pub use seed_planar::SeedPlanar;
 
+use crate::closed_loop::MAX_REGRESSOR;
 use crate::error::{CoreError, Result};
 
 /// What every Euler-Lagrange model provides. Matrices are written row-major into `out`.
@@ -18,6 +19,9 @@ pub trait ElModel {
     fn dim(&self) -> usize;
     /// The true parameter vector `theta` (length `r`).
     fn theta(&self) -> &[f64];
+    /// `Some(r)` when every model of this type has `r` parameters: lets the hot loop index
+    /// parameters with a compile-time stride.
+    const PARAMS: Option<usize> = None;
     /// Number of parameters `r`.
     fn n_params(&self) -> usize {
         self.theta().len()
@@ -55,6 +59,28 @@ pub trait ElModel {
         tau: &[f64],
         out: &mut [f64],
     );
+    /// `Y theta_hat` (`d` values) into `y_theta` and `Y^T s` (`r` values) into `yt_s` for
+    /// the regressor `Y(q, qd, zeta, zeta_dot)`: the two products the adaptive law needs.
+    /// Models override it to form `Y` in a buffer of their own size, so that after inlining
+    /// its structural zeros cost nothing.
+    #[inline(always)]
+    fn regressor_products(
+        &self,
+        terms: [f64; 2],
+        q: &[f64],
+        qdot: &[f64],
+        zeta: &[f64],
+        zeta_dot: &[f64],
+        theta_hat: &[f64],
+        s: &[f64],
+        y_theta: &mut [f64],
+        yt_s: &mut [f64],
+    ) {
+        let mut y = [0.0; MAX_REGRESSOR];
+        let y = &mut y[..zeta.len() * theta_hat.len()];
+        self.regressor_with(terms, q, qdot, zeta, zeta_dot, y);
+        regressor_times(y, theta_hat, s, y_theta, yt_s);
+    }
     /// Regressor `Y(q, qd, zeta, zeta_dot)` (`d x r`).
     #[inline(always)]
     fn regressor(&self, q: &[f64], qdot: &[f64], zeta: &[f64], zeta_dot: &[f64], out: &mut [f64]) {
@@ -165,6 +191,23 @@ impl ElModel for Model {
         dispatch!(self, m => m.regressor_with(terms, q, qdot, zeta, zeta_dot, out))
     }
     #[inline(always)]
+    fn regressor_products(
+        &self,
+        terms: [f64; 2],
+        q: &[f64],
+        qdot: &[f64],
+        zeta: &[f64],
+        zeta_dot: &[f64],
+        theta_hat: &[f64],
+        s: &[f64],
+        y_theta: &mut [f64],
+        yt_s: &mut [f64],
+    ) {
+        dispatch!(self, m => m.regressor_products(
+            terms, q, qdot, zeta, zeta_dot, theta_hat, s, y_theta, yt_s
+        ))
+    }
+    #[inline(always)]
     fn acceleration_with(
         &self,
         terms: [f64; 2],
@@ -177,6 +220,25 @@ impl ElModel for Model {
     }
     fn inertia_lower_bound(&self) -> f64 {
         dispatch!(self, m => m.inertia_lower_bound())
+    }
+}
+
+/// `Y theta` into `y_theta` and `Y^T s` into `yt_s` for a row-major `d x r` regressor `y`.
+#[inline(always)]
+pub(crate) fn regressor_times(
+    y: &[f64],
+    theta: &[f64],
+    s: &[f64],
+    y_theta: &mut [f64],
+    yt_s: &mut [f64],
+) {
+    let r = theta.len();
+    yt_s.fill(0.0);
+    for ((row, yt), sp) in y.chunks_exact(r).zip(y_theta.iter_mut()).zip(s) {
+        *yt = row.iter().zip(theta).map(|(a, b)| a * b).sum();
+        for (acc, v) in yt_s.iter_mut().zip(row) {
+            *acc += v * sp;
+        }
     }
 }
 

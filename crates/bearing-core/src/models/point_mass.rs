@@ -40,6 +40,7 @@ impl PointMass {
 }
 
 impl ElModel for PointMass {
+    const PARAMS: Option<usize> = Some(2);
     fn dim(&self) -> usize {
         self.dim
     }
@@ -72,6 +73,30 @@ impl ElModel for PointMass {
             out[2 * k] = zeta_dot[k];
             out[2 * k + 1] = qdot[k];
         }
+    }
+    #[inline(always)]
+    fn regressor_products(
+        &self,
+        _terms: [f64; 2],
+        _q: &[f64],
+        qdot: &[f64],
+        _zeta: &[f64],
+        zeta_dot: &[f64],
+        theta_hat: &[f64],
+        s: &[f64],
+        y_theta: &mut [f64],
+        yt_s: &mut [f64],
+    ) {
+        // Y = [zeta_dot, qd] row by row: Y theta = m zeta_dot + c qd, Y^T s = (zeta_dot.s, qd.s).
+        let (m, c) = (theta_hat[0], theta_hat[1]);
+        let (mut zs, mut vs) = (0.0, 0.0);
+        for (((yt, zd), v), sp) in y_theta.iter_mut().zip(zeta_dot).zip(qdot).zip(s) {
+            *yt = zd * m + v * c;
+            zs += zd * sp;
+            vs += v * sp;
+        }
+        yt_s[0] = zs;
+        yt_s[1] = vs;
     }
     #[inline]
     fn acceleration_with(

@@ -41,6 +41,7 @@ impl Default for SeedPlanar {
 }
 
 impl ElModel for SeedPlanar {
+    const PARAMS: Option<usize> = Some(8);
     fn dim(&self) -> usize {
         2
     }
@@ -65,7 +66,7 @@ impl ElModel for SeedPlanar {
     }
     #[inline]
     fn configuration_terms(&self, q: &[f64]) -> [f64; 2] {
-        let (s, c) = q[1].sin_cos();
+        let (s, c) = crate::trig::sin_cos(q[1]);
         [s, c]
     }
     #[inline]
@@ -97,6 +98,30 @@ impl ElModel for SeedPlanar {
             s * qdot[0] * zeta[0],
             qdot[1],
         ]);
+    }
+    #[inline(always)]
+    fn regressor_products(
+        &self,
+        terms: [f64; 2],
+        q: &[f64],
+        qdot: &[f64],
+        zeta: &[f64],
+        zeta_dot: &[f64],
+        theta_hat: &[f64],
+        s: &[f64],
+        y_theta: &mut [f64],
+        yt_s: &mut [f64],
+    ) {
+        // A 2 x 8 regressor of constant shape: after inlining its zeros fold away.
+        let mut y = [0.0; 16];
+        self.regressor_with(terms, q, qdot, zeta, zeta_dot, &mut y);
+        super::regressor_times(
+            &y,
+            &theta_hat[..8],
+            &s[..2],
+            &mut y_theta[..2],
+            &mut yt_s[..8],
+        );
     }
     #[inline]
     fn acceleration_with(

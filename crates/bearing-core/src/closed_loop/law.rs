@@ -1,0 +1,311 @@
+//! The distributed law of one follower: observer, sliding variable, adaptive controller and
+//! its Euler-Lagrange dynamics, evaluated from its own state and its neighbours' only.
+//!
+//! Written once and monomorphised over the space dimension `d`, the leader-system dimension
+//! `w` (compile-time constants for the common cases, so the small loops unroll and the
+//! per-follower arrays live in registers) and the model type (a concrete model when every
+//! follower has the same kind, so its regressor inlines with its structural zeros).
+
+use crate::models::ElModel;
+
+/// Largest space dimension the fixed-size stack buffers of the right-hand side hold.
+pub const MAX_DIM: usize = 16;
+/// Largest leader-system dimension `w` the fixed-size stack buffers hold.
+pub const MAX_LEADER_STATE: usize = 16;
+/// Largest number of parameters of one model the stack buffers hold.
+pub const MAX_PARAMS: usize = 64;
+/// Largest regressor (`d x r` entries) the stack buffers hold.
+pub const MAX_REGRESSOR: usize = 64;
+
+/// A dimension, either fixed at compile time or read at run time.
+pub(super) trait Dim: Copy + Send + Sync {
+    fn get(self) -> usize;
+}
+
+/// A dimension known at compile time.
+#[derive(Clone, Copy)]
+pub(super) struct Fixed<const N: usize>;
+impl<const N: usize> Dim for Fixed<N> {
+    #[inline(always)]
+    fn get(self) -> usize {
+        N
+    }
+}
+
+/// A dimension read at run time.
+#[derive(Clone, Copy)]
+pub(super) struct Runtime(pub usize);
+impl Dim for Runtime {
+    #[inline(always)]
+    fn get(self) -> usize {
+        self.0
+    }
+}
+
+/// The follower part of one (stage) state, plus what the followers read of the leaders.
+#[derive(Clone, Copy)]
+pub(super) struct Stage<'a> {
+    /// `(q_i, qd_i, eta_hat_i)` of every follower packed together (stride `2 d + w`): what
+    /// a follower reads of a neighbour, in one place.
+    pub agents: &'a [f64],
+    /// `theta_hat_f` of the state being evaluated.
+    pub theta_hat: &'a [f64],
+    /// The leader system's state `eta`: what a follower's observer compares with when its
+    /// neighbour is a leader (a leader's "estimate" is exact).
+    pub eta: &'a [f64],
+    /// Leaders' positions, row-major `n_l x d`.
+    pub leader_pos: &'a [f64],
+    /// Leaders' common velocity `F eta`.
+    pub leader_vel: &'a [f64],
+}
+
+/// The configuration terms of follower `i` at stage `st` (its position is the first `d`
+/// entries of its packed record).
+#[inline(always)]
+pub(super) fn terms_of<D: Dim, W: Dim, M: ElModel>(
+    dim: D,
+    wdim: W,
+    model: &M,
+    i: usize,
+    st: &Stage<'_>,
+) -> [f64; 2] {
+    let (d, w) = (dim.get(), wdim.get());
+    let stride = 2 * d + w;
+    model.configuration_terms(&st.agents[i * stride..i * stride + d])
+}
+
+/// Packs `q`, `qd`, `eta_hat` of the followers of one state into the layout of
+/// [`Stage::agents`]; `agents` starts at the first follower of the parts given.
+#[inline(always)]
+pub(super) fn pack<D: Dim, W: Dim>(
+    dim: D,
+    wdim: W,
+    q: &[f64],
+    qd: &[f64],
+    eta_hat: &[f64],
+    agents: &mut [f64],
+) {
+    let (d, w) = (dim.get(), wdim.get());
+    let stride = 2 * d + w;
+    for (((a, q), qd), e) in agents
+        .chunks_exact_mut(stride)
+        .zip(q.chunks_exact(d))
+        .zip(qd.chunks_exact(d))
+        .zip(eta_hat.chunks_exact(w))
+    {
+        a[..d].copy_from_slice(q);
+        a[d..2 * d].copy_from_slice(qd);
+        a[2 * d..].copy_from_slice(e);
+    }
+}
+
+/// Everything the law reads that does not change during a run, shared by all threads.
+pub(super) struct Law<'a> {
+    /// `S` (`w x w`), `F` (`d x w`) and `mu P F^T F` (`w x w`), row-major.
+    pub s: &'a [f64],
+    pub f: &'a [f64],
+    pub injection: &'a [f64],
+    /// Follower neighbours of each follower (CSR over followers, internal numbering) with
+    /// their bearings (`d` values per entry).
+    pub follower_ptr: &'a [usize],
+    pub follower_idx: &'a [u32],
+    pub follower_bearing: &'a [f64],
+    /// Leader neighbours of each follower (leader slots) with their bearings.
+    pub leader_ptr: &'a [usize],
+    pub leader_idx: &'a [u32],
+    pub leader_bearing: &'a [f64],
+    /// `Lambda_s` (`d x d`): one shared (stride 0) or one per follower.
+    pub k_s: &'a [f64],
+    pub k_s_stride: usize,
+    /// Full `Lambda_theta` (row-major `r_i x r_i`) starting at `k_theta_start[i]`.
+    pub k_theta: &'a [f64],
+    pub k_theta_start: &'a [usize],
+    /// The diagonals of every `Lambda_theta`, packed like `theta_hat`, when all are diagonal.
+    pub k_theta_diag: Option<&'a [f64]>,
+    /// Start of follower `i`'s parameters within `theta_hat_f`.
+    pub theta_ptr: &'a [usize],
+}
+
+/// One follower's derivatives (but `theta_hat_dot`, written in place) and diagnostics.
+pub(super) struct FollowerRates {
+    /// `qdd_i`.
+    pub qdd: [f64; MAX_DIM],
+    /// `eta_hat_dot_i`.
+    pub eta_hat_dot: [f64; MAX_LEADER_STATE],
+    /// `zeta_i`, `s_i`, `tau_i`.
+    pub zeta: [f64; MAX_DIM],
+    pub s: [f64; MAX_DIM],
+    pub tau: [f64; MAX_DIM],
+}
+
+impl Law<'_> {
+    /// The law of follower `i` with model `model` at stage `st`, given the model's
+    /// [`ElModel::configuration_terms`] of its position; `theta_dot` receives
+    /// `theta_hat_dot_i` (length `r_i`).
+    #[inline(always)]
+    pub(super) fn follower<D: Dim, W: Dim, M: ElModel>(
+        &self,
+        dim: D,
+        wdim: W,
+        model: &M,
+        i: usize,
+        st: &Stage<'_>,
+        terms: [f64; 2],
+        theta_dot: &mut [f64],
+    ) -> FollowerRates {
+        let (d, w) = (dim.get(), wdim.get());
+        let stride = 2 * d + w;
+        let me = &st.agents[i * stride..(i + 1) * stride];
+        let (qi, qdi, ehi) = (&me[..d], &me[d..2 * d], &me[2 * d..]);
+        // sum_j (eta_hat_i - eta_hat_j), sum_j P(g_ij) q_ij, sum_j P(g_ij) qd_ij
+        let mut acc_e = [0.0; MAX_LEADER_STATE];
+        let mut acc_q = [0.0; MAX_DIM];
+        let mut acc_qd = [0.0; MAX_DIM];
+        for e in self.follower_ptr[i]..self.follower_ptr[i + 1] {
+            let j = self.follower_idx[e] as usize;
+            let other = &st.agents[j * stride..(j + 1) * stride];
+            neighbour(
+                dim,
+                wdim,
+                (qi, qdi, ehi),
+                &self.follower_bearing[e * d..(e + 1) * d],
+                (&other[..d], &other[d..2 * d], &other[2 * d..]),
+                (&mut acc_e, &mut acc_q, &mut acc_qd),
+            );
+        }
+        for e in self.leader_ptr[i]..self.leader_ptr[i + 1] {
+            let k = self.leader_idx[e] as usize;
+            neighbour(
+                dim,
+                wdim,
+                (qi, qdi, ehi),
+                &self.leader_bearing[e * d..(e + 1) * d],
+                (
+                    &st.leader_pos[k * d..(k + 1) * d],
+                    &st.leader_vel[..d],
+                    &st.eta[..w],
+                ),
+                (&mut acc_e, &mut acc_q, &mut acc_qd),
+            );
+        }
+        // Observer: eta_hat_dot_i = S eta_hat_i - mu P F^T sum_j (v_hat_i - v_hat_j), with
+        // v_hat = F eta_hat, i.e. S eta_hat_i - (mu P F^T F) sum_j (eta_hat_i - eta_hat_j).
+        let mut rates = FollowerRates {
+            qdd: [0.0; MAX_DIM],
+            eta_hat_dot: [0.0; MAX_LEADER_STATE],
+            zeta: [0.0; MAX_DIM],
+            s: [0.0; MAX_DIM],
+            tau: [0.0; MAX_DIM],
+        };
+        let ehd = &mut rates.eta_hat_dot;
+        for a in 0..w {
+            let mut v = 0.0;
+            for c in 0..w {
+                v += self.s[a * w + c] * ehi[c] - self.injection[a * w + c] * acc_e[c];
+            }
+            ehd[a] = v;
+        }
+        // zeta_i = F eta_hat_i - sum P q_ij, zeta_dot_i = F eta_hat_dot_i - sum P qd_ij,
+        // s_i = qd_i - zeta_i.
+        let mut zeta_dot = [0.0; MAX_DIM];
+        for p in 0..d {
+            let (mut fe, mut fed) = (0.0, 0.0);
+            for c in 0..w {
+                fe += self.f[p * w + c] * ehi[c];
+                fed += self.f[p * w + c] * ehd[c];
+            }
+            rates.zeta[p] = fe - acc_q[p];
+            zeta_dot[p] = fed - acc_qd[p];
+            rates.s[p] = qdi[p] - rates.zeta[p];
+        }
+        // tau = Y theta_hat - Lambda_s s; theta_hat_dot = -Lambda_theta Y^T s.
+        let th = &st.theta_hat[params::<M>(self.theta_ptr, i)];
+        let mut y_theta = [0.0; MAX_DIM];
+        model.regressor_products(
+            terms,
+            qi,
+            qdi,
+            &rates.zeta[..d],
+            &zeta_dot[..d],
+            th,
+            &rates.s[..d],
+            &mut y_theta[..d],
+            theta_dot,
+        );
+        let ks = &self.k_s[i * self.k_s_stride..i * self.k_s_stride + d * d];
+        for p in 0..d {
+            let mut ks_s = 0.0;
+            for c in 0..d {
+                ks_s += ks[p * d + c] * rates.s[c];
+            }
+            rates.tau[p] = y_theta[p] - ks_s;
+        }
+        model.acceleration_with(terms, qi, qdi, &rates.tau[..d], &mut rates.qdd[..d]);
+        match self.k_theta_diag {
+            // Lambda_theta diagonal (the usual choice): r products instead of r^2.
+            Some(diag) => {
+                let kd = &diag[params::<M>(self.theta_ptr, i)];
+                for (o, k) in theta_dot.iter_mut().zip(kd) {
+                    *o *= -k;
+                }
+            }
+            None => {
+                let r = theta_dot.len();
+                let mut yts = [0.0; MAX_PARAMS];
+                yts[..r].copy_from_slice(theta_dot);
+                let start = self.k_theta_start[i];
+                let kt = &self.k_theta[start..start + r * r];
+                for (o, row) in theta_dot.iter_mut().zip(kt.chunks_exact(r)) {
+                    *o = -row.iter().zip(&yts[..r]).map(|(a, b)| a * b).sum::<f64>();
+                }
+            }
+        }
+        rates
+    }
+}
+
+/// Adds neighbour `j`'s terms: `eta_hat_i - eta_hat_j`, `P(g_ij) q_ij`, `P(g_ij) qd_ij`.
+#[inline(always)]
+fn neighbour<D: Dim, W: Dim>(
+    dim: D,
+    wdim: W,
+    (qi, qdi, ehi): (&[f64], &[f64], &[f64]),
+    g: &[f64],
+    (qj, qdj, ehj): (&[f64], &[f64], &[f64]),
+    (acc_e, acc_q, acc_qd): (
+        &mut [f64; MAX_LEADER_STATE],
+        &mut [f64; MAX_DIM],
+        &mut [f64; MAX_DIM],
+    ),
+) {
+    let (d, w) = (dim.get(), wdim.get());
+    let (ehi, ehj) = (&ehi[..w], &ehj[..w]);
+    for a in 0..w {
+        acc_e[a] += ehi[a] - ehj[a];
+    }
+    let (qi, qdi, qj, qdj, g) = (&qi[..d], &qdi[..d], &qj[..d], &qdj[..d], &g[..d]);
+    let mut dq = [0.0; MAX_DIM];
+    let mut dqd = [0.0; MAX_DIM];
+    let (mut gq, mut gqd) = (0.0, 0.0);
+    for p in 0..d {
+        dq[p] = qi[p] - qj[p];
+        dqd[p] = qdi[p] - qdj[p];
+        gq += g[p] * dq[p];
+        gqd += g[p] * dqd[p];
+    }
+    // P(g) v = v - g (g . v); P(g) = P(-g), so the stored orientation is irrelevant.
+    for p in 0..d {
+        acc_q[p] += dq[p] - g[p] * gq;
+        acc_qd[p] += dqd[p] - g[p] * gqd;
+    }
+}
+
+/// Where follower `i`'s parameters sit in `theta_hat_f`: at a compile-time stride when the
+/// model type fixes the count (every follower then has it), else by `theta_ptr`.
+#[inline(always)]
+pub(super) fn params<M: ElModel>(theta_ptr: &[usize], i: usize) -> std::ops::Range<usize> {
+    match M::PARAMS {
+        Some(r) => i * r..(i + 1) * r,
+        None => theta_ptr[i]..theta_ptr[i + 1],
+    }
+}

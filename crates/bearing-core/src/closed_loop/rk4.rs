@@ -1,0 +1,406 @@
+//! One RK4 step of the closed loop with the stage combinations fused into the sweep over
+//! followers.
+//!
+//! A generic integrator evaluates a stage for the whole state and then makes passes over
+//! it to form the next stage state and the running sum. Here each follower, right after
+//! its law is evaluated, updates its own entries of the sum and of the next stage state;
+//! the state is read once per stage and the work splits into independent blocks of
+//! followers. The arithmetic is exactly the classical
+//! `acc = y + h/6 k1`, `acc += h/3 k2`, `acc += h/3 k3`, `y' = acc + h/6 k4` with stage
+//! states `y + h/2 k1`, `y + h/2 k2`, `y + h k3`, operation by operation, so the result is
+//! bit-identical to [`crate::integrate::Rk4`] on [`crate::integrate::OdeSystem::rhs`] and, since no
+//! follower's arithmetic depends on how the blocks are spread over threads, for any thread
+//! count.
+
+use super::law::{pack, params, terms_of, Dim, Law, Stage};
+use super::{dispatch, ClosedLoop, Layout, Visitor, BLOCK, PARALLEL_FOLLOWERS};
+use crate::models::ElModel;
+
+/// The running sum, two stage states and their packed followers, sized by the first step.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Buffers {
+    acc: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    agents_a: Vec<f64>,
+    agents_b: Vec<f64>,
+}
+
+/// How a stage's derivative `k` enters the running sum `acc` and the next state `out`.
+#[derive(Debug, Clone, Copy)]
+enum Combine {
+    /// `acc = y + weight k`, `out = y + next k` (the first stage).
+    First { weight: f64, next: f64 },
+    /// `acc += weight k`, `out = y + next k`.
+    Middle { weight: f64, next: f64 },
+    /// `out = acc + weight k`: the new state (the last stage).
+    Last { weight: f64 },
+}
+
+impl Combine {
+    /// Applies the combination to one segment; `out` holds `k` on entry. Returns whether
+    /// every written entry is finite (only checked by the last stage).
+    #[inline(always)]
+    fn apply(self, y: &[f64], acc: &mut [f64], out: &mut [f64]) -> bool {
+        match self {
+            Combine::First { weight, next } => {
+                for ((o, a), yv) in out.iter_mut().zip(acc.iter_mut()).zip(y) {
+                    let k = *o;
+                    *a = yv + weight * k;
+                    *o = yv + next * k;
+                }
+                true
+            }
+            Combine::Middle { weight, next } => {
+                for ((o, a), yv) in out.iter_mut().zip(acc.iter_mut()).zip(y) {
+                    let k = *o;
+                    *a += weight * k;
+                    *o = yv + next * k;
+                }
+                true
+            }
+            Combine::Last { weight } => {
+                let mut finite = true;
+                for (o, a) in out.iter_mut().zip(acc.iter()) {
+                    *o = a + weight * *o;
+                    finite &= o.is_finite();
+                }
+                finite
+            }
+        }
+    }
+}
+
+impl ClosedLoop {
+    /// Writes one RK4 step of size `dt` from `y` into `next` (`y` is not touched) and tells
+    /// whether every entry of `next` is finite, so that a diverging run keeps its last
+    /// finite state. Followers are spread over the rayon pool in blocks when there are at
+    /// least [`PARALLEL_FOLLOWERS`] of them; the result does not depend on the pool size.
+    pub fn step_into(&mut self, y: &[f64], next: &mut [f64], dt: f64) -> bool {
+        let len = self.layout.len;
+        assert!(y.len() == len && next.len() == len, "state length");
+        let mut buf = std::mem::take(&mut self.rk4);
+        if buf.acc.len() != len {
+            let packed = self.agents_len();
+            buf = Buffers {
+                acc: vec![0.0; len],
+                a: vec![0.0; len],
+                b: vec![0.0; len],
+                agents_a: vec![0.0; packed],
+                agents_b: vec![0.0; packed],
+            };
+        }
+        let (h2, h3, h6) = (0.5 * dt, dt / 3.0, dt / 6.0);
+        let Buffers {
+            acc,
+            a,
+            b,
+            agents_a,
+            agents_b,
+        } = &mut buf;
+        let l = self.layout;
+        dispatch(
+            &self.models,
+            l.d,
+            l.w,
+            PackAll {
+                y,
+                layout: l,
+                agents: agents_a,
+                parallel: self.parallel(),
+            },
+        );
+        let first = Combine::First {
+            weight: h6,
+            next: h2,
+        };
+        self.sweep_stage((y, agents_a), y, acc, (a, Some(agents_b)), first);
+        let second = Combine::Middle {
+            weight: h3,
+            next: h2,
+        };
+        self.sweep_stage((a, agents_b), y, acc, (b, Some(agents_a)), second);
+        let third = Combine::Middle {
+            weight: h3,
+            next: dt,
+        };
+        self.sweep_stage((b, agents_a), y, acc, (a, Some(agents_b)), third);
+        let last = Combine::Last { weight: h6 };
+        let finite = self.sweep_stage((a, agents_b), y, acc, (next, None), last);
+        self.rk4 = buf;
+        finite
+    }
+
+    /// Whether the followers are worth spreading over threads.
+    fn parallel(&self) -> bool {
+        self.layout.nf >= PARALLEL_FOLLOWERS && rayon::current_num_threads() > 1
+    }
+
+    /// Evaluates the stage at `input` (with its packed followers) and combines, writing the
+    /// next state (and its packed followers, unless it is the last stage): the leader
+    /// system first (a few numbers), then every follower.
+    fn sweep_stage(
+        &mut self,
+        (input, agents): (&[f64], &[f64]),
+        y: &[f64],
+        acc: &mut [f64],
+        (out, packed): (&mut [f64], Option<&mut Vec<f64>>),
+        combine: Combine,
+    ) -> bool {
+        let l = self.layout;
+        self.prepare_leaders(input);
+        self.leader_rates(input, &mut out[..l.q]);
+        let mut finite = combine.apply(&y[..l.q], &mut acc[..l.q], &mut out[..l.q]);
+        let sweep = Sweep {
+            law: self.law(),
+            stage: self.stage(input, agents),
+            y: Parts::of(y, l),
+            combine,
+            parallel: self.parallel(),
+        };
+        let acc = PartsMut::of(acc, l, None);
+        let out = PartsMut::of(out, l, packed.map(|p| &mut p[..]));
+        finite &= dispatch(&self.models, l.d, l.w, SweepAll { sweep, acc, out });
+        finite
+    }
+}
+
+/// The follower parts of one state vector.
+struct Parts<'a> {
+    q: &'a [f64],
+    qd: &'a [f64],
+    eta_hat: &'a [f64],
+    theta_hat: &'a [f64],
+}
+
+impl<'a> Parts<'a> {
+    fn of(y: &'a [f64], l: Layout) -> Self {
+        Parts {
+            q: &y[l.q..l.qd],
+            qd: &y[l.qd..l.eta_hat],
+            eta_hat: &y[l.eta_hat..l.theta_hat],
+            theta_hat: &y[l.theta_hat..l.len],
+        }
+    }
+}
+
+/// The follower parts of a block of followers of one state vector, written by that block,
+/// with the same followers packed when the state is a stage's input.
+struct PartsMut<'a> {
+    q: &'a mut [f64],
+    qd: &'a mut [f64],
+    eta_hat: &'a mut [f64],
+    theta_hat: &'a mut [f64],
+    agents: Option<&'a mut [f64]>,
+}
+
+impl<'a> PartsMut<'a> {
+    fn of(y: &'a mut [f64], l: Layout, agents: Option<&'a mut [f64]>) -> Self {
+        let (head, theta_hat) = y.split_at_mut(l.theta_hat);
+        let (head, eta_hat) = head.split_at_mut(l.eta_hat);
+        let (head, qd) = head.split_at_mut(l.qd);
+        PartsMut {
+            q: &mut head[l.q..],
+            qd,
+            eta_hat,
+            theta_hat,
+            agents,
+        }
+    }
+
+    /// Splits after `m` followers holding `r` parameters in all.
+    fn split(self, m: usize, d: usize, w: usize, r: usize) -> (Self, Self) {
+        let (q0, q1) = self.q.split_at_mut(m * d);
+        let (qd0, qd1) = self.qd.split_at_mut(m * d);
+        let (e0, e1) = self.eta_hat.split_at_mut(m * w);
+        let (t0, t1) = self.theta_hat.split_at_mut(r);
+        let (a0, a1) = match self.agents {
+            Some(a) => {
+                let (a0, a1) = a.split_at_mut(m * (2 * d + w));
+                (Some(a0), Some(a1))
+            }
+            None => (None, None),
+        };
+        (
+            PartsMut {
+                q: q0,
+                qd: qd0,
+                eta_hat: e0,
+                theta_hat: t0,
+                agents: a0,
+            },
+            PartsMut {
+                q: q1,
+                qd: qd1,
+                eta_hat: e1,
+                theta_hat: t1,
+                agents: a1,
+            },
+        )
+    }
+}
+
+/// Packs the followers of `y` (the first stage's input) into `agents`.
+struct PackAll<'a> {
+    y: &'a [f64],
+    layout: Layout,
+    agents: &'a mut [f64],
+    parallel: bool,
+}
+
+impl Visitor for PackAll<'_> {
+    type Out = ();
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(self, dim: D, wdim: W, _models: &[M]) {
+        let p = Parts::of(self.y, self.layout);
+        let (d, w) = (dim.get(), wdim.get());
+        let stride = 2 * d + w;
+        if !self.parallel {
+            pack(dim, wdim, p.q, p.qd, p.eta_hat, self.agents);
+            return;
+        }
+        use rayon::prelude::*;
+        self.agents
+            .par_chunks_mut(BLOCK * stride)
+            .zip(p.q.par_chunks(BLOCK * d))
+            .zip(p.qd.par_chunks(BLOCK * d))
+            .zip(p.eta_hat.par_chunks(BLOCK * w))
+            .for_each(|(((a, q), qd), e)| pack(dim, wdim, q, qd, e, a));
+    }
+}
+
+/// What every block of one stage reads.
+struct Sweep<'a> {
+    law: Law<'a>,
+    stage: Stage<'a>,
+    y: Parts<'a>,
+    combine: Combine,
+    parallel: bool,
+}
+
+/// The stage over all followers: [`Visitor`] so that it runs compiled for the scenario's
+/// dimensions and model type.
+struct SweepAll<'a, 'b> {
+    sweep: Sweep<'a>,
+    acc: PartsMut<'b>,
+    out: PartsMut<'b>,
+}
+
+impl Visitor for SweepAll<'_, '_> {
+    type Out = bool;
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(self, dim: D, wdim: W, models: &[M]) -> bool {
+        let nf = models.len();
+        self.sweep
+            .blocks(dim, wdim, models, 0..nf, self.acc, self.out)
+    }
+}
+
+impl Sweep<'_> {
+    /// Halves the range on block boundaries and runs the halves with `rayon::join` until
+    /// one block is left (or everything, on one thread).
+    fn blocks<D: Dim, W: Dim, M: ElModel + Sync>(
+        &self,
+        dim: D,
+        wdim: W,
+        models: &[M],
+        range: std::ops::Range<usize>,
+        acc: PartsMut<'_>,
+        out: PartsMut<'_>,
+    ) -> bool {
+        let n = range.end - range.start;
+        let ptr = self.law.theta_ptr;
+        let (d, w) = (dim.get(), wdim.get());
+        if !self.parallel || n <= BLOCK {
+            // one block after the other
+            let (mut acc, mut out, mut start) = (acc, out, range.start);
+            let mut finite = true;
+            while start < range.end {
+                let end = (start + BLOCK).min(range.end);
+                let (m, r) = (end - start, ptr[end] - ptr[start]);
+                let (acc0, acc1) = acc.split(m, d, w, r);
+                let (out0, out1) = out.split(m, d, w, r);
+                finite &= self.block(dim, wdim, models, start..end, acc0, out0);
+                (acc, out, start) = (acc1, out1, end);
+            }
+            return finite;
+        }
+        let mid = range.start + (n / BLOCK).div_ceil(2) * BLOCK;
+        let (m, r) = (mid - range.start, ptr[mid] - ptr[range.start]);
+        let (acc0, acc1) = acc.split(m, d, w, r);
+        let (out0, out1) = out.split(m, d, w, r);
+        let (f0, f1) = rayon::join(
+            || self.blocks(dim, wdim, models, range.start..mid, acc0, out0),
+            || self.blocks(dim, wdim, models, mid..range.end, acc1, out1),
+        );
+        f0 && f1
+    }
+
+    /// The followers of `range` (at most [`BLOCK`]), in order; `acc` and `out` start at its
+    /// first follower.
+    #[inline(always)]
+    fn block<D: Dim, W: Dim, M: ElModel + Sync>(
+        &self,
+        dim: D,
+        wdim: W,
+        models: &[M],
+        range: std::ops::Range<usize>,
+        acc: PartsMut<'_>,
+        mut out: PartsMut<'_>,
+    ) -> bool {
+        let (d, w) = (dim.get(), wdim.get());
+        let stride = 2 * d + w;
+        let ptr = self.law.theta_ptr;
+        let base = params::<M>(ptr, range.start).start;
+        let first = range.start;
+        let mut finite = true;
+        // The models' configuration terms (sin and cos for the planar ones) of the whole
+        // block first: independent iterations that overlap or vectorise, where inside the
+        // follower loop each would stall on its own dependency chain.
+        let mut terms = [[0.0; 2]; BLOCK];
+        let n = range.end - range.start;
+        for (k, t) in terms.iter_mut().enumerate().take(n) {
+            *t = terms_of(dim, wdim, &models[first + k], first + k, &self.stage);
+        }
+        for i in range {
+            let li = i - first;
+            let (qs, es) = (li * d..(li + 1) * d, li * w..(li + 1) * w);
+            let gt = params::<M>(ptr, i);
+            let ts = gt.start - base..gt.end - base;
+            let (gq, ge) = (i * d..(i + 1) * d, i * w..(i + 1) * w);
+            let rates = self.law.follower(
+                dim,
+                wdim,
+                &models[i],
+                i,
+                &self.stage,
+                terms[li],
+                &mut out.theta_hat[ts.clone()],
+            );
+            // k of the positions is the stage's velocity.
+            let me = &self.stage.agents[i * stride..(i + 1) * stride];
+            let (oq, oqd, oe) = (
+                &mut out.q[qs.clone()],
+                &mut out.qd[qs.clone()],
+                &mut out.eta_hat[es.clone()],
+            );
+            oq.copy_from_slice(&me[d..2 * d]);
+            oqd.copy_from_slice(&rates.qdd[..d]);
+            oe.copy_from_slice(&rates.eta_hat_dot[..w]);
+            let c = self.combine;
+            finite &= c.apply(&self.y.q[gq.clone()], &mut acc.q[qs.clone()], oq);
+            finite &= c.apply(&self.y.qd[gq], &mut acc.qd[qs], oqd);
+            finite &= c.apply(&self.y.eta_hat[ge], &mut acc.eta_hat[es], oe);
+            finite &= c.apply(
+                &self.y.theta_hat[gt],
+                &mut acc.theta_hat[ts.clone()],
+                &mut out.theta_hat[ts],
+            );
+            if let Some(agents) = out.agents.as_deref_mut() {
+                let a = &mut agents[li * stride..(li + 1) * stride];
+                a[..d].copy_from_slice(oq);
+                a[d..2 * d].copy_from_slice(oqd);
+                a[2 * d..].copy_from_slice(oe);
+            }
+        }
+        finite
+    }
+}

@@ -1,0 +1,101 @@
+use super::*;
+use crate::integrate::Rk4;
+use crate::problems::{heterogeneous_planar, lattice_3d, planar_lattice, seed_example};
+
+fn compiled(sc: &Scenario) -> (ClosedLoop, Vec<f64>) {
+    let p = sc.leader.riccati().expect("detectable").p;
+    let w = p.nrows();
+    let flat: Vec<f64> = (0..w * w).map(|k| p[(k / w, k % w)]).collect();
+    let mut sys = ClosedLoop::new(sc, &flat);
+    let y = sys.initial_state(sc).expect("initial state");
+    (sys, y)
+}
+
+/// `steps` fused steps against the textbook integrator on the right-hand side.
+fn fused_and_generic(sc: &Scenario, steps: usize, dt: f64) -> (Vec<f64>, Vec<f64>) {
+    let (mut sys, y0) = compiled(sc);
+    let mut fused = y0.clone();
+    let mut next = vec![0.0; y0.len()];
+    for _ in 0..steps {
+        assert!(sys.step_into(&fused, &mut next, dt));
+        std::mem::swap(&mut fused, &mut next);
+    }
+    let mut generic = y0;
+    let mut rk = Rk4::new(generic.len());
+    for _ in 0..steps {
+        rk.step(&mut sys, &mut generic, dt);
+    }
+    (fused, generic)
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn fused_step_is_the_classical_rk4_bit_for_bit() {
+    // every compiled variant: seed model (d = 2, w = 3), mixed models, point masses in 3-D
+    // (w = 4)
+    for sc in [
+        seed_example().unwrap(),
+        heterogeneous_planar().unwrap(),
+        lattice_3d(3, 3, 2, 4).unwrap(),
+    ] {
+        let (fused, generic) = fused_and_generic(&sc, 50, 1e-3);
+        assert!(fused.iter().all(|x| x.is_finite()));
+        assert_eq!(bits(&fused), bits(&generic));
+    }
+}
+
+#[test]
+fn parallel_fused_step_is_the_classical_rk4_bit_for_bit() {
+    let sc = planar_lattice(60, 50, 3).unwrap();
+    assert!(sc.formation.n_followers() >= PARALLEL_FOLLOWERS);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
+    let (fused, generic) = pool.install(|| fused_and_generic(&sc, 3, 1e-4));
+    assert_eq!(bits(&fused), bits(&generic));
+}
+
+#[test]
+fn non_finite_step_is_reported_and_input_kept() {
+    let sc = seed_example().unwrap();
+    let (mut sys, y) = compiled(&sc);
+    let before = y.clone();
+    let mut next = vec![0.0; y.len()];
+    // far beyond RK4's stability region for the stiff planar model
+    let mut cur = y;
+    let mut finite = true;
+    for _ in 0..200 {
+        finite = sys.step_into(&cur, &mut next, 5.0);
+        if !finite {
+            break;
+        }
+        std::mem::swap(&mut cur, &mut next);
+    }
+    assert!(!finite, "a step of 5 s must blow up");
+    assert!(cur.iter().all(|x| x.is_finite()));
+    assert!(next.iter().any(|x| !x.is_finite()));
+    assert_eq!(before.len(), cur.len());
+}
+
+#[test]
+fn observer_injection_is_mu_p_ft_f() {
+    // the law uses mu P F^T F on sum (eta_hat_i - eta_hat_j) for mu P F^T on
+    // sum (F eta_hat_i - F eta_hat_j): check the product against nalgebra
+    let sc = lattice_3d(2, 2, 2, 1).unwrap();
+    let p = sc.leader.riccati().unwrap().p;
+    let w = p.nrows();
+    let flat: Vec<f64> = (0..w * w).map(|k| p[(k / w, k % w)]).collect();
+    let sys = ClosedLoop::new(&sc, &flat);
+    let f = sc.leader.f();
+    let want = &p * f.transpose() * f * sc.controller.observer_gain();
+    for a in 0..w {
+        for c in 0..w {
+            let got = sys.observer_injection[a * w + c];
+            assert!((got - want[(a, c)]).abs() <= 1e-14 * (1.0 + want[(a, c)].abs()));
+        }
+    }
+}
