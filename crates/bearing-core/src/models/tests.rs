@@ -191,3 +191,53 @@ fn non_physical_parameters_are_refused() {
     assert!(PointMass::new(2, 1.0, -0.1).is_err());
     assert!(Model::from_kind("quadrotor", 2, &[]).is_err());
 }
+
+#[test]
+fn regressor_products_are_y_theta_and_y_transpose_s() {
+    // the adaptive law's two products, against the regressor matrix written out
+    let mut rng = Rng::new(11);
+    for model in models() {
+        let (d, r) = (model.dim(), model.n_params());
+        assert_eq!(
+            <Model as ElModel>::PARAMS,
+            None,
+            "the enum fixes no parameter count"
+        );
+        let mut y = vec![0.0; d * r];
+        let (mut yth, mut yts) = (vec![0.0; d], vec![0.0; r]);
+        for _ in 0..1000 {
+            let (q, qd, z, zd) = (
+                rng.vec(d, 10.0),
+                rng.vec(d, 5.0),
+                rng.vec(d, 5.0),
+                rng.vec(d, 5.0),
+            );
+            let (th, s) = (rng.vec(r, 3.0), rng.vec(d, 2.0));
+            model.regressor(&q, &qd, &z, &zd, &mut y);
+            let terms = model.configuration_terms(&q);
+            model.regressor_products(terms, &q, &qd, &z, &zd, &th, &s, &mut yth, &mut yts);
+            for p in 0..d {
+                let want: f64 = (0..r).map(|k| y[p * r + k] * th[k]).sum();
+                assert!((yth[p] - want).abs() <= 1e-12 * (1.0 + want.abs()));
+            }
+            for k in 0..r {
+                let want: f64 = (0..d).map(|p| y[p * r + k] * s[p]).sum();
+                assert!((yts[k] - want).abs() <= 1e-12 * (1.0 + want.abs()));
+            }
+        }
+    }
+    let fixed = [
+        (SeedPlanar::PARAMS, SeedPlanar::default().n_params()),
+        (
+            ConsistentPlanar::PARAMS,
+            ConsistentPlanar::default().n_params(),
+        ),
+        (
+            PointMass::PARAMS,
+            PointMass::new(4, 1.0, 0.0).unwrap().n_params(),
+        ),
+    ];
+    for (declared, actual) in fixed {
+        assert_eq!(declared, Some(actual));
+    }
+}
