@@ -27,6 +27,7 @@ pub mod spectral;
 pub mod target;
 pub mod testing;
 pub mod trajectory;
+pub mod trig;
 
 pub use control::Controller;
 pub use error::{CoreError, Result};
