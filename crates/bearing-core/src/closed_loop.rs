@@ -183,9 +183,9 @@ pub struct ClosedLoop {
     k_theta_diag: Option<Vec<f64>>,
     /// Start of follower `i`'s parameters within `theta_hat_f`.
     theta_ptr: Vec<usize>,
-    /// Leaders' positions and common velocity at the state being evaluated.
-    leader_pos: Vec<f64>,
-    leader_vel: Vec<f64>,
+    /// Leaders' positions and common velocity at the state being evaluated, interleaved
+    /// like the followers' records ([`Stage::leaders`]).
+    leaders: Vec<f64>,
     diag: Diagnostics,
     /// The packed followers of the state [`OdeSystem::rhs`] evaluates (sized on first use).
     agents: Vec<f64>,
@@ -325,8 +325,7 @@ impl ClosedLoop {
             k_theta_start,
             k_theta_diag,
             theta_ptr,
-            leader_pos: vec![0.0; nl * d],
-            leader_vel: vec![0.0; d],
+            leaders: vec![0.0; nl * 2 * d],
             diag: Diagnostics {
                 zeta: vec![0.0; nf * d],
                 s: vec![0.0; nf * d],
@@ -386,11 +385,13 @@ impl ClosedLoop {
         let l = self.layout;
         let (d, w) = (l.d, l.w);
         let eta = &y[l.eta..l.eta + w];
-        matvec(&self.f, eta, &mut self.leader_vel);
+        let mut vc = [0.0; MAX_DIM];
+        matvec(&self.f, eta, &mut vc[..d]);
         let delta = &y[l.delta..l.delta + d];
         for k in 0..self.nl {
             for p in 0..d {
-                self.leader_pos[k * d + p] = self.leader_pos0[k * d + p] + delta[p];
+                self.leaders[k * 2 * d + 2 * p] = self.leader_pos0[k * d + p] + delta[p];
+                self.leaders[k * 2 * d + 2 * p + 1] = vc[p];
             }
         }
     }
@@ -439,8 +440,7 @@ impl ClosedLoop {
             agents,
             theta_hat: &y[l.theta_hat..l.len],
             eta: &y[l.eta..l.eta + l.w],
-            leader_pos: &self.leader_pos,
-            leader_vel: &self.leader_vel,
+            leaders: &self.leaders,
         }
     }
 

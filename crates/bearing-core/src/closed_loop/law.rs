@@ -45,22 +45,35 @@ impl Dim for Runtime {
 /// The follower part of one (stage) state, plus what the followers read of the leaders.
 #[derive(Clone, Copy)]
 pub(super) struct Stage<'a> {
-    /// `(q_i, qd_i, eta_hat_i)` of every follower packed together (stride `2 d + w`): what
-    /// a follower reads of a neighbour, in one place.
+    /// One record per follower (stride `2 d + w`): `q_i` and `qd_i` interleaved
+    /// (`q_1, qd_1, q_2, qd_2, ...`), then `eta_hat_i`. What a follower reads of a
+    /// neighbour sits in one place, and the position and velocity terms, which go through
+    /// the same projection, pair up for two-wide SIMD.
     pub agents: &'a [f64],
     /// `theta_hat_f` of the state being evaluated.
     pub theta_hat: &'a [f64],
     /// The leader system's state `eta`: what a follower's observer compares with when its
     /// neighbour is a leader (a leader's "estimate" is exact).
     pub eta: &'a [f64],
-    /// Leaders' positions, row-major `n_l x d`.
-    pub leader_pos: &'a [f64],
-    /// Leaders' common velocity `F eta`.
-    pub leader_vel: &'a [f64],
+    /// Leaders' positions and their common velocity `F eta`, interleaved like `agents`
+    /// (stride `2 d`).
+    pub leaders: &'a [f64],
 }
 
-/// The configuration terms of follower `i` at stage `st` (its position is the first `d`
-/// entries of its packed record).
+/// A follower's position and velocity from its record.
+#[inline(always)]
+pub(super) fn own<D: Dim>(dim: D, rec: &[f64]) -> ([f64; MAX_DIM], [f64; MAX_DIM]) {
+    let d = dim.get();
+    let rec = &rec[..2 * d];
+    let (mut q, mut qd) = ([0.0; MAX_DIM], [0.0; MAX_DIM]);
+    for p in 0..d {
+        q[p] = rec[2 * p];
+        qd[p] = rec[2 * p + 1];
+    }
+    (q, qd)
+}
+
+/// The configuration terms of follower `i` at stage `st`.
 #[inline(always)]
 pub(super) fn terms_of<D: Dim, W: Dim, M: ElModel>(
     dim: D,
@@ -71,10 +84,11 @@ pub(super) fn terms_of<D: Dim, W: Dim, M: ElModel>(
 ) -> [f64; 2] {
     let (d, w) = (dim.get(), wdim.get());
     let stride = 2 * d + w;
-    model.configuration_terms(&st.agents[i * stride..i * stride + d])
+    let (q, _) = own(dim, &st.agents[i * stride..(i + 1) * stride]);
+    model.configuration_terms(&q[..d])
 }
 
-/// Packs `q`, `qd`, `eta_hat` of the followers of one state into the layout of
+/// Packs `q`, `qd`, `eta_hat` of the followers of one state into the records of
 /// [`Stage::agents`]; `agents` starts at the first follower of the parts given.
 #[inline(always)]
 pub(super) fn pack<D: Dim, W: Dim>(
@@ -93,8 +107,10 @@ pub(super) fn pack<D: Dim, W: Dim>(
         .zip(qd.chunks_exact(d))
         .zip(eta_hat.chunks_exact(w))
     {
-        a[..d].copy_from_slice(q);
-        a[d..2 * d].copy_from_slice(qd);
+        for p in 0..d {
+            a[2 * p] = q[p];
+            a[2 * p + 1] = qd[p];
+        }
         a[2 * d..].copy_from_slice(e);
     }
 }
@@ -156,21 +172,23 @@ impl Law<'_> {
         let (d, w) = (dim.get(), wdim.get());
         let stride = 2 * d + w;
         let me = &st.agents[i * stride..(i + 1) * stride];
-        let (qi, qdi, ehi) = (&me[..d], &me[d..2 * d], &me[2 * d..]);
-        // sum_j (eta_hat_i - eta_hat_j), sum_j P(g_ij) q_ij, sum_j P(g_ij) qd_ij
+        let (pair_i, ehi) = (&me[..2 * d], &me[2 * d..]);
+        let (qi, qdi) = own(dim, me);
+        let (qi, qdi) = (&qi[..d], &qdi[..d]);
+        // sum_j (eta_hat_i - eta_hat_j), and sum_j P(g_ij) q_ij, sum_j P(g_ij) qd_ij
+        // interleaved
         let mut acc_e = [0.0; MAX_LEADER_STATE];
-        let mut acc_q = [0.0; MAX_DIM];
-        let mut acc_qd = [0.0; MAX_DIM];
+        let mut acc_p = [0.0; 2 * MAX_DIM];
         for e in self.follower_ptr[i]..self.follower_ptr[i + 1] {
             let j = self.follower_idx[e] as usize;
             let other = &st.agents[j * stride..(j + 1) * stride];
             neighbour(
                 dim,
                 wdim,
-                (qi, qdi, ehi),
+                (pair_i, ehi),
                 &self.follower_bearing[e * d..(e + 1) * d],
-                (&other[..d], &other[d..2 * d], &other[2 * d..]),
-                (&mut acc_e, &mut acc_q, &mut acc_qd),
+                (&other[..2 * d], &other[2 * d..]),
+                (&mut acc_e, &mut acc_p),
             );
         }
         for e in self.leader_ptr[i]..self.leader_ptr[i + 1] {
@@ -178,14 +196,10 @@ impl Law<'_> {
             neighbour(
                 dim,
                 wdim,
-                (qi, qdi, ehi),
+                (pair_i, ehi),
                 &self.leader_bearing[e * d..(e + 1) * d],
-                (
-                    &st.leader_pos[k * d..(k + 1) * d],
-                    &st.leader_vel[..d],
-                    &st.eta[..w],
-                ),
-                (&mut acc_e, &mut acc_q, &mut acc_qd),
+                (&st.leaders[k * 2 * d..(k + 1) * 2 * d], &st.eta[..w]),
+                (&mut acc_e, &mut acc_p),
             );
         }
         // Observer: eta_hat_dot_i = S eta_hat_i - mu P F^T sum_j (v_hat_i - v_hat_j), with
@@ -214,8 +228,8 @@ impl Law<'_> {
                 fe += self.f[p * w + c] * ehi[c];
                 fed += self.f[p * w + c] * ehd[c];
             }
-            rates.zeta[p] = fe - acc_q[p];
-            zeta_dot[p] = fed - acc_qd[p];
+            rates.zeta[p] = fe - acc_p[2 * p];
+            zeta_dot[p] = fed - acc_p[2 * p + 1];
             rates.s[p] = qdi[p] - rates.zeta[p];
         }
         // tau = Y theta_hat - Lambda_s s; theta_hat_dot = -Lambda_theta Y^T s.
@@ -264,39 +278,36 @@ impl Law<'_> {
     }
 }
 
-/// Adds neighbour `j`'s terms: `eta_hat_i - eta_hat_j`, `P(g_ij) q_ij`, `P(g_ij) qd_ij`.
+/// Adds neighbour `j`'s terms: `eta_hat_i - eta_hat_j`, and `P(g_ij) q_ij`,
+/// `P(g_ij) qd_ij` on the interleaved position-velocity pairs.
 #[inline(always)]
 fn neighbour<D: Dim, W: Dim>(
     dim: D,
     wdim: W,
-    (qi, qdi, ehi): (&[f64], &[f64], &[f64]),
+    (pair_i, ehi): (&[f64], &[f64]),
     g: &[f64],
-    (qj, qdj, ehj): (&[f64], &[f64], &[f64]),
-    (acc_e, acc_q, acc_qd): (
-        &mut [f64; MAX_LEADER_STATE],
-        &mut [f64; MAX_DIM],
-        &mut [f64; MAX_DIM],
-    ),
+    (pair_j, ehj): (&[f64], &[f64]),
+    (acc_e, acc_p): (&mut [f64; MAX_LEADER_STATE], &mut [f64; 2 * MAX_DIM]),
 ) {
     let (d, w) = (dim.get(), wdim.get());
     let (ehi, ehj) = (&ehi[..w], &ehj[..w]);
     for a in 0..w {
         acc_e[a] += ehi[a] - ehj[a];
     }
-    let (qi, qdi, qj, qdj, g) = (&qi[..d], &qdi[..d], &qj[..d], &qdj[..d], &g[..d]);
-    let mut dq = [0.0; MAX_DIM];
-    let mut dqd = [0.0; MAX_DIM];
-    let (mut gq, mut gqd) = (0.0, 0.0);
+    let (pi, pj, g) = (&pair_i[..2 * d], &pair_j[..2 * d], &g[..d]);
+    let mut dp = [0.0; 2 * MAX_DIM];
+    let mut gp = [0.0; 2];
     for p in 0..d {
-        dq[p] = qi[p] - qj[p];
-        dqd[p] = qdi[p] - qdj[p];
-        gq += g[p] * dq[p];
-        gqd += g[p] * dqd[p];
+        for c in 0..2 {
+            dp[2 * p + c] = pi[2 * p + c] - pj[2 * p + c];
+            gp[c] += g[p] * dp[2 * p + c];
+        }
     }
     // P(g) v = v - g (g . v); P(g) = P(-g), so the stored orientation is irrelevant.
     for p in 0..d {
-        acc_q[p] += dq[p] - g[p] * gq;
-        acc_qd[p] += dqd[p] - g[p] * gqd;
+        for c in 0..2 {
+            acc_p[2 * p + c] += dp[2 * p + c] - g[p] * gp[c];
+        }
     }
 }
 

@@ -12,7 +12,7 @@
 //! follower's arithmetic depends on how the blocks are spread over threads, for any thread
 //! count.
 
-use super::law::{pack, params, terms_of, Dim, Law, Stage};
+use super::law::{own, pack, params, terms_of, Dim, Law, Stage};
 use super::{dispatch, ClosedLoop, Layout, Visitor, BLOCK, PARALLEL_FOLLOWERS};
 use crate::models::ElModel;
 
@@ -63,6 +63,53 @@ impl Combine {
                 let mut finite = true;
                 for (o, a) in out.iter_mut().zip(acc.iter()) {
                     *o = a + weight * *o;
+                    finite &= o.is_finite();
+                }
+                finite
+            }
+        }
+    }
+}
+
+impl Combine {
+    /// One entry of a middle stage: updates `acc` and returns the next stage's value.
+    #[inline(always)]
+    fn one(self, y: f64, acc: &mut f64, k: f64) -> f64 {
+        match self {
+            Combine::First { weight, next } => {
+                *acc = y + weight * k;
+                y + next * k
+            }
+            Combine::Middle { weight, next } => {
+                *acc += weight * k;
+                y + next * k
+            }
+            Combine::Last { weight } => *acc + weight * k,
+        }
+    }
+
+    /// [`Combine::apply`] with `k` given apart from `out`.
+    #[inline(always)]
+    fn apply_to(self, y: &[f64], acc: &mut [f64], k: &[f64], out: &mut [f64]) -> bool {
+        match self {
+            Combine::First { weight, next } => {
+                for (((o, a), yv), kv) in out.iter_mut().zip(acc.iter_mut()).zip(y).zip(k) {
+                    *a = yv + weight * kv;
+                    *o = yv + next * kv;
+                }
+                true
+            }
+            Combine::Middle { weight, next } => {
+                for (((o, a), yv), kv) in out.iter_mut().zip(acc.iter_mut()).zip(y).zip(k) {
+                    *a += weight * kv;
+                    *o = yv + next * kv;
+                }
+                true
+            }
+            Combine::Last { weight } => {
+                let mut finite = true;
+                for ((o, a), kv) in out.iter_mut().zip(acc.iter()).zip(k) {
+                    *o = a + weight * kv;
                     finite &= o.is_finite();
                 }
                 finite
@@ -375,31 +422,40 @@ impl Sweep<'_> {
                 terms[li],
                 &mut out.theta_hat[ts.clone()],
             );
-            // k of the positions is the stage's velocity.
+            // k of the positions is the stage's velocity. A stage state's positions,
+            // velocities and estimates are only ever read through its packed records, so
+            // the middle stages write those alone; the last writes the new state.
             let me = &self.stage.agents[i * stride..(i + 1) * stride];
-            let (oq, oqd, oe) = (
-                &mut out.q[qs.clone()],
-                &mut out.qd[qs.clone()],
-                &mut out.eta_hat[es.clone()],
-            );
-            oq.copy_from_slice(&me[d..2 * d]);
-            oqd.copy_from_slice(&rates.qdd[..d]);
-            oe.copy_from_slice(&rates.eta_hat_dot[..w]);
+            let (_, kq) = own(dim, me);
             let c = self.combine;
-            finite &= c.apply(&self.y.q[gq.clone()], &mut acc.q[qs.clone()], oq);
-            finite &= c.apply(&self.y.qd[gq], &mut acc.qd[qs], oqd);
-            finite &= c.apply(&self.y.eta_hat[ge], &mut acc.eta_hat[es], oe);
+            let (kq, kqd, ke) = (&kq[..d], &rates.qdd[..d], &rates.eta_hat_dot[..w]);
+            let (yq, yqd, ye) = (&self.y.q[gq.clone()], &self.y.qd[gq], &self.y.eta_hat[ge]);
+            let (aq, aqd, ae) = (
+                &mut acc.q[qs.clone()],
+                &mut acc.qd[qs.clone()],
+                &mut acc.eta_hat[es.clone()],
+            );
+            match out.agents.as_deref_mut() {
+                Some(agents) => {
+                    let rec = &mut agents[li * stride..(li + 1) * stride];
+                    let (pairs, oe) = rec.split_at_mut(2 * d);
+                    for p in 0..d {
+                        pairs[2 * p] = c.one(yq[p], &mut aq[p], kq[p]);
+                        pairs[2 * p + 1] = c.one(yqd[p], &mut aqd[p], kqd[p]);
+                    }
+                    c.apply_to(ye, ae, ke, oe);
+                }
+                None => {
+                    finite &= c.apply_to(yq, aq, kq, &mut out.q[qs.clone()]);
+                    finite &= c.apply_to(yqd, aqd, kqd, &mut out.qd[qs]);
+                    finite &= c.apply_to(ye, ae, ke, &mut out.eta_hat[es]);
+                }
+            }
             finite &= c.apply(
                 &self.y.theta_hat[gt],
                 &mut acc.theta_hat[ts.clone()],
                 &mut out.theta_hat[ts],
             );
-            if let Some(agents) = out.agents.as_deref_mut() {
-                let a = &mut agents[li * stride..(li + 1) * stride];
-                a[..d].copy_from_slice(oq);
-                a[d..2 * d].copy_from_slice(oqd);
-                a[2 * d..].copy_from_slice(oe);
-            }
         }
         finite
     }
