@@ -17,7 +17,7 @@ import pytest
 
 import bearingrs as br
 from bearingrs import _sweep_metrics, scenario_file
-from bearingrs.sweep import Campaign, convergence_time, execute, load_runs, run_seed, run_task
+from bearingrs.campaign import Campaign, convergence_time, execute, load_runs, run_seed, run_task
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 

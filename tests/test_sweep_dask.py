@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 import bearingrs as br
-from bearingrs.sweep import Campaign, execute
+from bearingrs.campaign import Campaign, execute
 
 if os.environ.get("CI"):
     # the test extra installs dask: in CI a missing dask is a failure, not a skip

@@ -26,7 +26,7 @@ from .formation import Formation
 from .leader import LeaderSystem
 from .result import Result
 from .scenario import Controller, Initial, Scenario, simulate
-from .sweep import sweep
+from .campaign import sweep
 
 __all__ = [
     "AssumptionViolated",

@@ -177,7 +177,7 @@ def _plot(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     # the module, not br.sweep (the function of the same name that __init__ exports)
     from . import _sweep_metrics
-    from .sweep import Campaign, execute
+    from .campaign import Campaign, execute
 
     campaign = Campaign.from_file(args.sweep)
     out = pathlib.Path(args.out)
@@ -316,7 +316,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep = sub.add_parser(
         "sweep",
         help="run a campaign of simulations (parameter sweep, Monte Carlo)",
-        description="Runs every run of a sweep file (see bearingrs.sweep) on the local cores "
+        description="Runs every run of a sweep file (see bearingrs.campaign) on the local cores "
         "or on a Dask cluster, appending each finished run to OUT/runs.jsonl (a rerun skips "
         "the runs already there), then writes OUT/runs.csv and, when the certificate and the "
         "least distance were collected, OUT/summary.md, summary.json and certificate.png.",

@@ -62,7 +62,7 @@ def _require_pandas():
         import pandas
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError(
-            "bearingrs.sweep returns a pandas DataFrame: pip install 'bearingrs[sweep]' "
+            "bearingrs.sweep() returns a pandas DataFrame: pip install 'bearingrs[sweep]' "
             "(or 'bearingrs[dask]' to run on a Dask cluster too)"
         ) from exc
     return pandas
