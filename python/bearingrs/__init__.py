@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from . import errors, formations, models, reference, scenarios
 from ._core import __version__
+from .campaign import sweep
 from .errors import (
     AssumptionViolated,
     BearingError,
@@ -26,7 +27,6 @@ from .formation import Formation
 from .leader import LeaderSystem
 from .result import Result
 from .scenario import Controller, Initial, Scenario, simulate
-from .campaign import sweep
 
 __all__ = [
     "AssumptionViolated",
