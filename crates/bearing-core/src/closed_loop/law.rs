@@ -84,7 +84,7 @@ pub(super) fn terms_of<D: Dim, W: Dim, M: ElModel>(
 ) -> [f64; 2] {
     let (d, w) = (dim.get(), wdim.get());
     let stride = 2 * d + w;
-    let (q, _) = own(dim, &st.agents[i * stride..(i + 1) * stride]);
+    let (q, _) = own(dim, &st.agents[i * stride..][..stride]);
     model.configuration_terms(&q[..d])
 }
 
@@ -171,7 +171,7 @@ impl Law<'_> {
     ) -> FollowerRates {
         let (d, w) = (dim.get(), wdim.get());
         let stride = 2 * d + w;
-        let me = &st.agents[i * stride..(i + 1) * stride];
+        let me = &st.agents[i * stride..][..stride];
         let (pair_i, ehi) = (&me[..2 * d], &me[2 * d..]);
         let (qi, qdi) = own(dim, me);
         let (qi, qdi) = (&qi[..d], &qdi[..d]);
@@ -181,12 +181,12 @@ impl Law<'_> {
         let mut acc_p = [0.0; 2 * MAX_DIM];
         for e in self.follower_ptr[i]..self.follower_ptr[i + 1] {
             let j = self.follower_idx[e] as usize;
-            let other = &st.agents[j * stride..(j + 1) * stride];
+            let other = &st.agents[j * stride..][..stride];
             neighbour(
                 dim,
                 wdim,
                 (pair_i, ehi),
-                &self.follower_bearing[e * d..(e + 1) * d],
+                &self.follower_bearing[e * d..][..d],
                 (&other[..2 * d], &other[2 * d..]),
                 (&mut acc_e, &mut acc_p),
             );
@@ -197,8 +197,8 @@ impl Law<'_> {
                 dim,
                 wdim,
                 (pair_i, ehi),
-                &self.leader_bearing[e * d..(e + 1) * d],
-                (&st.leaders[k * 2 * d..(k + 1) * 2 * d], &st.eta[..w]),
+                &self.leader_bearing[e * d..][..d],
+                (&st.leaders[k * 2 * d..][..2 * d], &st.eta[..w]),
                 (&mut acc_e, &mut acc_p),
             );
         }
@@ -233,7 +233,8 @@ impl Law<'_> {
             rates.s[p] = qdi[p] - rates.zeta[p];
         }
         // tau = Y theta_hat - Lambda_s s; theta_hat_dot = -Lambda_theta Y^T s.
-        let th = &st.theta_hat[params::<M>(self.theta_ptr, i)];
+        let (start, r) = params::<M>(self.theta_ptr, i);
+        let th = &st.theta_hat[start..][..r];
         let mut y_theta = [0.0; MAX_DIM];
         model.regressor_products(
             terms,
@@ -258,7 +259,7 @@ impl Law<'_> {
         match self.k_theta_diag {
             // Lambda_theta diagonal (the usual choice): r products instead of r^2.
             Some(diag) => {
-                let kd = &diag[params::<M>(self.theta_ptr, i)];
+                let kd = &diag[start..][..r];
                 for (o, k) in theta_dot.iter_mut().zip(kd) {
                     *o *= -k;
                 }
@@ -311,12 +312,12 @@ fn neighbour<D: Dim, W: Dim>(
     }
 }
 
-/// Where follower `i`'s parameters sit in `theta_hat_f`: at a compile-time stride when the
+/// Where follower `i`'s parameters start in `theta_hat_f`, and how many there are: at a compile-time stride when the
 /// model type fixes the count (every follower then has it), else by `theta_ptr`.
 #[inline(always)]
-pub(super) fn params<M: ElModel>(theta_ptr: &[usize], i: usize) -> std::ops::Range<usize> {
+pub(super) fn params<M: ElModel>(theta_ptr: &[usize], i: usize) -> (usize, usize) {
     match M::PARAMS {
-        Some(r) => i * r..(i + 1) * r,
-        None => theta_ptr[i]..theta_ptr[i + 1],
+        Some(r) => (i * r, r),
+        None => (theta_ptr[i], theta_ptr[i + 1] - theta_ptr[i]),
     }
 }

@@ -396,7 +396,7 @@ impl Sweep<'_> {
         let (d, w) = (dim.get(), wdim.get());
         let stride = 2 * d + w;
         let ptr = self.law.theta_ptr;
-        let base = params::<M>(ptr, range.start).start;
+        let base = params::<M>(ptr, range.start).0;
         let first = range.start;
         let mut finite = true;
         // The models' configuration terms (sin and cos for the planar ones) of the whole
@@ -409,10 +409,12 @@ impl Sweep<'_> {
         }
         for i in range {
             let li = i - first;
-            let (qs, es) = (li * d..(li + 1) * d, li * w..(li + 1) * w);
-            let gt = params::<M>(ptr, i);
-            let ts = gt.start - base..gt.end - base;
-            let (gq, ge) = (i * d..(i + 1) * d, i * w..(i + 1) * w);
+            // slices as `[start..][..len]`, so that their lengths are the (often
+            // compile-time) `len` and the checks inside the follower's code fold away
+            let (qs, es) = (li * d, li * w);
+            let (gt, r) = params::<M>(ptr, i);
+            let ts = gt - base;
+            let (gq, ge) = (i * d, i * w);
             let rates = self.law.follower(
                 dim,
                 wdim,
@@ -420,24 +422,28 @@ impl Sweep<'_> {
                 i,
                 &self.stage,
                 terms[li],
-                &mut out.theta_hat[ts.clone()],
+                &mut out.theta_hat[ts..][..r],
             );
             // k of the positions is the stage's velocity. A stage state's positions,
             // velocities and estimates are only ever read through its packed records, so
             // the middle stages write those alone; the last writes the new state.
-            let me = &self.stage.agents[i * stride..(i + 1) * stride];
+            let me = &self.stage.agents[i * stride..][..stride];
             let (_, kq) = own(dim, me);
             let c = self.combine;
             let (kq, kqd, ke) = (&kq[..d], &rates.qdd[..d], &rates.eta_hat_dot[..w]);
-            let (yq, yqd, ye) = (&self.y.q[gq.clone()], &self.y.qd[gq], &self.y.eta_hat[ge]);
+            let (yq, yqd, ye) = (
+                &self.y.q[gq..][..d],
+                &self.y.qd[gq..][..d],
+                &self.y.eta_hat[ge..][..w],
+            );
             let (aq, aqd, ae) = (
-                &mut acc.q[qs.clone()],
-                &mut acc.qd[qs.clone()],
-                &mut acc.eta_hat[es.clone()],
+                &mut acc.q[qs..][..d],
+                &mut acc.qd[qs..][..d],
+                &mut acc.eta_hat[es..][..w],
             );
             match out.agents.as_deref_mut() {
                 Some(agents) => {
-                    let rec = &mut agents[li * stride..(li + 1) * stride];
+                    let rec = &mut agents[li * stride..][..stride];
                     let (pairs, oe) = rec.split_at_mut(2 * d);
                     for p in 0..d {
                         pairs[2 * p] = c.one(yq[p], &mut aq[p], kq[p]);
@@ -446,15 +452,15 @@ impl Sweep<'_> {
                     c.apply_to(ye, ae, ke, oe);
                 }
                 None => {
-                    finite &= c.apply_to(yq, aq, kq, &mut out.q[qs.clone()]);
-                    finite &= c.apply_to(yqd, aqd, kqd, &mut out.qd[qs]);
-                    finite &= c.apply_to(ye, ae, ke, &mut out.eta_hat[es]);
+                    finite &= c.apply_to(yq, aq, kq, &mut out.q[qs..][..d]);
+                    finite &= c.apply_to(yqd, aqd, kqd, &mut out.qd[qs..][..d]);
+                    finite &= c.apply_to(ye, ae, ke, &mut out.eta_hat[es..][..w]);
                 }
             }
             finite &= c.apply(
-                &self.y.theta_hat[gt],
-                &mut acc.theta_hat[ts.clone()],
-                &mut out.theta_hat[ts],
+                &self.y.theta_hat[gt..][..r],
+                &mut acc.theta_hat[ts..][..r],
+                &mut out.theta_hat[ts..][..r],
             );
         }
         finite
