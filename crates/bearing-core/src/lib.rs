@@ -4,9 +4,11 @@
 
 pub mod certificate;
 pub mod check;
+pub mod cholesky;
 pub mod closed_loop;
 pub mod control;
 pub mod distance;
+pub mod eigen;
 pub mod energy;
 pub mod error;
 pub mod formation;

@@ -34,3 +34,53 @@ impl Rng {
         (0..n).map(|_| self.symmetric(scale)).collect()
     }
 }
+
+/// A random sparse SPD matrix of size `n`: a weighted random graph Laplacian (about three
+/// edges a row) plus a diagonal in `[0.1, 1.1)`.
+pub fn random_spd(n: usize, seed: u64) -> crate::sparse::CsrMatrix {
+    let mut rng = Rng::new(seed);
+    let mut t = Vec::new();
+    for i in 0..n {
+        t.push((i, i, 0.1 + rng.uniform()));
+        for _ in 0..3 {
+            let j = rng.below(n);
+            if j != i {
+                let w = rng.uniform();
+                t.extend([(i, i, w), (j, j, w), (i, j, -w), (j, i, -w)]);
+            }
+        }
+    }
+    crate::sparse::CsrMatrix::from_triplets(n, n, &t)
+}
+
+/// An `(nx + 2) x (ny + 2)` square grid (unit spacing, edges along the axes only) whose
+/// boundary agents lead: its `L_ff` is the 5-point Dirichlet Laplacian of the `nx x ny`
+/// interior and its `B_ff` splits into 1-D Dirichlet path Laplacians, so their spectra are
+/// known in closed form.
+pub fn dirichlet_grid(nx: usize, ny: usize) -> crate::formation::Formation {
+    let (wx, wy) = (nx + 2, ny + 2);
+    let id = |x: usize, y: usize| y * wx + x;
+    let mut pos = Vec::with_capacity(wx * wy * 2);
+    let mut leaders = Vec::new();
+    for y in 0..wy {
+        for x in 0..wx {
+            pos.extend([x as f64, y as f64]);
+            if x == 0 || y == 0 || x + 1 == wx || y + 1 == wy {
+                leaders.push(id(x, y));
+            }
+        }
+    }
+    let mut edges = Vec::new();
+    for y in 0..wy {
+        for x in 0..wx {
+            if x + 1 < wx {
+                edges.push((id(x, y), id(x + 1, y)));
+            }
+            if y + 1 < wy {
+                edges.push((id(x, y), id(x, y + 1)));
+            }
+        }
+    }
+    crate::formation::Formation::from_positions(&pos, 2, &edges, &leaders)
+        .expect("the Dirichlet grid is well formed")
+}

@@ -1,0 +1,124 @@
+use super::*;
+use crate::laplacian::{bearing_laplacian_sparse, laplacian_sparse, Block};
+use crate::testing::{dirichlet_grid, random_spd};
+use std::f64::consts::PI;
+
+fn dense_extremes(a: &CsrMatrix) -> (f64, f64) {
+    let ev = a.to_dense().symmetric_eigenvalues();
+    (ev.min(), ev.max())
+}
+
+fn close(a: f64, b: f64, rtol: f64) -> bool {
+    (a - b).abs() <= rtol * b.abs()
+}
+
+#[test]
+fn extremes_of_random_spd_match_the_dense_eigen_solver() {
+    for (n, seed) in [(40, 1), (250, 2), (400, 3)] {
+        let a = random_spd(n, seed);
+        let (lo, hi) = dense_extremes(&a);
+        let opts = LanczosOptions::default();
+        let min = lambda_min_psd(&a, &opts, "test").unwrap();
+        let max = lambda_max(&a, &opts, "test").unwrap();
+        assert!(close(min.value, lo, 1e-8), "n {n}: {} vs {lo}", min.value);
+        assert!(close(max.value, hi, 1e-8), "n {n}: {} vs {hi}", max.value);
+        // the returned vectors are eigenvectors, checked with an independent product
+        assert!(min.residual < 1e-6 && max.residual < 1e-6, "{min:?}");
+    }
+}
+
+#[test]
+fn dirichlet_grid_spectra_follow_the_closed_form() {
+    // L_ff is the 5-point Dirichlet Laplacian: 4 sin^2(j pi / 2(nx+1)) + 4 sin^2(k pi / 2(ny+1));
+    // B_ff splits into 1-D Dirichlet paths along x (size nx) and y (size ny).
+    let (nx, ny) = (23, 17);
+    let f = dirichlet_grid(nx, ny);
+    let s2 = |k: usize, m: usize| (k as f64 * PI / (2.0 * (m + 1) as f64)).sin().powi(2);
+    let opts = LanczosOptions::default();
+    let l = laplacian_sparse(&f, Block::Followers, Block::Followers);
+    let lmin = lambda_min_psd(&l, &opts, "test").unwrap().value;
+    let lmax = lambda_max(&l, &opts, "test").unwrap().value;
+    assert!(close(lmin, 4.0 * (s2(1, nx) + s2(1, ny)), 1e-9), "{lmin}");
+    assert!(close(lmax, 4.0 * (s2(nx, nx) + s2(ny, ny)), 1e-9), "{lmax}");
+    let b = bearing_laplacian_sparse(&f, Block::Followers, Block::Followers);
+    let m = nx.max(ny);
+    let bmin = lambda_min_psd(&b, &opts, "test").unwrap().value;
+    let bmax = lambda_max(&b, &opts, "test").unwrap().value;
+    assert!(close(bmin, 4.0 * s2(1, m), 1e-9), "{bmin}");
+    assert!(close(bmax, 4.0 * s2(m, m), 1e-9), "{bmax}");
+}
+
+#[test]
+fn formation_spectra_match_the_dense_path() {
+    // A braced lattice of a few hundred followers (the benchmark family).
+    let g = crate::generators::lattice_2d(16, 19, 10.0).unwrap();
+    let f = g.formation().unwrap();
+    assert!(f.n_followers() > 250);
+    let opts = LanczosOptions::default();
+    for a in [
+        bearing_laplacian_sparse(&f, Block::Followers, Block::Followers),
+        laplacian_sparse(&f, Block::Followers, Block::Followers),
+    ] {
+        let (lo, hi) = dense_extremes(&a);
+        assert!(close(
+            lambda_min_psd(&a, &opts, "t").unwrap().value,
+            lo,
+            1e-8
+        ));
+        assert!(close(lambda_max(&a, &opts, "t").unwrap().value, hi, 1e-8));
+    }
+}
+
+#[test]
+fn singular_matrix_gives_zero_and_its_kernel() {
+    // The Laplacian of a path: kernel spanned by the constant vector.
+    let n = 60;
+    let mut t = Vec::new();
+    for i in 0..n - 1 {
+        t.extend([
+            (i, i, 1.0),
+            (i + 1, i + 1, 1.0),
+            (i, i + 1, -1.0),
+            (i + 1, i, -1.0),
+        ]);
+    }
+    let a = CsrMatrix::from_triplets(n, n, &t);
+    let pair = lambda_min_psd(&a, &LanczosOptions::default(), "test").unwrap();
+    assert!(pair.value.abs() < 1e-9, "{}", pair.value);
+    let c = 1.0 / (n as f64).sqrt();
+    let align: f64 = pair.vector.iter().map(|v| v * c).sum();
+    assert!((align.abs() - 1.0).abs() < 1e-6, "{align}");
+}
+
+#[test]
+fn iteration_bound_is_reported_with_solver_and_residual() {
+    let a = random_spd(300, 9);
+    let opts = LanczosOptions {
+        max_iter: 3,
+        ..Default::default()
+    };
+    let msg = lambda_max(&a, &opts, "lambda_max(test)")
+        .unwrap_err()
+        .to_string();
+    assert!(msg.starts_with("lambda_max(test)"), "{msg}");
+    assert!(
+        msg.contains("bound of 3") && msg.contains("residual"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn small_basis_restarts_and_still_converges() {
+    let a = random_spd(200, 4);
+    let (lo, hi) = dense_extremes(&a);
+    let opts = LanczosOptions {
+        basis: 6,
+        ..Default::default()
+    };
+    assert!(close(
+        lambda_min_psd(&a, &opts, "t").unwrap().value,
+        lo,
+        1e-8
+    ));
+    assert!(close(lambda_max(&a, &opts, "t").unwrap().value, hi, 1e-8));
+}
