@@ -4,10 +4,14 @@
 
 use crate::error::{CoreError, Result};
 use crate::sparse::CsrMatrix;
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::LltError;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{MatMut, Side};
+use faer::{Conj, MatMut, Side};
 
 /// A solve is accepted when `|b - A x| <= SOLVE_RTOL (|A|_1 |x| + |b|)`; a backward-stable
 /// factorisation of a matrix that is not nearly singular lands many orders below this.
@@ -16,17 +20,18 @@ pub const SOLVE_RTOL: f64 = 1e-9;
 /// Iterative refinement steps tried before a solve is declared inaccurate.
 const REFINEMENT_STEPS: usize = 3;
 
-/// The Cholesky factor of a sparse SPD matrix, kept with a copy of the matrix for residuals.
-#[derive(Debug, Clone)]
+/// The Cholesky factor `P A P^T = L L^T` of a sparse SPD matrix. Indices are `u32` (half the
+/// memory of `usize` in the factor's structure) and the matrix itself is not kept: solves
+/// that check their residual take it as an argument.
+#[derive(Debug)]
 pub struct SparseCholesky {
-    matrix: CsrMatrix,
-    factor: faer::sparse::linalg::solvers::Llt<usize, f64>,
+    symbolic: SymbolicCholesky<u32>,
+    values: Vec<f64>,
     /// `|A|_1` (= `|A|_inf` for a symmetric matrix), the scale of the residual test.
     norm1: f64,
 }
 
-/// Why a factorisation was refused: not positive definite (with the pivot's column in the
-/// permuted order), or a failure of the library.
+/// Why a factorisation was refused.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FactorError {
     /// A pivot was not positive: the matrix is not positive definite (or singular to
@@ -36,41 +41,162 @@ pub enum FactorError {
     Other(String),
 }
 
+fn other(e: impl std::fmt::Debug) -> FactorError {
+    FactorError::Other(format!("{e:?}"))
+}
+
+fn to_u32(v: usize) -> std::result::Result<u32, FactorError> {
+    u32::try_from(v).map_err(|_| FactorError::Other(format!("index {v} exceeds u32")))
+}
+
+/// The lower triangle of the symmetric CSR matrix `a` as CSC arrays: CSR row `j` of a
+/// symmetric matrix is its column `j`, whose entries at rows `>= j` are the lower part.
+fn lower_csc(a: &CsrMatrix) -> std::result::Result<(Vec<u32>, Vec<u32>, Vec<f64>), FactorError> {
+    let mut col_ptr = Vec::with_capacity(a.nrows + 1);
+    let lower = (0..a.nrows)
+        .map(|j| {
+            (a.indptr[j]..a.indptr[j + 1])
+                .filter(|&k| a.indices[k] >= j)
+                .count()
+        })
+        .sum();
+    let mut row_idx = Vec::with_capacity(lower);
+    let mut values = Vec::with_capacity(lower);
+    col_ptr.push(0);
+    for j in 0..a.nrows {
+        for k in a.indptr[j]..a.indptr[j + 1] {
+            if a.indices[k] >= j {
+                row_idx.push(to_u32(a.indices[k])?);
+                values.push(a.values[k]);
+            }
+        }
+        col_ptr.push(to_u32(row_idx.len())?);
+    }
+    Ok((col_ptr, row_idx, values))
+}
+
+/// A fill-reducing ordering of the `block x block` block structure: AMD on the graph of the
+/// blocks (`n / block` vertices instead of `n`, for formations one block per agent), each
+/// block kept contiguous. Returns `(forward, inverse)` with `forward[new] = old`.
+fn block_amd(
+    a: &CsrMatrix,
+    block: usize,
+) -> std::result::Result<(Vec<u32>, Vec<u32>), FactorError> {
+    let nb = a.nrows / block;
+    let mut col_ptr = vec![0u32];
+    let mut row_idx: Vec<u32> = Vec::with_capacity(a.nnz() / (block * block) + nb);
+    let mut seen = vec![usize::MAX; nb];
+    for bj in 0..nb {
+        let start = row_idx.len();
+        for p in 0..block {
+            let r = bj * block + p;
+            for k in a.indptr[r]..a.indptr[r + 1] {
+                let bi = a.indices[k] / block;
+                if seen[bi] != bj {
+                    seen[bi] = bj;
+                    row_idx.push(to_u32(bi)?);
+                }
+            }
+        }
+        row_idx[start..].sort_unstable();
+        col_ptr.push(to_u32(row_idx.len())?);
+    }
+    let pattern = SymbolicSparseColMatRef::new_checked(nb, nb, &col_ptr, None, &row_idx);
+    let mut fwd = vec![0u32; nb];
+    let mut inv = vec![0u32; nb];
+    let mut mem =
+        MemBuffer::try_new(amd::order_scratch::<u32>(nb, row_idx.len())).map_err(other)?;
+    amd::order(
+        &mut fwd,
+        &mut inv,
+        pattern,
+        Default::default(),
+        MemStack::new(&mut mem),
+    )
+    .map_err(other)?;
+    let b = block as u32;
+    let fwd_dof: Vec<u32> = fwd
+        .iter()
+        .flat_map(|&o| (0..b).map(move |p| o * b + p))
+        .collect();
+    let mut inv_dof = vec![0u32; a.nrows];
+    for (new, &old) in fwd_dof.iter().enumerate() {
+        inv_dof[old as usize] = new as u32;
+    }
+    Ok((fwd_dof, inv_dof))
+}
+
 impl SparseCholesky {
-    /// Factorises the symmetric matrix `a` (both triangles stored, only the lower read).
-    pub fn new(a: &CsrMatrix) -> std::result::Result<Self, FactorError> {
+    /// Factorises the symmetric matrix `a` (both triangles stored, the lower one read),
+    /// ordered by AMD on its `block x block` block graph (`block = d` for `B_ff`, 1 for
+    /// `L_ff` or a general matrix).
+    pub fn new(a: &CsrMatrix, block: usize) -> std::result::Result<Self, FactorError> {
         assert_eq!(a.nrows, a.ncols, "Cholesky of a non-square matrix");
-        // A symmetric CSR matrix is its own CSC transpose: the arrays are used as they are.
-        let symbolic =
-            SymbolicSparseColMatRef::new_checked(a.nrows, a.ncols, &a.indptr, None, &a.indices);
-        let mat = SparseColMatRef::new(symbolic, &a.values);
-        let factor = match mat.sp_cholesky(Side::Lower) {
-            Ok(f) => f,
-            Err(LltError::Numeric(_)) => return Err(FactorError::NotPositiveDefinite),
-            Err(LltError::Generic(e)) => return Err(FactorError::Other(format!("{e:?}"))),
+        let block = if block >= 1 && a.nrows % block == 0 {
+            block
+        } else {
+            1
         };
-        let norm1 = (0..a.nrows)
+        let n = a.nrows;
+        let norm1 = (0..n)
             .map(|r| {
                 (a.indptr[r]..a.indptr[r + 1])
                     .map(|k| a.values[k].abs())
                     .sum::<f64>()
             })
             .fold(0.0, f64::max);
+        let (fwd, inv) = block_amd(a, block)?;
+        let (col_ptr, row_idx, lower) = lower_csc(a)?;
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let perm = PermRef::new_checked(&fwd, &inv, n);
+        let symbolic = factorize_symbolic_cholesky(
+            pattern,
+            Side::Lower,
+            SymmetricOrdering::Custom(perm),
+            Default::default(),
+        )
+        .map_err(other)?;
+        let mut values = Vec::new();
+        values.try_reserve_exact(symbolic.len_val()).map_err(|_| {
+            FactorError::Other(format!(
+                "out of memory for {} factor entries",
+                symbolic.len_val()
+            ))
+        })?;
+        values.resize(symbolic.len_val(), 0.0);
+        let par = faer::get_global_parallelism();
+        let mut mem = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+        )
+        .map_err(other)?;
+        let result = symbolic.factorize_numeric_llt::<f64>(
+            &mut values,
+            SparseColMatRef::new(pattern, &lower),
+            Side::Lower,
+            Default::default(),
+            par,
+            MemStack::new(&mut mem),
+            Default::default(),
+        );
+        if result.is_err() {
+            // The dense kernel's only failure: a pivot that is not positive.
+            return Err(FactorError::NotPositiveDefinite);
+        }
         Ok(SparseCholesky {
-            matrix: a.clone(),
-            factor,
+            symbolic,
+            values,
             norm1,
         })
     }
 
     /// Number of rows.
     pub fn size(&self) -> usize {
-        self.matrix.nrows
+        self.symbolic.nrows()
     }
 
-    /// The factorised matrix.
-    pub fn matrix(&self) -> &CsrMatrix {
-        &self.matrix
+    /// Stored entries of the factor `L` (its memory is 8 bytes each).
+    pub fn factor_entries(&self) -> usize {
+        self.values.len()
     }
 
     /// `|A|_1`.
@@ -82,13 +208,20 @@ impl SparseCholesky {
     /// shift-invert iterations, whose own convergence test covers the accuracy.
     pub fn solve_in_place(&self, x: &mut [f64]) {
         let n = x.len();
-        self.factor
-            .solve_in_place(MatMut::from_column_major_slice_mut(x, n, 1));
+        let par = faer::get_global_parallelism();
+        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, par));
+        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(x, n, 1),
+            par,
+            MemStack::new(&mut mem),
+        );
     }
 
-    /// `A^{-1} b`, refined until `|b - A x| <= SOLVE_RTOL (|A|_1 |x| + |b|)`; the relative
-    /// residual otherwise, as a Numerical error naming `routine`.
-    pub fn solve_checked(&self, b: &[f64], routine: &str) -> Result<Vec<f64>> {
+    /// `A^{-1} b` for the matrix `a` this factor came from, refined until
+    /// `|b - A x| <= SOLVE_RTOL (|A|_1 |x| + |b|)`; otherwise a Numerical error naming
+    /// `routine` with the relative residual reached.
+    pub fn solve_checked(&self, a: &CsrMatrix, b: &[f64], routine: &str) -> Result<Vec<f64>> {
         let n = b.len();
         let mut x = b.to_vec();
         self.solve_in_place(&mut x);
@@ -96,7 +229,7 @@ impl SparseCholesky {
         let bnorm = norm(b);
         let mut rel = f64::INFINITY;
         for _ in 0..=REFINEMENT_STEPS {
-            self.matrix.mul_vec(&x, &mut r);
+            a.mul_vec(&x, &mut r);
             r.iter_mut().zip(b).for_each(|(ri, bi)| *ri = bi - *ri);
             let scale = self.norm1 * norm(&x) + bnorm;
             rel = if scale > 0.0 { norm(&r) / scale } else { 0.0 };
@@ -134,9 +267,9 @@ mod tests {
         let a = random_spd(300, 7);
         let mut rng = Rng::new(3);
         let b = rng.vec(300, 1.0);
-        let x = SparseCholesky::new(&a)
+        let x = SparseCholesky::new(&a, 1)
             .unwrap()
-            .solve_checked(&b, "test")
+            .solve_checked(&a, &b, "test")
             .unwrap();
         let dense = a
             .to_dense()
@@ -162,12 +295,12 @@ mod tests {
             ]);
         }
         let a = CsrMatrix::from_triplets(n, n, &t);
-        match SparseCholesky::new(&a) {
+        match SparseCholesky::new(&a, 1) {
             Err(FactorError::NotPositiveDefinite) => {}
             Ok(c) => {
                 // Rounding may leave a tiny positive last pivot; the solve must then fail.
                 let b: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
-                assert!(c.solve_checked(&b, "test").is_err());
+                assert!(c.solve_checked(&a, &b, "test").is_err());
             }
             Err(e) => panic!("{e:?}"),
         }

@@ -194,6 +194,7 @@ pub fn lambda_max(a: &CsrMatrix, opts: &LanczosOptions, solver: &str) -> Result<
 /// largest eigenvalue `1 / lambda_min` is well separated even when the small eigenvalues of
 /// `A` cluster (as they do for large formations).
 pub fn lambda_min_factored(
+    a: &CsrMatrix,
     chol: &SparseCholesky,
     opts: &LanczosOptions,
     solver: &str,
@@ -206,19 +207,25 @@ pub fn lambda_min_factored(
     let value = 1.0 / theta;
     Ok(EigenPair {
         value,
-        residual: true_residual(chol.matrix(), value, &vector),
+        residual: true_residual(a, value, &vector),
         vector,
         iterations,
     })
 }
 
-/// `lambda_min` of a symmetric positive semidefinite sparse matrix: shift-invert Lanczos on
+/// `lambda_min` of a symmetric positive semidefinite sparse matrix (factorised in blocks of
+/// `block` rows, see [`SparseCholesky::new`]): shift-invert Lanczos on
 /// `A` itself when it factorises, otherwise on `A + sigma I` with `sigma = 1e-8 |A|_1` (a
 /// singular matrix: the result is then `lambda_min(A + sigma I) - sigma`, zero to within
 /// `sigma` times the Lanczos tolerance, and its vector spans the kernel's leading direction).
-pub fn lambda_min_psd(a: &CsrMatrix, opts: &LanczosOptions, solver: &str) -> Result<EigenPair> {
-    match SparseCholesky::new(a) {
-        Ok(chol) => lambda_min_factored(&chol, opts, solver),
+pub fn lambda_min_psd(
+    a: &CsrMatrix,
+    block: usize,
+    opts: &LanczosOptions,
+    solver: &str,
+) -> Result<EigenPair> {
+    match SparseCholesky::new(a, block) {
+        Ok(chol) => lambda_min_factored(a, &chol, opts, solver),
         Err(FactorError::NotPositiveDefinite) => {
             let norm1 = (0..a.nrows)
                 .map(|r| {
@@ -229,7 +236,7 @@ pub fn lambda_min_psd(a: &CsrMatrix, opts: &LanczosOptions, solver: &str) -> Res
                 .fold(0.0, f64::max);
             let sigma = 1e-8 * norm1.max(f64::MIN_POSITIVE);
             let shifted = shift(a, sigma);
-            let chol = SparseCholesky::new(&shifted).map_err(|e| {
+            let chol = SparseCholesky::new(&shifted, block).map_err(|e| {
                 CoreError::numerical(
                     solver,
                     format!(
@@ -238,7 +245,7 @@ pub fn lambda_min_psd(a: &CsrMatrix, opts: &LanczosOptions, solver: &str) -> Res
                     ),
                 )
             })?;
-            let mut pair = lambda_min_factored(&chol, opts, solver)?;
+            let mut pair = lambda_min_factored(&shifted, &chol, opts, solver)?;
             pair.value -= sigma;
             pair.residual = true_residual(a, pair.value, &pair.vector);
             Ok(pair)

@@ -19,6 +19,7 @@ pub mod leader;
 pub mod lp;
 pub mod lyapunov;
 pub mod models;
+pub mod observer_bounds;
 pub mod problems;
 pub mod realisability;
 pub mod riccati;

@@ -18,7 +18,7 @@ fn extremes_of_random_spd_match_the_dense_eigen_solver() {
         let a = random_spd(n, seed);
         let (lo, hi) = dense_extremes(&a);
         let opts = LanczosOptions::default();
-        let min = lambda_min_psd(&a, &opts, "test").unwrap();
+        let min = lambda_min_psd(&a, 1, &opts, "test").unwrap();
         let max = lambda_max(&a, &opts, "test").unwrap();
         assert!(close(min.value, lo, 1e-8), "n {n}: {} vs {lo}", min.value);
         assert!(close(max.value, hi, 1e-8), "n {n}: {} vs {hi}", max.value);
@@ -36,13 +36,13 @@ fn dirichlet_grid_spectra_follow_the_closed_form() {
     let s2 = |k: usize, m: usize| (k as f64 * PI / (2.0 * (m + 1) as f64)).sin().powi(2);
     let opts = LanczosOptions::default();
     let l = laplacian_sparse(&f, Block::Followers, Block::Followers);
-    let lmin = lambda_min_psd(&l, &opts, "test").unwrap().value;
+    let lmin = lambda_min_psd(&l, 1, &opts, "test").unwrap().value;
     let lmax = lambda_max(&l, &opts, "test").unwrap().value;
     assert!(close(lmin, 4.0 * (s2(1, nx) + s2(1, ny)), 1e-9), "{lmin}");
     assert!(close(lmax, 4.0 * (s2(nx, nx) + s2(ny, ny)), 1e-9), "{lmax}");
     let b = bearing_laplacian_sparse(&f, Block::Followers, Block::Followers);
     let m = nx.max(ny);
-    let bmin = lambda_min_psd(&b, &opts, "test").unwrap().value;
+    let bmin = lambda_min_psd(&b, 2, &opts, "test").unwrap().value;
     let bmax = lambda_max(&b, &opts, "test").unwrap().value;
     assert!(close(bmin, 4.0 * s2(1, m), 1e-9), "{bmin}");
     assert!(close(bmax, 4.0 * s2(m, m), 1e-9), "{bmax}");
@@ -61,7 +61,7 @@ fn formation_spectra_match_the_dense_path() {
     ] {
         let (lo, hi) = dense_extremes(&a);
         assert!(close(
-            lambda_min_psd(&a, &opts, "t").unwrap().value,
+            lambda_min_psd(&a, 1, &opts, "t").unwrap().value,
             lo,
             1e-8
         ));
@@ -83,7 +83,7 @@ fn singular_matrix_gives_zero_and_its_kernel() {
         ]);
     }
     let a = CsrMatrix::from_triplets(n, n, &t);
-    let pair = lambda_min_psd(&a, &LanczosOptions::default(), "test").unwrap();
+    let pair = lambda_min_psd(&a, 1, &LanczosOptions::default(), "test").unwrap();
     assert!(pair.value.abs() < 1e-9, "{}", pair.value);
     let c = 1.0 / (n as f64).sqrt();
     let align: f64 = pair.vector.iter().map(|v| v * c).sum();
@@ -116,7 +116,7 @@ fn small_basis_restarts_and_still_converges() {
         ..Default::default()
     };
     assert!(close(
-        lambda_min_psd(&a, &opts, "t").unwrap().value,
+        lambda_min_psd(&a, 1, &opts, "t").unwrap().value,
         lo,
         1e-8
     ));
