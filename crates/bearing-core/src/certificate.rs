@@ -3,12 +3,16 @@
 
 use crate::closed_loop::ClosedLoop;
 use crate::distance::min_pairwise_distance;
-use crate::energy::{V1, V2};
+use crate::energy::{V1, V2, V2_FOLLOWER_LIMIT};
 use crate::error::{CoreError, Result};
 use crate::models::properties::check_properties;
 use crate::models::ElModel;
+use crate::observer_bounds::observer_bounds;
 use crate::scenario::Scenario;
-use crate::target::{lambda_min_bearing_ff, laplacian_ff_extremes, target_followers};
+use crate::target::{
+    assemble, lambda_min_and_target, lambda_min_laplacian_ff_with, laplacian_ff_upper_bound,
+    DENSE_LIMIT,
+};
 
 /// Tolerance under which a property violation found at random states counts as rounding.
 pub const PROPERTY_TOLERANCE: f64 = 1e-9;
@@ -64,6 +68,11 @@ pub struct Certificate {
     pub sharp_rhs: f64,
     /// Premises of the proposition (assumptions, gain condition, Properties 2.2 and 2.3).
     pub premises: Vec<Premise>,
+    /// Whether the observer terms are bounds rather than exact values: `lambda_min_pf` a
+    /// lower bound, `v2_0` an upper bound, hence `d_v`, `d_bar` and both right-hand sides
+    /// upper bounds (formations above the dense limit; see docs/certificate.md, "Large
+    /// formations").
+    pub observer_terms_bounded: bool,
 }
 
 impl Certificate {
@@ -105,6 +114,19 @@ fn spectral_norm(m: &nalgebra::DMatrix<f64>) -> f64 {
 
 /// Computes Proposition 1 for `scenario` with safety distance `gamma`.
 pub fn certificate(sc: &Scenario, safety_distance: f64) -> Result<Certificate> {
+    certificate_with(sc, safety_distance, DENSE_LIMIT)
+}
+
+/// [`certificate`] with the dense paths used up to `dense_limit` rows: `lambda_min(B_ff)`
+/// and the target while `n_f d <= dense_limit`, `lambda_min(L_ff)` while
+/// `n_f <= dense_limit`, the exact observer terms (eigenbasis of `L_ff`) while
+/// `n_f <= min(dense_limit, V2_FOLLOWER_LIMIT)`; above, the large-formation path, which
+/// holds no matrix of size `n_f x n_f` or larger.
+pub fn certificate_with(
+    sc: &Scenario,
+    safety_distance: f64,
+    dense_limit: usize,
+) -> Result<Certificate> {
     if !(safety_distance.is_finite() && safety_distance >= 0.0) {
         return Err(CoreError::invalid(
             "safety_distance",
@@ -113,8 +135,9 @@ pub fn certificate(sc: &Scenario, safety_distance: f64) -> Result<Certificate> {
     }
     let fm = &sc.formation;
     let (n, d, nf, w) = (fm.n(), fm.dim(), fm.n_followers(), sc.leader.w());
-    let lambda_b = lambda_min_bearing_ff(fm)?;
-    let (lambda_l, _) = laplacian_ff_extremes(fm)?;
+    let (lambda_b, target_f) =
+        lambda_min_and_target(fm, &sc.initial.leader_positions, dense_limit)?;
+    let lambda_l = lambda_min_laplacian_ff_with(fm, dense_limit)?;
     let mut premises = Vec::new();
     let scale_b = 1e-12 * (2.0 * fm.edges().len() as f64);
     premises.push(Premise {
@@ -136,6 +159,7 @@ pub fn certificate(sc: &Scenario, safety_distance: f64) -> Result<Certificate> {
         detail: format!("max Re eig(S) = {abscissa:.3e}"),
     });
     let mu = sc.controller.observer_gain();
+    let observer: (f64, f64);
     premises.push(Premise {
         name: "observer gain: 2 lambda_min(L_ff) mu > 1".into(),
         holds: 2.0 * lambda_l * mu > 1.0,
@@ -157,20 +181,60 @@ pub fn certificate(sc: &Scenario, safety_distance: f64) -> Result<Certificate> {
             ),
         });
     }
-    // Observer Lyapunov function V2 and lambda_min(P_f).
-    let v2 = V2::new(sc, &ric.p)?;
+    // Observer Lyapunov function V2 and lambda_min(P_f): exact in the eigenbasis of L_ff,
+    // or bounded through I (x) P^{-1} when that basis is too large.
     let eta0 = sc.leader.eta0();
     let eta_hat0 = sc.eta_hat0();
     let eta_tilde: Vec<f64> = (0..nf * w).map(|k| eta_hat0[k] - eta0[k % w]).collect();
-    let (v2_0, lambda_pf) = match v2 {
-        Some(mut v) => (v.evaluate(&eta_tilde), v.lambda_min_pf()),
-        None => (f64::NAN, f64::NAN),
-    };
-    premises.push(Premise {
-        name: "S_f Hurwitz (V2 decreasing)".into(),
-        holds: lambda_pf.is_finite() && lambda_pf > 0.0,
-        detail: format!("lambda_min(P_f) = {lambda_pf:.6e}"),
-    });
+    let bounded = nf > dense_limit.min(V2_FOLLOWER_LIMIT);
+    if !bounded {
+        let (v2_0, lambda_pf) = match V2::new(sc, &ric.p)? {
+            Some(mut v) => (v.evaluate(&eta_tilde), v.lambda_min_pf()),
+            None => (f64::NAN, f64::NAN),
+        };
+        observer = (v2_0, lambda_pf);
+        premises.push(Premise {
+            name: "S_f Hurwitz (V2 decreasing)".into(),
+            holds: lambda_pf.is_finite() && lambda_pf > 0.0,
+            detail: format!("lambda_min(P_f) = {lambda_pf:.6e}"),
+        });
+    } else {
+        let l_hi = laplacian_ff_upper_bound(fm);
+        let b = observer_bounds(
+            &ric.p,
+            sc.leader.s(),
+            sc.leader.f(),
+            mu,
+            lambda_l,
+            l_hi,
+            &eta_tilde,
+        )?;
+        let (v2_0, lambda_pf, detail) = match b {
+            Some(b) => (
+                b.v2_upper,
+                b.lambda_min_pf_lower,
+                format!(
+                    "large formation: Q = P^-1 gives A_k^T Q + Q A_k <= -{:.6e} I for every \
+                     eigenvalue of L_ff in [{lambda_l:.6e}, {l_hi}]; lambda_min(P_f) >= {:.6e}",
+                    b.c_lo, b.lambda_min_pf_lower
+                ),
+            ),
+            None => (
+                f64::NAN,
+                f64::NAN,
+                "large formation: Q^2 + (2 mu lambda_min(L_ff) - 1) F^T F is not positive \
+                 definite, so S_f Hurwitz is not established without the eigenbasis of L_ff"
+                    .to_string(),
+            ),
+        };
+        observer = (v2_0, lambda_pf);
+        premises.push(Premise {
+            name: "S_f Hurwitz (V2 decreasing)".into(),
+            holds: lambda_pf.is_finite() && lambda_pf > 0.0,
+            detail,
+        });
+    }
+    let (v2_0, lambda_pf) = observer;
     // V1(0) from s(0), q_f(0) and theta_hat(0).
     let w_p = ric.p.nrows();
     let p_flat: Vec<f64> = (0..w_p * w_p).map(|k| ric.p[(k / w_p, k % w_p)]).collect();
@@ -185,7 +249,7 @@ pub fn certificate(sc: &Scenario, safety_distance: f64) -> Result<Certificate> {
     let d_s = (v1_0 / m_min).sqrt();
     let d_v = f_norm * (v2_0 / lambda_pf).sqrt();
     let d_bar = d_s + d_v;
-    let target_f = target_followers(fm, &sc.initial.leader_positions)?;
+    let target_f = target_f?;
     let q_tilde0 = sc
         .initial
         .follower_positions
@@ -194,7 +258,7 @@ pub fn certificate(sc: &Scenario, safety_distance: f64) -> Result<Certificate> {
         .map(|(a, b)| (a - b) * (a - b))
         .sum::<f64>()
         .sqrt();
-    let target_all = crate::target::target(fm, &sc.initial.leader_positions)?;
+    let target_all = assemble(fm, &sc.initial.leader_positions, &target_f);
     let target_min_distance = min_pairwise_distance(&target_all, d, &mut Vec::new());
     let ratio = if lambda_b > 0.0 {
         d_bar / lambda_b
@@ -223,5 +287,10 @@ pub fn certificate(sc: &Scenario, safety_distance: f64) -> Result<Certificate> {
         paper_rhs,
         sharp_rhs,
         premises,
+        observer_terms_bounded: bounded,
     })
 }
+
+#[cfg(test)]
+#[path = "certificate/tests.rs"]
+mod tests;

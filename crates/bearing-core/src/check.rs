@@ -6,10 +6,10 @@ use crate::error::Result;
 use crate::lyapunov::{eigenvalues, spectral_abscissa};
 use crate::models::properties::check_properties;
 use crate::models::Model;
-use crate::realisability::realisability;
+use crate::realisability::{realisability, DENSE_LIMIT as REALISABILITY_LIMIT};
 use crate::riccati::is_detectable;
 use crate::scenario::Scenario;
-use crate::target::{lambda_min_bearing_ff, laplacian_ff_extremes, target};
+use crate::target::{assemble, lambda_min_and_target, lambda_min_laplacian_ff_with, DENSE_LIMIT};
 use nalgebra::{Complex, DMatrix};
 
 /// One checked condition.
@@ -109,7 +109,8 @@ pub fn check(sc: &Scenario, samples: usize) -> Result<Vec<CheckItem>> {
     let fm = &sc.formation;
     let d = fm.dim();
     let mut out = Vec::new();
-    let lambda_b = lambda_min_bearing_ff(fm)?;
+    let (lambda_b, target_f) =
+        lambda_min_and_target(fm, &sc.initial.leader_positions, DENSE_LIMIT)?;
     let tol_b = 1e-12 * (2.0 * fm.edges().len() as f64);
     out.push(item(
         "Assumption 1",
@@ -119,40 +120,46 @@ pub fn check(sc: &Scenario, samples: usize) -> Result<Vec<CheckItem>> {
         tol_b,
         String::new(),
     ));
-    let real = realisability(fm)?;
-    let mut detail = format!("null space of B has dimension {}", real.null_space_dim);
-    if !real.coincident_groups.is_empty() {
-        let groups: Vec<String> = real
-            .coincident_groups
-            .iter()
-            .map(|g| format!("{g:?}"))
-            .collect();
-        detail.push_str(&format!(
-            "; the bearings force agents together: {}",
-            groups.join(", ")
+    let dense_realisability = fm.n() * d <= REALISABILITY_LIMIT;
+    if dense_realisability {
+        let real = realisability(fm)?;
+        let mut detail = format!("null space of B has dimension {}", real.null_space_dim);
+        if !real.coincident_groups.is_empty() {
+            let groups: Vec<String> = real
+                .coincident_groups
+                .iter()
+                .map(|g| format!("{g:?}"))
+                .collect();
+            detail.push_str(&format!(
+                "; the bearings force agents together: {}",
+                groups.join(", ")
+            ));
+        }
+        if !real.unmet_edges.is_empty() {
+            let edges: Vec<String> = real
+                .unmet_edges
+                .iter()
+                .map(|&k| format!("{k} {:?}", fm.edges()[k]))
+                .collect();
+            detail.push_str(&format!(
+                "; edges that cannot be met with their orientation: {}",
+                edges.join(", ")
+            ));
+        }
+        out.push(item(
+            "Realisability",
+            "some configuration with distinct positions meets every bearing exactly",
+            if real.realisable { 1.0 } else { 0.0 },
+            "==",
+            1.0,
+            detail,
         ));
     }
-    if !real.unmet_edges.is_empty() {
-        let edges: Vec<String> = real
-            .unmet_edges
-            .iter()
-            .map(|&k| format!("{k} {:?}", fm.edges()[k]))
-            .collect();
-        detail.push_str(&format!(
-            "; edges that cannot be met with their orientation: {}",
-            edges.join(", ")
-        ));
-    }
-    out.push(item(
-        "Realisability",
-        "some configuration with distinct positions meets every bearing exactly",
-        if real.realisable { 1.0 } else { 0.0 },
-        "==",
-        1.0,
-        detail,
-    ));
+    // Above the dense realisability limit the target itself is the witness: distinct
+    // positions meeting every bearing prove realisability (its failure proves nothing).
+    let mut witness = false;
     if lambda_b > tol_b {
-        let t = target(fm, &sc.initial.leader_positions)?;
+        let t = assemble(fm, &sc.initial.leader_positions, &target_f?);
         let mut worst = (0.0f64, 0usize);
         for (k, &(i, j)) in fm.edges().iter().enumerate() {
             let diff: Vec<f64> = (0..d).map(|p| t[i * d + p] - t[j * d + p]).collect();
@@ -186,6 +193,27 @@ pub fn check(sc: &Scenario, samples: usize) -> Result<Vec<CheckItem>> {
             ">",
             1e-9 * scale,
             format!("closest pair: agents {} and {}", pair.0, pair.1),
+        ));
+        witness = worst.0 <= 1e-6 && dmin > 1e-9 * scale;
+    }
+    if !dense_realisability {
+        out.push(item(
+            "Realisability",
+            "some configuration with distinct positions meets every bearing exactly",
+            if witness { 1.0 } else { f64::NAN },
+            "==",
+            1.0,
+            if witness {
+                "the target is such a configuration (above the dense limit of the null-space \
+                 test, the target is the witness)"
+                    .into()
+            } else {
+                format!(
+                    "not decided: n * d = {} exceeds {REALISABILITY_LIMIT}, the limit of the \
+                     null-space test, and the target is no witness",
+                    fm.n() * d
+                )
+            },
         ));
     }
     let (detectable, mode) = is_detectable(sc.leader.s(), sc.leader.f());
@@ -239,7 +267,7 @@ pub fn check(sc: &Scenario, samples: usize) -> Result<Vec<CheckItem>> {
             None => String::new(),
         },
     ));
-    let (lambda_l, _) = laplacian_ff_extremes(fm)?;
+    let lambda_l = lambda_min_laplacian_ff_with(fm, DENSE_LIMIT)?;
     let mu = sc.controller.observer_gain();
     out.push(item(
         "Observer gain",
