@@ -148,6 +148,28 @@ class Initial:
         self.theta_hat = opt_list("theta_hat", theta_hat)
         self.theta_tilde = opt_list("theta_tilde", theta_tilde)
 
+    @classmethod
+    def _trusted(cls, parts: dict[str, Any]) -> Initial:
+        """The arrays of a scenario the core has already checked, kept as given (parameter
+        vectors may be one ``(n_f, r)`` array instead of a list: row ``i`` is follower
+        ``i``'s)."""
+        self = cls.__new__(cls)
+        for name in (
+            "leader_positions",
+            "follower_positions",
+            "follower_velocities",
+            "s",
+            "eta_hat",
+            "eta_tilde",
+            "theta_hat",
+            "theta_tilde",
+        ):
+            value = parts.get(name)
+            if isinstance(value, list):
+                value = [np.asarray(v, dtype=float) for v in value]
+            setattr(self, name, value)
+        return self
+
     def __repr__(self) -> str:
         return (
             f"Initial(leaders={self.leader_positions.shape[0]}, "
@@ -183,16 +205,48 @@ class Scenario:
         self.models = models
         self.controller = controller
         self.initial = initial
-        ms = self.model_list()
-        for i, m in enumerate(ms):
-            if not isinstance(m, Model):
-                raise InvalidInput(f"models[{i}]: {type(m).__name__}; expected a bearingrs model")
-        self._gains = controller.expand(formation.dim, [m.n_params for m in ms])
+        if isinstance(models, Model):
+            n_params = [models.n_params] * formation.n_followers
+        else:
+            ms = self.model_list()
+            for i, m in enumerate(ms):
+                if not isinstance(m, Model):
+                    raise InvalidInput(
+                        f"models[{i}]: {type(m).__name__}; expected a bearingrs model"
+                    )
+            n_params = [m.n_params for m in ms]
+        self._gains = controller.expand(formation.dim, n_params)
         # every part checked against every other now, before any work is asked for; the
         # core keeps the checked scenario for simulate, check and certificate
         self._core = _core.Scenario(**self._core_args())
         #: How a scenario file asked to be run (t_final, dt, sample_every, safety distance).
         self.settings = None
+
+    @classmethod
+    def _from_core(cls, core: Any, parts: dict[str, Any]) -> Scenario:
+        """Wraps a scenario the core has built and checked (``_core.canonical_scenario``):
+        the Python-side parts are views of it, nothing is rebuilt or validated again."""
+        from .models import from_spec
+
+        self = cls.__new__(cls)
+        self.formation = Formation._wrap(parts["formation"])
+        self.leader = LeaderSystem(parts["S"], parts["F"], parts["eta0"])
+        dim = self.formation.dim
+        if "model" in parts:
+            self.models = from_spec(*parts["model"], dim)
+        else:
+            self.models = [from_spec(kind, theta, dim) for kind, theta in parts["models"]]
+        k_s, k_theta = parts["k_s"], parts["k_theta"]
+        self.controller = Controller(
+            parts["observer_gain"],
+            k_s[0] if len(k_s) == 1 else list(k_s),
+            k_theta[0] if len(k_theta) == 1 else list(k_theta),
+        )
+        self.initial = Initial._trusted(parts)
+        self._gains = (list(k_s), list(k_theta))
+        self._core = core
+        self.settings = None
+        return self
 
     def model_list(self) -> list[Model]:
         """One model per follower."""
@@ -210,7 +264,12 @@ class Scenario:
         return dict(
             formation=self.formation._core,
             leader=self.leader._core,
-            models=[m._core for m in self.model_list()],
+            # a shared model crosses once; the core gives it to every follower
+            models=(
+                [self.models._core]
+                if isinstance(self.models, Model)
+                else [m._core for m in self.model_list()]
+            ),
             observer_gain=self.controller.observer_gain,
             k_s=k_s,
             k_theta=k_theta,

@@ -99,19 +99,20 @@ def seed_example_corrected() -> Scenario:
 def heterogeneous_planar() -> Scenario:
     """The seed's formation with four different followers (seed, two consistent planar
     models, a point mass) and per-follower gains."""
-    return _from_data(_core.canonical_problem("heterogeneous_planar"))
+    return Scenario._from_core(*_core.canonical_scenario("heterogeneous_planar"))
 
 
 def lattice_3d() -> Scenario:
     """A bearing-rigid 3 x 3 x 2 lattice of point masses with face diagonals, four leaders."""
-    return _from_data(_core.canonical_problem("lattice_3d"))
+    return Scenario._from_core(*_core.canonical_scenario("lattice_3d"))
 
 
 def planar_lattice(nx: int, ny: int, seed: int = 1) -> Scenario:
     """The benchmark problem: the seed's leader system and printed model on an ``nx x ny``
     braced lattice (spacing 10), followers at their nominal positions plus offsets in
     ``[-1, 1)``; the same problem as the Rust benches use."""
-    return _from_data(_core.canonical_problem("planar_lattice", int(nx), int(ny), int(seed)))
+    core, parts = _core.canonical_scenario("planar_lattice", int(nx), int(ny), int(seed))
+    return Scenario._from_core(core, parts)
 
 
 __all__ = [

@@ -27,6 +27,23 @@ pub struct Formation {
     follower_slot: Vec<Option<usize>>,
 }
 
+/// The first edge (in input order) that repeats an earlier undirected edge, with the index
+/// of that earlier one. Sorting the `(min, max, index)` keys finds every repeat in
+/// `O(m log m)` with 24 bytes an edge (a hash map needs several times that at 10^6 agents).
+fn first_repeated_edge(edges: &[(usize, usize)]) -> Option<(usize, usize)> {
+    let mut keys: Vec<(usize, usize, usize)> = edges
+        .iter()
+        .enumerate()
+        .map(|(k, &(i, j))| (i.min(j), i.max(j), k))
+        .collect();
+    keys.sort_unstable();
+    keys.windows(2)
+        .filter(|w| (w[0].0, w[0].1) == (w[1].0, w[1].1))
+        // within equal keys the indices ascend, so w[0].2 is the earlier of the pair
+        .map(|w| (w[1].2, w[0].2))
+        .min()
+}
+
 impl Formation {
     /// Builds a formation from explicit bearings, checking every input.
     ///
@@ -69,7 +86,6 @@ impl Formation {
                 ),
             ));
         }
-        let mut seen = std::collections::HashMap::with_capacity(edges.len());
         let mut degree = vec![0usize; n];
         for (k, &(i, j)) in edges.iter().enumerate() {
             if i >= n || j >= n {
@@ -84,18 +100,18 @@ impl Formation {
                     format!("edge ({i}, {j}) is a self-loop"),
                 ));
             }
-            let key = (i.min(j), i.max(j));
-            if let Some(first) = seen.insert(key, k) {
-                return Err(CoreError::invalid(
-                    format!("edges[{k}]"),
-                    format!(
-                        "edge ({i}, {j}) repeats edges[{first}]; give each undirected edge once \
-                         (g*_ji = -g*_ij is implied)"
-                    ),
-                ));
-            }
             degree[i] += 1;
             degree[j] += 1;
+        }
+        if let Some((k, first)) = first_repeated_edge(edges) {
+            let (i, j) = edges[k];
+            return Err(CoreError::invalid(
+                format!("edges[{k}]"),
+                format!(
+                    "edge ({i}, {j}) repeats edges[{first}]; give each undirected edge once \
+                     (g*_ji = -g*_ij is implied)"
+                ),
+            ));
         }
         if let Some(a) = degree.iter().position(|&d| d == 0) {
             return Err(CoreError::invalid(
@@ -324,6 +340,10 @@ mod tests {
         let gd = [1.0, 0.0].repeat(dup.len());
         let err = Formation::new(4, 2, &dup, &gd, &[0]).unwrap_err();
         assert!(err.to_string().contains("edges[5]"), "{err}");
+        // with three copies, the first repeat (edges[6]) is named against the first copy
+        let tri = [e.clone(), vec![(2, 1), (1, 2)]].concat();
+        let err = Formation::new(4, 2, &tri, &[1.0, 0.0].repeat(tri.len()), &[0]).unwrap_err();
+        assert!(err.to_string().starts_with("edges[5]") && err.to_string().contains("edges[1]"));
         let err = Formation::new(4, 2, &[(0, 0)], &[1.0, 0.0], &[0]).unwrap_err();
         assert!(err.to_string().contains("self-loop"));
         let err = Formation::new(4, 2, &e, &g, &[]).unwrap_err();

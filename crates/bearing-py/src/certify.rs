@@ -46,6 +46,7 @@ pub fn certificate_to_py<'py>(py: Python<'py>, c: &Certificate) -> PyResult<Boun
     d.set_item("paper_holds", c.paper_holds())?;
     d.set_item("sharp_holds", c.sharp_holds())?;
     d.set_item("envelope", c.envelope())?;
+    d.set_item("observer_terms_bounded", c.observer_terms_bounded)?;
     let premises = PyList::empty(py);
     for p in &c.premises {
         premises.append((p.name.clone(), p.holds, p.detail.clone()))?;

@@ -21,6 +21,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulate::PyScenario>()?;
     m.add_function(wrap_pyfunction!(simulate::seed_example_data, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::canonical_problem, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::canonical_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(generators::generate_lattice_2d, m)?)?;
     m.add_function(wrap_pyfunction!(generators::generate_lattice_3d, m)?)?;
     m.add_function(wrap_pyfunction!(generators::generate_ring, m)?)?;

@@ -90,9 +90,8 @@ pub(crate) fn build(
         Some((true, v)) => InitialParameters::ThetaHat(v),
         Some((false, v)) => InitialParameters::ThetaTilde(v),
         None => InitialParameters::ThetaHat(
-            models
-                .iter()
-                .map(|m| vec![0.0; m.inner.n_params_()])
+            (0..nf)
+                .map(|i| vec![0.0; models[i.min(models.len() - 1)].inner.n_params_()])
                 .collect(),
         ),
     };
@@ -103,13 +102,14 @@ pub(crate) fn build(
         observer,
         parameters,
     };
-    Scenario::new(
-        fm,
-        leader.inner.clone(),
-        models.iter().map(|m| m.inner.clone()).collect(),
-        controller,
-        initial,
-    )
+    // One model for several followers is shared: expanded here, in the core's memory, rather
+    // than as one Python object per follower.
+    let models = if models.len() == 1 && nf > 1 {
+        vec![models[0].inner.clone(); nf]
+    } else {
+        models.iter().map(|m| m.inner.clone()).collect()
+    };
+    Scenario::new(fm, leader.inner.clone(), models, controller, initial)
 }
 
 trait NParams {
@@ -264,7 +264,12 @@ pub fn canonical_problem<'py>(
     seed: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let name = name.to_string();
-    let sc = run(py, move || match name.as_str() {
+    let sc = run(py, move || canonical(&name, nx, ny, seed))?;
+    scenario_dict(py, &sc)
+}
+
+fn canonical(name: &str, nx: usize, ny: usize, seed: u64) -> bearing_core::Result<Scenario> {
+    match name {
         "seed_example" => bearing_core::problems::seed_example(),
         "heterogeneous_planar" => bearing_core::problems::heterogeneous_planar(),
         "lattice_3d" => bearing_core::problems::lattice_3d(3, 3, 2, 4),
@@ -273,8 +278,83 @@ pub fn canonical_problem<'py>(
             "name",
             format!("unknown problem {other:?}"),
         )),
-    })?;
-    scenario_dict(py, &sc)
+    }
+}
+
+/// A canonical problem built and checked in the core, returned as the core scenario itself
+/// (nothing crosses as lists and is rebuilt) with the parts the Python wrapper shows: the
+/// formation, the leader system, the distinct models (one spec when all are equal, else one
+/// per follower), the gains and the initial arrays (parameter vectors as one `(n_f, r)`
+/// array when every follower has `r` of them).
+#[pyfunction]
+#[pyo3(signature = (name, nx=10, ny=10, seed=1))]
+pub fn canonical_scenario<'py>(
+    py: Python<'py>,
+    name: &str,
+    nx: usize,
+    ny: usize,
+    seed: u64,
+) -> PyResult<(PyScenario, Bound<'py, PyDict>)> {
+    let name = name.to_string();
+    let sc = run(py, move || canonical(&name, nx, ny, seed))?;
+    let out = PyDict::new(py);
+    let fm = &sc.formation;
+    let (d, nf, nl, w) = (fm.dim(), fm.n_followers(), fm.n_leaders(), sc.leader.w());
+    out.set_item("formation", PyFormation { inner: fm.clone() })?;
+    out.set_item("S", to_py2(py, sc.leader.s()))?;
+    out.set_item("F", to_py2(py, sc.leader.f()))?;
+    out.set_item("eta0", sc.leader.eta0().as_slice().to_vec())?;
+    let spec = |m: &bearing_core::Model| {
+        (
+            m.kind().to_string(),
+            bearing_core::ElModel::theta(m).to_vec(),
+        )
+    };
+    if sc.models.iter().all(|m| *m == sc.models[0]) {
+        out.set_item("model", spec(&sc.models[0]))?;
+    } else {
+        out.set_item("models", sc.models.iter().map(spec).collect::<Vec<_>>())?;
+    }
+    out.set_item("observer_gain", sc.controller.observer_gain())?;
+    let ks: Vec<Bound<'py, PyAny>> = sc.controller.k_s().iter().map(|m| to_py2(py, m)).collect();
+    let kt: Vec<Bound<'py, PyAny>> = sc
+        .controller
+        .k_theta()
+        .iter()
+        .map(|m| to_py2(py, m))
+        .collect();
+    out.set_item("k_s", ks)?;
+    out.set_item("k_theta", kt)?;
+    let i = &sc.initial;
+    out.set_item(
+        "leader_positions",
+        shaped2(py, i.leader_positions.clone(), nl, d),
+    )?;
+    out.set_item(
+        "follower_positions",
+        shaped2(py, i.follower_positions.clone(), nf, d),
+    )?;
+    match &i.velocity {
+        InitialVelocity::Velocities(v) => {
+            out.set_item("follower_velocities", shaped2(py, v.clone(), nf, d))?
+        }
+        InitialVelocity::Sliding(v) => out.set_item("s", shaped2(py, v.clone(), nf, d))?,
+    }
+    match &i.observer {
+        InitialObserver::EtaHat(v) => out.set_item("eta_hat", shaped2(py, v.clone(), nf, w))?,
+        InitialObserver::EtaTilde(v) => out.set_item("eta_tilde", shaped2(py, v.clone(), nf, w))?,
+    }
+    let (key, list) = match &i.parameters {
+        InitialParameters::ThetaHat(v) => ("theta_hat", v),
+        InitialParameters::ThetaTilde(v) => ("theta_tilde", v),
+    };
+    let r = list.first().map_or(0, |v| v.len());
+    if list.iter().all(|v| v.len() == r) {
+        out.set_item(key, shaped2(py, list.concat(), nf, r))?;
+    } else {
+        out.set_item(key, list.clone())?;
+    }
+    Ok((PyScenario { inner: sc }, out))
 }
 
 fn scenario_dict<'py>(py: Python<'py>, sc: &Scenario) -> PyResult<Bound<'py, PyDict>> {
