@@ -6,7 +6,9 @@ use bearing_core::closed_loop::ClosedLoop;
 use bearing_core::integrate::Rk4;
 use bearing_core::laplacian::{bearing_laplacian_sparse, Block};
 use bearing_core::problems::{planar_lattice, seed_example};
-use bearing_core::target::{lambda_min_bearing_ff, target_followers, DENSE_LIMIT};
+use bearing_core::target::{
+    lambda_min_and_target, lambda_min_bearing_ff, target_followers, DENSE_LIMIT,
+};
 use bearing_core::Scenario;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
@@ -64,30 +66,53 @@ fn rk4_step(c: &mut Criterion) {
     group.finish();
 }
 
+/// The setup group's problems: the seed example (n = 6) and lattices of about 10^2 .. 10^6
+/// agents (10^4 at most in quick mode).
+fn setup_cases() -> Vec<(usize, Scenario)> {
+    let mut cases = vec![(6, seed_example().expect("seed example"))];
+    for (nx, ny) in [(10, 10), (32, 32), (100, 100), (317, 316), (1000, 1000)] {
+        if !quick() || nx * ny <= 10_000 {
+            cases.push((nx * ny, planar_lattice(nx, ny, 1).expect("lattice")));
+        }
+    }
+    cases
+}
+
 fn setup(c: &mut Criterion) {
     let mut group = c.benchmark_group("setup");
     group.sample_size(10);
     if quick() {
         group.measurement_time(Duration::from_millis(500));
     }
-    for (nx, ny) in sizes() {
-        let sc = planar_lattice(nx, ny, 1).expect("lattice");
-        let n = nx * ny;
+    for (n, sc) in setup_cases() {
         let f = &sc.formation;
+        let leaders = &sc.initial.leader_positions;
         group.throughput(Throughput::Elements(n as u64));
         group.bench_function(BenchmarkId::new("bearing_laplacian_ff", n), |b| {
             b.iter(|| bearing_laplacian_sparse(f, Block::Followers, Block::Followers))
         });
-        if n <= 100_000 {
+        // Dense below DENSE_LIMIT rows, sparse Cholesky + Lanczos above; at 10^6 one sample
+        // takes ~25 s, so only the combined figure the SPEC names is measured there.
+        if n < 1_000_000 {
             group.bench_function(BenchmarkId::new("target", n), |b| {
-                b.iter(|| target_followers(f, &sc.initial.leader_positions).expect("target"))
+                b.iter(|| target_followers(f, leaders).expect("target"))
             });
-        }
-        if f.n_followers() * f.dim() <= DENSE_LIMIT {
-            group.bench_function(BenchmarkId::new("lambda_min_bff_dense", n), |b| {
+            let kind = if f.n_followers() * f.dim() <= DENSE_LIMIT {
+                "lambda_min_bff_dense"
+            } else {
+                "lambda_min_bff_sparse"
+            };
+            group.bench_function(BenchmarkId::new(kind, n), |b| {
                 b.iter(|| lambda_min_bearing_ff(f).expect("lambda_min"))
             });
         }
+        group.bench_function(BenchmarkId::new("target_and_lambda_min_bff", n), |b| {
+            b.iter(|| {
+                let (lambda, target) =
+                    lambda_min_and_target(f, leaders, DENSE_LIMIT).expect("analysis");
+                (lambda, target.expect("target"))
+            })
+        });
     }
     group.finish();
 }

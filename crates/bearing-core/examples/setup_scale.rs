@@ -30,14 +30,7 @@ fn main() {
         t.elapsed().as_secs_f64()
     );
     let t = Instant::now();
-    let chol = bearing_core::cholesky::SparseCholesky::new(
-        &bff,
-        std::env::var("BLOCK")
-            .ok()
-            .and_then(|b| b.parse().ok())
-            .unwrap_or(2),
-    )
-    .expect("factor");
+    let chol = bearing_core::cholesky::SparseCholesky::new(&bff, 2).expect("factor");
     println!(
         "  sparse Cholesky alone: {:.2} s, {} factor entries ({:.0} MB)",
         t.elapsed().as_secs_f64(),
@@ -48,6 +41,23 @@ fn main() {
     let t = Instant::now();
     chol.solve_in_place(&mut x);
     println!("  one solve: {:.3} s", t.elapsed().as_secs_f64());
+    let t = Instant::now();
+    let opts = bearing_core::eigen::LanczosOptions {
+        basis: bearing_core::eigen::basis_within(
+            bearing_core::target::LANCZOS_BASIS_BYTES,
+            bff.nrows,
+        ),
+        ..Default::default()
+    };
+    let pair = bearing_core::eigen::lambda_min_factored(&bff, &chol, &opts, "lambda_min(B_ff)")
+        .expect("lambda_min");
+    println!(
+        "  Lanczos alone: {:.2} s, {} solves, lambda_min {:.9e}, residual {:.1e}",
+        t.elapsed().as_secs_f64(),
+        pair.iterations,
+        pair.value,
+        pair.residual
+    );
     drop(chol);
     drop(bff);
     let leaders: Vec<f64> = f

@@ -51,7 +51,10 @@ fn to_u32(v: usize) -> std::result::Result<u32, FactorError> {
 
 /// The lower triangle of the symmetric CSR matrix `a` as CSC arrays: CSR row `j` of a
 /// symmetric matrix is its column `j`, whose entries at rows `>= j` are the lower part.
-fn lower_csc(a: &CsrMatrix) -> std::result::Result<(Vec<u32>, Vec<u32>, Vec<f64>), FactorError> {
+/// Column pointers, row indices and values of a CSC matrix.
+type CscArrays = (Vec<u32>, Vec<u32>, Vec<f64>);
+
+fn lower_csc(a: &CsrMatrix) -> std::result::Result<CscArrays, FactorError> {
     let mut col_ptr = Vec::with_capacity(a.nrows + 1);
     let lower = (0..a.nrows)
         .map(|j| {

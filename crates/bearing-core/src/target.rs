@@ -139,7 +139,18 @@ fn solve_target(
     bff: &crate::sparse::CsrMatrix,
     chol: &SparseCholesky,
     rhs: &[f64],
+    lambda_min: Option<f64>,
 ) -> Result<Vec<f64>> {
+    if let Some(lambda) = lambda_min {
+        // Known from Lanczos on the same factor: no need for the two-step estimate.
+        if lambda.is_nan() || lambda <= SINGULAR_RTOL * chol.norm1() {
+            return Err(assumption1(format!(
+                "lambda_min(B_ff) = {lambda:.3e}: B_ff is singular or nearly so, so the \
+                 bearings do not fix the followers"
+            )));
+        }
+        return solve_accurately(bff, chol, rhs);
+    }
     let mut rng = Rng::new(0x7a29);
     let z = rng.vec(chol.size(), 1.0);
     let mut v1 = z.clone();
@@ -153,6 +164,14 @@ fn solve_target(
         let v: Vec<f64> = v2.iter().map(|x| x / v2n).collect();
         return Err(assumption1(describe_motion(f, rayleigh, &v)));
     }
+    solve_accurately(bff, chol, rhs)
+}
+
+fn solve_accurately(
+    bff: &crate::sparse::CsrMatrix,
+    chol: &SparseCholesky,
+    rhs: &[f64],
+) -> Result<Vec<f64>> {
     chol.solve_checked(bff, rhs, "target").map_err(|e| {
         assumption1(format!(
             "the sparse solve for the target is inaccurate ({e}); B_ff is singular or \
@@ -189,7 +208,7 @@ pub fn target_followers_with(
     } else {
         let bff = bearing_laplacian_sparse(f, Block::Followers, Block::Followers);
         let chol = factor_bff(f, &bff)?;
-        solve_target(f, &bff, &chol, &rhs)
+        solve_target(f, &bff, &chol, &rhs, None)
     }
 }
 
@@ -250,9 +269,14 @@ pub fn lambda_min_and_target(
     let opts = lanczos_for(rows);
     match SparseCholesky::new(&bff, f.dim()) {
         Ok(chol) => {
-            let lambda = lambda_min_factored(&bff, &chol, &opts, "lambda_min(B_ff)")?.value;
+            let pair = lambda_min_factored(&bff, &chol, &opts, "lambda_min(B_ff)")?;
             let rhs = target_rhs(f, leader_positions);
-            Ok((lambda, solve_target(f, &bff, &chol, &rhs)))
+            let target = if pair.value > SINGULAR_RTOL * chol.norm1() {
+                solve_target(f, &bff, &chol, &rhs, Some(pair.value))
+            } else {
+                Err(assumption1(describe_motion(f, pair.value, &pair.vector)))
+            };
+            Ok((pair.value, target))
         }
         Err(FactorError::NotPositiveDefinite) => {
             let pair = lambda_min_psd(&bff, f.dim(), &opts, "lambda_min(B_ff)")?;
