@@ -23,8 +23,9 @@ from .leader import LeaderSystem
 from .models import ConsistentPlanar, Model, PointMass, SeedPlanar
 from .scenario import Controller, Initial, Scenario
 
-#: Up to this many followers :func:`lattice_scenario` computes ``lambda_min(L_ff)`` (a dense
-#: symmetric eigenvalue problem: 0.4 s at 1000, 15 s at the dense limit of 3000).
+#: Up to this many followers :func:`lattice_scenario` sets the observer gain from
+#: ``lambda_min(L_ff)``; above it a fixed gain keeps the step size usable (the exact gain grows
+#: like ``n``). ``lambda_min(L_ff)`` itself is cheap at any size (sparse Lanczos above 600 rows).
 EXACT_GAIN_LIMIT = 1000
 
 #: Observer gain of :func:`lattice_scenario` above :data:`EXACT_GAIN_LIMIT` followers.
@@ -130,8 +131,9 @@ def random_geometric(
     definite. **That check runs only while it is affordable** (up to about ``2 * 10^4``
     agents in 2-D and ``3 * 10^3`` in 3-D); for larger ``n`` Assumption 1 is *not verified*
     and random graphs have a few flexible spots per ``10^4`` agents, so ``B_ff`` is then
-    usually singular, which ``Formation.target`` does not notice at that size (its sparse
-    solve converges to one of the many solutions). Use a lattice for large benchmarks.
+    usually singular: ``Formation.target`` and ``Scenario.check`` then raise or report the
+    Assumption 1 failure (sparse Cholesky meets a pivot that is not positive). Use a lattice
+    for large benchmarks.
     ``n >= 3``, ``2 <= dim <= 6``.
     """
     r = None if radius is None else positive_scalar("radius", radius)

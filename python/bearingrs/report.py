@@ -179,6 +179,11 @@ class Certificate:
             f"  sharper condition: {'holds' if self.sharp_holds else 'does not hold'} "
             f"(margin {_fmt(self.sharp_margin)})"
         )
+        if getattr(self, "observer_terms_bounded", False):
+            lines.append(
+                "  large formation: lambda_min(P_f) is a lower bound and V2(0) an upper bound "
+                "(docs/certificate.md, 'Large formations'), so both conditions are conservative"
+            )
         if not self.valid:
             lines.append("  the premises fail, so neither condition is a guarantee here")
         return "\n".join(lines)

@@ -114,18 +114,19 @@ fn spectral_norm(m: &nalgebra::DMatrix<f64>) -> f64 {
 
 /// Computes Proposition 1 for `scenario` with safety distance `gamma`.
 pub fn certificate(sc: &Scenario, safety_distance: f64) -> Result<Certificate> {
-    certificate_with(sc, safety_distance, DENSE_LIMIT)
+    certificate_with(sc, safety_distance, DENSE_LIMIT, V2_FOLLOWER_LIMIT)
 }
 
-/// [`certificate`] with the dense paths used up to `dense_limit` rows: `lambda_min(B_ff)`
+/// [`certificate`] with the dense paths used up to `dense_limit` rows (`lambda_min(B_ff)`
 /// and the target while `n_f d <= dense_limit`, `lambda_min(L_ff)` while
-/// `n_f <= dense_limit`, the exact observer terms (eigenbasis of `L_ff`) while
-/// `n_f <= min(dense_limit, V2_FOLLOWER_LIMIT)`; above, the large-formation path, which
-/// holds no matrix of size `n_f x n_f` or larger.
+/// `n_f <= dense_limit`) and the exact observer terms (eigenbasis of `L_ff`) while
+/// `n_f <= observer_limit`; above, the large-formation paths, which hold no matrix of size
+/// `n_f x n_f` or larger.
 pub fn certificate_with(
     sc: &Scenario,
     safety_distance: f64,
     dense_limit: usize,
+    observer_limit: usize,
 ) -> Result<Certificate> {
     if !(safety_distance.is_finite() && safety_distance >= 0.0) {
         return Err(CoreError::invalid(
@@ -186,7 +187,7 @@ pub fn certificate_with(
     let eta0 = sc.leader.eta0();
     let eta_hat0 = sc.eta_hat0();
     let eta_tilde: Vec<f64> = (0..nf * w).map(|k| eta_hat0[k] - eta0[k % w]).collect();
-    let bounded = nf > dense_limit.min(V2_FOLLOWER_LIMIT);
+    let bounded = nf > observer_limit.min(V2_FOLLOWER_LIMIT);
     if !bounded {
         let (v2_0, lambda_pf) = match V2::new(sc, &ric.p)? {
             Some(mut v) => (v.evaluate(&eta_tilde), v.lambda_min_pf()),

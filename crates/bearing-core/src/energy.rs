@@ -8,8 +8,10 @@ use crate::models::{ElModel, Model};
 use crate::scenario::Scenario;
 use nalgebra::DMatrix;
 
-/// Above this many followers `V2` is not evaluated: it needs the eigenvectors of `L_ff`
-/// (`n_f^2` memory) and `n_f^2 w` work per sample.
+/// Above this many followers `V2` is not evaluated (NaN): it needs the eigenvectors of
+/// `L_ff` (`n_f^2` memory) and `n_f^2 w` work per sample; without them `P_f = P(L_ff)` is a
+/// rational function of `L_ff` needing up to `w^2` complex sparse solves per sample. The
+/// certificate bounds `V2(0)` instead (observer_bounds.rs).
 pub const V2_FOLLOWER_LIMIT: usize = 2000;
 
 /// `V1 = sum_i s_i^T M_i(q_i) s_i + theta_tilde_i^T Lambda_theta_i^{-1} theta_tilde_i`.

@@ -12,8 +12,9 @@ use crate::testing::Rng;
 use nalgebra::DMatrix;
 
 /// Up to this size of `B_ff` or `L_ff` (rows) their eigenvalues come from the dense
-/// symmetric eigen-solver; above it from Lanczos on the sparse matrix.
-pub const DENSE_LIMIT: usize = 3000;
+/// symmetric eigen-solver; above it from Lanczos on the sparse matrix (at 2000 rows the dense
+/// solver takes ~3 s, shift-invert Lanczos a few milliseconds).
+pub const DENSE_LIMIT: usize = 600;
 /// Up to this size the target is solved by dense Cholesky (where the null vector of a
 /// singular `B_ff` is found by the dense eigen-solver); above it by sparse Cholesky.
 pub const DENSE_SOLVE_LIMIT: usize = 800;

@@ -15,8 +15,8 @@ fn large_path_keeps_exact_terms_and_bounds_the_observer_terms() {
         planar_lattice(6, 5, 3).unwrap(),
         lattice_3d(3, 3, 2, 4).unwrap(),
     ] {
-        let dense = certificate_with(&sc, 0.1, usize::MAX).unwrap();
-        let large = certificate_with(&sc, 0.1, 0).unwrap();
+        let dense = certificate_with(&sc, 0.1, usize::MAX, usize::MAX).unwrap();
+        let large = certificate_with(&sc, 0.1, 0, 0).unwrap();
         assert!(!dense.observer_terms_bounded && large.observer_terms_bounded);
         for (name, a, b) in [
             ("lambda_min_bff", large.lambda_min_bff, dense.lambda_min_bff),
@@ -59,7 +59,7 @@ fn large_path_matches_the_paper_definition_of_v2_bound() {
     // V2(0) <= sum_i eta_tilde_i^T P^{-1} eta_tilde_i / c_lo, recomputed here from the
     // Riccati solution and the initial observer error.
     let sc = seed_example().unwrap();
-    let large = certificate_with(&sc, 0.0, 0).unwrap();
+    let large = certificate_with(&sc, 0.0, 0, 0).unwrap();
     let p = sc.leader.riccati().unwrap().p;
     let q = p.clone().try_inverse().unwrap();
     let ftf = sc.leader.f().transpose() * sc.leader.f();

@@ -1,0 +1,83 @@
+"""Build, analyse and run the 10^6-agent benchmark lattice from Python, timing each step
+and sampling the resident memory (run it under ``/usr/bin/time -v`` for the peak).
+
+Usage: ``python benches/scale_1e6.py [SIDE] [build|certificate|check|simulate]``
+(default 1000, i.e. 10^6 agents, ``simulate``: four RK4 steps sampling only the end).
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import bearingrs as br
+
+
+def rss_gb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1e6
+    return float("nan")
+
+
+class Sampler(threading.Thread):
+    """Largest RSS seen since the last ``reset``, sampled every 20 ms."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.peak = 0.0
+        self.trace: list[tuple[float, float]] = []
+        self.start_time = time.perf_counter()
+
+    def run(self) -> None:
+        while True:
+            r = rss_gb()
+            self.peak = max(self.peak, r)
+            self.trace.append((time.perf_counter() - self.start_time, r))
+            time.sleep(0.02)
+
+    def reset(self) -> None:
+        self.peak = rss_gb()
+
+
+def timed(label: str, sampler: Sampler, fn):
+    sampler.reset()
+    t = time.perf_counter()
+    out = fn()
+    print(f"{label}: {time.perf_counter() - t:.2f} s, peak RSS {sampler.peak:.2f} GB", flush=True)
+    return out
+
+
+def main() -> None:
+    side = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
+    what = sys.argv[2] if len(sys.argv) > 2 else "simulate"
+    sampler = Sampler()
+    sampler.start()
+    sc = timed(
+        f"planar_lattice({side}, {side})", sampler, lambda: br.scenarios.planar_lattice(side, side)
+    )
+    if what == "build":
+        timed(
+            f"formations.lattice_scenario({side})",
+            sampler,
+            lambda: br.formations.lattice_scenario(side),
+        )
+    elif what == "certificate":
+        print(timed("certificate(0.1)", sampler, lambda: sc.certificate(0.1)))
+    elif what == "check":
+        print(timed("check(samples=200)", sampler, lambda: sc.check(samples=200)))
+    elif what == "simulate":
+        res = timed(
+            "simulate(4 RK4 steps, samples at t = 0 and the end)",
+            sampler,
+            lambda: sc.simulate(4e-5, 1e-5, sample_every=4, progress=False),
+        )
+        # the set-up (target by sparse Cholesky) comes first; the time loop after it
+        late = [r for t, r in sampler.trace if t > sampler.trace[-1][0] - 2.0]
+        print(f"  RSS over the last 2 s of the run: {max(late):.2f} GB; samples {len(res.t)}")
+
+
+if __name__ == "__main__":
+    main()
