@@ -64,9 +64,7 @@ def test_singular_bff_is_refused_on_the_sparse_path():
 def test_memory_budget_is_refused_before_the_run(seed):
     calls = []
     with pytest.raises(br.InvalidInput, match=r"GB, over the budget of 0\.00 GB"):
-        seed.simulate(
-            1.0, 1e-3, 1, progress=lambda s, t: calls.append(s), max_output_bytes=10_000
-        )
+        seed.simulate(1.0, 1e-3, 1, progress=lambda s, t: calls.append(s), max_output_bytes=10_000)
     assert calls == []
 
 
