@@ -140,7 +140,7 @@ pub fn certificate_with(
         lambda_min_and_target(fm, &sc.initial.leader_positions, dense_limit)?;
     let lambda_l = lambda_min_laplacian_ff_with(fm, dense_limit)?;
     let mut premises = Vec::new();
-    let scale_b = 1e-12 * (2.0 * fm.edges().len() as f64);
+    let scale_b = crate::target::singular_threshold(fm);
     premises.push(Premise {
         name: "Assumption 1: B_ff nonsingular".into(),
         holds: lambda_b > scale_b,
@@ -170,7 +170,8 @@ pub fn certificate_with(
         let rep = check_properties(&m, 200, 10.0, 10.0, 0x5eed + k as u64);
         premises.push(Premise {
             name: format!(
-                "Properties 2.2 and 2.3 of followers {members:?} ({})",
+                "Properties 2.2 and 2.3 of followers {} ({})",
+                crate::check::agent_list(&members),
                 m.kind()
             ),
             holds: rep.max_regressor_residual <= PROPERTY_TOLERANCE

@@ -91,6 +91,24 @@ fn imaginary_axis_defect(s: &DMatrix<f64>) -> (usize, Option<Complex<f64>>) {
     worst
 }
 
+/// A list of agents for a report: in full up to 12, else the first and last three and the
+/// count (a lattice of 10^6 followers sharing a model would otherwise print megabytes).
+pub(crate) fn agent_list(v: &[usize]) -> String {
+    if v.len() <= 12 {
+        return format!("{v:?}");
+    }
+    let n = v.len();
+    format!(
+        "[{}, {}, {}, ..., {}, {}, {}] ({n} agents)",
+        v[0],
+        v[1],
+        v[2],
+        v[n - 3],
+        v[n - 2],
+        v[n - 1]
+    )
+}
+
 /// Groups followers with identical models so that each distinct model is checked once.
 pub(crate) fn model_groups(sc: &Scenario) -> Vec<(Model, Vec<usize>)> {
     let mut groups: Vec<(Model, Vec<usize>)> = Vec::new();
@@ -111,7 +129,7 @@ pub fn check(sc: &Scenario, samples: usize) -> Result<Vec<CheckItem>> {
     let mut out = Vec::new();
     let (lambda_b, target_f) =
         lambda_min_and_target(fm, &sc.initial.leader_positions, DENSE_LIMIT)?;
-    let tol_b = 1e-12 * (2.0 * fm.edges().len() as f64);
+    let tol_b = crate::target::singular_threshold(fm);
     out.push(item(
         "Assumption 1",
         "B_ff nonsingular: lambda_min(B_ff) > 0",
@@ -292,7 +310,7 @@ pub fn check(sc: &Scenario, samples: usize) -> Result<Vec<CheckItem>> {
         .fold(std::f64::consts::PI, |m, x| m.max(x.abs()));
     for (k, (model, members)) in model_groups(sc).into_iter().enumerate() {
         let rep = check_properties(&model, samples, q_scale, 10.0, 0xC0FFEE + k as u64);
-        let who = format!("{} of followers {:?}", model.kind(), members);
+        let who = format!("{} of followers {}", model.kind(), agent_list(&members));
         out.push(item(
             "Property 2.1",
             "M(q) symmetric positive definite (least eigenvalue found)",

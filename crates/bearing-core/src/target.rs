@@ -319,6 +319,20 @@ pub fn lambda_min_laplacian_ff_with(f: &Formation, dense_limit: usize) -> Result
     Ok(lambda_min_psd(&lff, 1, &lanczos_for(rows), "lambda_min(L_ff)")?.value)
 }
 
+/// The level under which a computed `lambda_min(B_ff)` counts as zero: `1e-12` times
+/// Gershgorin's bound `2 max_i deg_i >= |B_ff|` (each projection has norm 1). Eigenvalue
+/// solvers are accurate to rounding relative to `|B_ff|`, which does not grow with the
+/// number of agents, while `lambda_min(B_ff)` itself falls like `1/n` on a lattice (1.4e-7
+/// at 10^6 agents): a threshold growing with the edge count would call it zero.
+pub fn singular_threshold(f: &Formation) -> f64 {
+    let mut degree = vec![0usize; f.n()];
+    for &(i, j) in f.edges() {
+        degree[i] += 1;
+        degree[j] += 1;
+    }
+    1e-12 * 2.0 * degree.into_iter().max().unwrap_or(0) as f64
+}
+
 /// Gershgorin's bound on `lambda_max(L_ff)`: `max_i (deg_i + follower neighbours of i)`, a
 /// guaranteed upper bound (Lanczos' estimate approaches the true value from below).
 pub fn laplacian_ff_upper_bound(f: &Formation) -> f64 {
@@ -416,6 +430,19 @@ mod tests {
         let err = target_followers_with(&f, &[0.0, 0.0], 0).unwrap_err();
         assert!(matches!(err, CoreError::AssumptionViolated { .. }), "{err}");
         assert!(lambda_min_bearing_ff_with(&f, 0).unwrap().abs() < 1e-9);
+    }
+
+    #[test]
+    fn singular_threshold_follows_the_degree_not_the_size() {
+        // Interior agents of the braced lattice have six neighbours at every size, so the
+        // threshold is 1e-12 * 2 * 6 for 4 x 4 and 300 x 300 alike.
+        for side in [4, 300] {
+            let f = crate::generators::lattice_2d(side, side, 1.0)
+                .unwrap()
+                .formation()
+                .unwrap();
+            assert!((singular_threshold(&f) - 1.2e-11).abs() < 1e-25);
+        }
     }
 
     #[test]
