@@ -8,8 +8,10 @@ use crate::models::{ElModel, Model};
 use crate::scenario::Scenario;
 use nalgebra::DMatrix;
 
-/// Above this many followers `V2` is not evaluated: it needs the eigenvectors of `L_ff`
-/// (`n_f^2` memory) and `n_f^2 w` work per sample.
+/// Above this many followers `V2` is not evaluated (NaN): it needs the eigenvectors of
+/// `L_ff` (`n_f^2` memory) and `n_f^2 w` work per sample; without them `P_f = P(L_ff)` is a
+/// rational function of `L_ff` needing up to `w^2` complex sparse solves per sample. The
+/// certificate bounds `V2(0)` instead (observer_bounds.rs).
 pub const V2_FOLLOWER_LIMIT: usize = 2000;
 
 /// `V1 = sum_i s_i^T M_i(q_i) s_i + theta_tilde_i^T Lambda_theta_i^{-1} theta_tilde_i`.
@@ -94,7 +96,7 @@ impl V2 {
             return Ok(None);
         }
         let lff = laplacian_dense(&sc.formation, Block::Followers, Block::Followers);
-        let eig = lff.symmetric_eigen();
+        let eig = crate::spectral::symmetric_eigen_bounded("V2 (eigenbasis of L_ff)", lff, None)?;
         let f = sc.leader.f();
         let lf = p * f.transpose() * f;
         let w = sc.leader.w();
@@ -115,11 +117,10 @@ impl V2 {
     }
 
     /// Least eigenvalue of `P_f` (the least over the blocks).
-    pub fn lambda_min_pf(&self) -> f64 {
-        self.blocks
-            .iter()
-            .map(|b| b.clone().symmetric_eigenvalues().min())
-            .fold(f64::INFINITY, f64::min)
+    pub fn lambda_min_pf(&self) -> Result<f64> {
+        self.blocks.iter().try_fold(f64::INFINITY, |m, b| {
+            Ok(m.min(crate::spectral::symmetric_eigenvalues("lambda_min(P_f)", b.clone())?.min()))
+        })
     }
 
     /// `V2` from `eta_tilde_f`, row-major `n_f x w`.

@@ -27,6 +27,23 @@ pub struct Formation {
     follower_slot: Vec<Option<usize>>,
 }
 
+/// The first edge (in input order) that repeats an earlier undirected edge, with the index
+/// of that earlier one. Sorting the `(min, max, index)` keys finds every repeat in
+/// `O(m log m)` with 24 bytes an edge (a hash map needs several times that at 10^6 agents).
+fn first_repeated_edge(edges: &[(usize, usize)]) -> Option<(usize, usize)> {
+    let mut keys: Vec<(usize, usize, usize)> = edges
+        .iter()
+        .enumerate()
+        .map(|(k, &(i, j))| (i.min(j), i.max(j), k))
+        .collect();
+    keys.sort_unstable();
+    keys.windows(2)
+        .filter(|w| (w[0].0, w[0].1) == (w[1].0, w[1].1))
+        // within equal keys the indices ascend, so w[0].2 is the earlier of the pair
+        .map(|w| (w[1].2, w[0].2))
+        .min()
+}
+
 /// The error for edge `k` repeating edge `first`: a bearing that contradicts the first one
 /// (`g*_ji != -g*_ij`, or a second, different `g*_ij`) is named as such, since that is the
 /// likelier mistake; a consistent repeat is still refused, each undirected edge being given
@@ -115,7 +132,6 @@ impl Formation {
                 ),
             ));
         }
-        let mut seen = std::collections::HashMap::with_capacity(edges.len());
         for (k, &(i, j)) in edges.iter().enumerate() {
             if i >= n || j >= n {
                 return Err(CoreError::invalid(
@@ -129,10 +145,9 @@ impl Formation {
                     format!("edge ({i}, {j}) is a self-loop"),
                 ));
             }
-            let key = (i.min(j), i.max(j));
-            if let Some(first) = seen.insert(key, k) {
-                return Err(repeated_edge(edges, bearings, dim, first, k));
-            }
+        }
+        if let Some((k, first)) = first_repeated_edge(edges) {
+            return Err(repeated_edge(edges, bearings, dim, first, k));
         }
         // The agents that lie on an edge, found without an n-sized buffer: an absurd n (say
         // one more than a stray huge index) must be refused here, not sized into memory.

@@ -1,14 +1,15 @@
 //! Iterative solvers stop at their bound with an error naming the solver and the bound,
 //! where the bound can be set from outside the module (the others are tested beside their
-//! code: riccati, lyapunov, lp, spectral).
+//! code: riccati, lyapunov, lp, spectral, eigen).
 
+use bearing_core::eigen::{lambda_max, LanczosOptions};
 use bearing_core::laplacian::{bearing_laplacian_sparse, Block};
-use bearing_core::target::block_jacobi_cg;
 use bearing_core::{CoreError, Formation};
 
 #[test]
-fn block_jacobi_cg_reports_its_iteration_bound() {
-    // A ring of 12 with chords: B_ff is positive definite, and one CG step cannot solve it.
+fn lanczos_reports_its_iteration_bound() {
+    // A ring of 12 with chords: B_ff is positive definite, and two Lanczos products cannot
+    // resolve its largest eigenvalue to 1e-12.
     let p: Vec<f64> = (0..12)
         .flat_map(|k| {
             let a = k as f64 * 0.7;
@@ -20,14 +21,19 @@ fn block_jacobi_cg_reports_its_iteration_bound() {
         .collect();
     let f = Formation::from_positions(&p, 2, &e, &[0, 5]).unwrap();
     let bff = bearing_laplacian_sparse(&f, Block::Followers, Block::Followers);
-    let rhs: Vec<f64> = (0..bff.nrows).map(|k| 1.0 + k as f64).collect();
-    let err = block_jacobi_cg(&bff, 2, &rhs, 1e-14, 1).unwrap_err();
+    let tight = LanczosOptions {
+        max_iter: 2,
+        tol: 1e-12,
+        basis: 8,
+        ..LanczosOptions::default()
+    };
+    let err = lambda_max(&bff, &tight, "lambda_max(B_ff)").unwrap_err();
     assert!(matches!(err, CoreError::Numerical { .. }), "{err:?}");
     let msg = err.to_string();
     assert!(
-        msg.starts_with("block_jacobi_cg:") && msg.contains("within 1 iterations"),
+        msg.starts_with("lambda_max(B_ff):") && msg.contains("bound of 2 operator products"),
         "{msg}"
     );
-    // with its default-sized bound the same system is solved
-    assert!(block_jacobi_cg(&bff, 2, &rhs, 1e-14, 10_000).is_ok());
+    // with its default bound the same problem is solved
+    assert!(lambda_max(&bff, &LanczosOptions::default(), "lambda_max(B_ff)").is_ok());
 }
