@@ -4,8 +4,9 @@ process, and prints the ratio table.
     python benches/compare.py            # n = 6, 10^3, 10^4, 10^5
     python benches/compare.py --quick    # n = 6, 10^3
 
-Per-step costs are differences of two runs with different step counts, so set-up (Riccati,
-target, V2's eigenbasis) cancels. The closed loop is the seed's (printed model, seed leader
+Per-step costs leave the set-up (Riccati, target, V2's eigenbasis) out: the Rust engine is
+timed between its own progress reports, the NumPy reference by the difference of two runs
+with different step counts. The closed loop is the seed's (printed model, seed leader
 system) on braced lattices, the problem `cargo bench` measures.
 """
 
@@ -42,16 +43,32 @@ def per_step(run, steps_a: int, steps_b: int, repeats: int = 3) -> float:
     return max(best, 1e-12)
 
 
-def measure(name: str, sc: br.Scenario, rust_steps: tuple[int, int], ref_steps: tuple[int, int]):
-    nf = sc.formation.n_followers
+def rust_per_step(sc: br.Scenario, steps: int, repeats: int = 3) -> float:
+    """Seconds per RK4 step of the Rust engine, timed between its own progress reports
+    (the first comes after set-up, the last after the final step), so that neither the
+    set-up (Riccati, the sparse target solve) nor its run-to-run noise enters the rate."""
+    best = float("inf")
+    for _ in range(repeats):
+        marks: list[tuple[int, float]] = []
+        sc.simulate(
+            steps * DT,
+            DT,
+            steps,
+            progress=lambda step, total, marks=marks: marks.append((step, time.perf_counter())),
+        )
+        (s0, t0), (s1, t1) = marks[0], marks[-1]
+        if s1 > s0:
+            best = min(best, (t1 - t0) / (s1 - s0))
+    return max(best, 1e-12)
 
-    def rust(k):
-        sc.simulate(k * DT, DT, max(k, 1), progress=False)
+
+def measure(name: str, sc: br.Scenario, rust_steps: int, ref_steps: tuple[int, int]):
+    nf = sc.formation.n_followers
 
     def ref(k):
         reference_run(sc, k * DT, DT, max(k, 1))
 
-    tr = per_step(rust, *rust_steps)
+    tr = rust_per_step(sc, rust_steps)
     tn = per_step(ref, *ref_steps, repeats=2)
     return {
         "case": name,
@@ -69,11 +86,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="only n = 6 and 10^3")
     args = parser.parse_args()
-    cases = [("seed example", br.scenarios.seed_example(), (2000, 22000), (20, 220))]
+    # Rust runs of about a second (the progress reports come at most ten times a second)
+    cases = [("seed example", br.scenarios.seed_example(), 600_000, (20, 220))]
     sizes = [(32, 32)] if args.quick else [(32, 32), (100, 100), (317, 316)]
     for nx, ny in sizes:
         n = nx * ny
-        rust = (2, 2 + max(10, 10_000_000 // n))
+        rust = max(40, 100_000_000 // n)
         ref = (1, 1 + max(5, 10_000_000 // n))
         cases.append((f"lattice {nx}x{ny}", br.scenarios.planar_lattice(nx, ny), rust, ref))
     print(
