@@ -299,7 +299,7 @@ pub fn canonical_scenario<'py>(
     let sc = run(py, move || canonical(&name, nx, ny, seed))?;
     let out = PyDict::new(py);
     let fm = &sc.formation;
-    let (d, nf, nl, w) = (fm.dim(), fm.n_followers(), fm.n_leaders(), sc.leader.w());
+    let nf = fm.n_followers();
     out.set_item("formation", PyFormation { inner: fm.clone() })?;
     out.set_item("S", to_py2(py, sc.leader.s()))?;
     out.set_item("F", to_py2(py, sc.leader.f()))?;
@@ -315,36 +315,8 @@ pub fn canonical_scenario<'py>(
     } else {
         out.set_item("models", sc.models.iter().map(spec).collect::<Vec<_>>())?;
     }
-    out.set_item("observer_gain", sc.controller.observer_gain())?;
-    let ks: Vec<Bound<'py, PyAny>> = sc.controller.k_s().iter().map(|m| to_py2(py, m)).collect();
-    let kt: Vec<Bound<'py, PyAny>> = sc
-        .controller
-        .k_theta()
-        .iter()
-        .map(|m| to_py2(py, m))
-        .collect();
-    out.set_item("k_s", ks)?;
-    out.set_item("k_theta", kt)?;
-    let i = &sc.initial;
-    out.set_item(
-        "leader_positions",
-        shaped2(py, i.leader_positions.clone(), nl, d),
-    )?;
-    out.set_item(
-        "follower_positions",
-        shaped2(py, i.follower_positions.clone(), nf, d),
-    )?;
-    match &i.velocity {
-        InitialVelocity::Velocities(v) => {
-            out.set_item("follower_velocities", shaped2(py, v.clone(), nf, d))?
-        }
-        InitialVelocity::Sliding(v) => out.set_item("s", shaped2(py, v.clone(), nf, d))?,
-    }
-    match &i.observer {
-        InitialObserver::EtaHat(v) => out.set_item("eta_hat", shaped2(py, v.clone(), nf, w))?,
-        InitialObserver::EtaTilde(v) => out.set_item("eta_tilde", shaped2(py, v.clone(), nf, w))?,
-    }
-    let (key, list) = match &i.parameters {
+    put_gains_and_initial(py, &out, &sc)?;
+    let (key, list) = match &sc.initial.parameters {
         InitialParameters::ThetaHat(v) => ("theta_hat", v),
         InitialParameters::ThetaTilde(v) => ("theta_tilde", v),
     };
@@ -360,7 +332,7 @@ pub fn canonical_scenario<'py>(
 fn scenario_dict<'py>(py: Python<'py>, sc: &Scenario) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     let fm = &sc.formation;
-    let (d, nf, nl, w) = (fm.dim(), fm.n_followers(), fm.n_leaders(), sc.leader.w());
+    let d = fm.dim();
     out.set_item("n", fm.n())?;
     out.set_item(
         "edges",
@@ -388,6 +360,23 @@ fn scenario_dict<'py>(py: Python<'py>, sc: &Scenario) -> PyResult<Bound<'py, PyD
         })
         .collect();
     out.set_item("models", models)?;
+    put_gains_and_initial(py, &out, sc)?;
+    match &sc.initial.parameters {
+        InitialParameters::ThetaHat(v) => out.set_item("theta_hat", v.clone())?,
+        InitialParameters::ThetaTilde(v) => out.set_item("theta_tilde", v.clone())?,
+    }
+    Ok(out)
+}
+
+/// The gains and the initial positions, velocities and observer states of `sc` into `out`
+/// (the parameter estimates differ between the two callers).
+fn put_gains_and_initial<'py>(
+    py: Python<'py>,
+    out: &Bound<'py, PyDict>,
+    sc: &Scenario,
+) -> PyResult<()> {
+    let fm = &sc.formation;
+    let (d, nf, nl, w) = (fm.dim(), fm.n_followers(), fm.n_leaders(), sc.leader.w());
     out.set_item("observer_gain", sc.controller.observer_gain())?;
     let ks: Vec<Bound<'py, PyAny>> = sc.controller.k_s().iter().map(|m| to_py2(py, m)).collect();
     let kt: Vec<Bound<'py, PyAny>> = sc
@@ -417,9 +406,5 @@ fn scenario_dict<'py>(py: Python<'py>, sc: &Scenario) -> PyResult<Bound<'py, PyD
         InitialObserver::EtaHat(v) => out.set_item("eta_hat", shaped2(py, v.clone(), nf, w))?,
         InitialObserver::EtaTilde(v) => out.set_item("eta_tilde", shaped2(py, v.clone(), nf, w))?,
     }
-    match &i.parameters {
-        InitialParameters::ThetaHat(v) => out.set_item("theta_hat", v.clone())?,
-        InitialParameters::ThetaTilde(v) => out.set_item("theta_tilde", v.clone())?,
-    }
-    Ok(out)
+    Ok(())
 }
