@@ -1,5 +1,7 @@
 //! Tests of `generators`: against closed forms, independent computations and laws.
 
+use super::leaders::complete_leaders;
+use super::random::{unit_ball_volume, CellGrid};
 use super::*;
 use crate::target::lambda_min_bearing_ff;
 
