@@ -247,7 +247,12 @@ impl CellGrid {
 
     /// Up to `k` points `j != i` with `accept(j)`, nearest first (ties by index), as
     /// `(distance^2, j)`, searched ring by ring of cells until no nearer point can remain.
-    pub(super) fn nearest(&self, i: usize, k: usize, accept: impl Fn(usize) -> bool) -> Vec<(f64, usize)> {
+    pub(super) fn nearest(
+        &self,
+        i: usize,
+        k: usize,
+        accept: impl Fn(usize) -> bool,
+    ) -> Vec<(f64, usize)> {
         let c = self.coords(i);
         let side = 1.0 / self.per_axis as f64;
         let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
