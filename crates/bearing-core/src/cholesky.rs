@@ -263,7 +263,7 @@ pub(crate) fn norm(x: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::{random_spd, Rng};
+    use crate::testing::{path_laplacian, random_spd, Rng};
 
     #[test]
     fn solve_matches_the_dense_cholesky() {
@@ -288,16 +288,7 @@ mod tests {
     fn refuses_a_singular_laplacian() {
         // A path graph's Laplacian has the constant vector in its kernel.
         let n = 50;
-        let mut t = Vec::new();
-        for i in 0..n - 1 {
-            t.extend([
-                (i, i, 1.0),
-                (i + 1, i + 1, 1.0),
-                (i, i + 1, -1.0),
-                (i + 1, i, -1.0),
-            ]);
-        }
-        let a = CsrMatrix::from_triplets(n, n, &t);
+        let a = path_laplacian(n);
         match SparseCholesky::new(&a, 1) {
             Err(FactorError::NotPositiveDefinite) => {}
             Ok(c) => {

@@ -73,41 +73,28 @@ enum Followers {
 
 impl Followers {
     fn new(models: &[Model]) -> Self {
-        let all = |kind: &str| models.iter().all(|m| m.kind() == kind);
-        if !models.is_empty() && all("seed_planar") {
-            return Followers::Seed(
+        // every model of variant `$v`, or none
+        macro_rules! all_of {
+            ($v:path) => {
                 models
                     .iter()
-                    .filter_map(|m| match m {
-                        Model::SeedPlanar(m) => Some(m.clone()),
+                    .map(|m| match m {
+                        $v(m) => Some(m.clone()),
                         _ => None,
                     })
-                    .collect(),
-            );
+                    .collect::<Option<Vec<_>>>()
+                    .filter(|v| !v.is_empty())
+            };
         }
-        if !models.is_empty() && all("consistent_planar") {
-            return Followers::Consistent(
-                models
-                    .iter()
-                    .filter_map(|m| match m {
-                        Model::ConsistentPlanar(m) => Some(m.clone()),
-                        _ => None,
-                    })
-                    .collect(),
-            );
+        if let Some(v) = all_of!(Model::SeedPlanar) {
+            Followers::Seed(v)
+        } else if let Some(v) = all_of!(Model::ConsistentPlanar) {
+            Followers::Consistent(v)
+        } else if let Some(v) = all_of!(Model::PointMass) {
+            Followers::PointMass(v)
+        } else {
+            Followers::Mixed(models.to_vec())
         }
-        if !models.is_empty() && all("point_mass") {
-            return Followers::PointMass(
-                models
-                    .iter()
-                    .filter_map(|m| match m {
-                        Model::PointMass(m) => Some(m.clone()),
-                        _ => None,
-                    })
-                    .collect(),
-            );
-        }
-        Followers::Mixed(models.to_vec())
     }
 }
 
@@ -189,6 +176,8 @@ pub struct ClosedLoop {
     diag: Diagnostics,
     /// The packed followers of the state [`OdeSystem::rhs`] evaluates (sized on first use).
     agents: Vec<f64>,
+    /// Derivative buffer of [`ClosedLoop::diagnostics`] (sized on first use).
+    dy: Vec<f64>,
     /// RK4 buffers (`acc`, two stage states and their packed followers), allocated by the
     /// first step.
     rk4: rk4::Buffers,
@@ -332,6 +321,7 @@ impl ClosedLoop {
                 tau: vec![0.0; nf * d],
             },
             agents: Vec::new(),
+            dy: Vec::new(),
             rk4: rk4::Buffers::default(),
         }
     }
@@ -374,8 +364,10 @@ impl ClosedLoop {
 
     /// Evaluates `zeta`, `s` and `tau` of every follower at state `y`.
     pub fn diagnostics(&mut self, y: &[f64]) -> &Diagnostics {
-        let mut dy = vec![0.0; self.layout.len];
+        let mut dy = std::mem::take(&mut self.dy);
+        dy.resize(self.layout.len, 0.0);
         self.evaluate(y, &mut dy, true);
+        self.dy = dy;
         &self.diag
     }
 

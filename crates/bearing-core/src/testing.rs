@@ -53,6 +53,21 @@ pub fn random_spd(n: usize, seed: u64) -> crate::sparse::CsrMatrix {
     crate::sparse::CsrMatrix::from_triplets(n, n, &t)
 }
 
+/// The graph Laplacian of a path of `n` vertices: positive semidefinite with the constant
+/// vector spanning its kernel.
+pub fn path_laplacian(n: usize) -> crate::sparse::CsrMatrix {
+    let mut t = Vec::with_capacity(4 * n);
+    for i in 0..n.saturating_sub(1) {
+        t.extend([
+            (i, i, 1.0),
+            (i + 1, i + 1, 1.0),
+            (i, i + 1, -1.0),
+            (i + 1, i, -1.0),
+        ]);
+    }
+    crate::sparse::CsrMatrix::from_triplets(n, n, &t)
+}
+
 /// An `(nx + 2) x (ny + 2)` square grid (unit spacing, edges along the axes only) whose
 /// boundary agents lead: its `L_ff` is the 5-point Dirichlet Laplacian of the `nx x ny`
 /// interior and its `B_ff` splits into 1-D Dirichlet path Laplacians, so their spectra are

@@ -1,6 +1,6 @@
 use super::*;
 use crate::laplacian::{bearing_laplacian_sparse, laplacian_sparse, Block};
-use crate::testing::{dirichlet_grid, random_spd};
+use crate::testing::{dirichlet_grid, path_laplacian, random_spd};
 use std::f64::consts::PI;
 
 fn dense_extremes(a: &CsrMatrix) -> (f64, f64) {
@@ -73,16 +73,7 @@ fn formation_spectra_match_the_dense_path() {
 fn singular_matrix_gives_zero_and_its_kernel() {
     // The Laplacian of a path: kernel spanned by the constant vector.
     let n = 60;
-    let mut t = Vec::new();
-    for i in 0..n - 1 {
-        t.extend([
-            (i, i, 1.0),
-            (i + 1, i + 1, 1.0),
-            (i, i + 1, -1.0),
-            (i + 1, i, -1.0),
-        ]);
-    }
-    let a = CsrMatrix::from_triplets(n, n, &t);
+    let a = path_laplacian(n);
     let pair = lambda_min_psd(&a, 1, &LanczosOptions::default(), "test").unwrap();
     assert!(pair.value.abs() < 1e-9, "{}", pair.value);
     let c = 1.0 / (n as f64).sqrt();

@@ -104,15 +104,8 @@ impl ElModel for ConsistentPlanar {
         y_theta: &mut [f64],
         yt_s: &mut [f64],
     ) {
-        // A 2 x 5 regressor of constant shape: after inlining its zeros fold away.
-        let mut y = [0.0; 10];
-        self.regressor_with(terms, q, qdot, zeta, zeta_dot, &mut y);
-        super::regressor_times(
-            &y,
-            &theta_hat[..5],
-            &s[..2],
-            &mut y_theta[..2],
-            &mut yt_s[..5],
+        super::planar_regressor_products::<Self, 10>(
+            self, terms, q, qdot, zeta, zeta_dot, theta_hat, s, y_theta, yt_s,
         );
     }
     #[inline]

@@ -112,15 +112,8 @@ impl ElModel for SeedPlanar {
         y_theta: &mut [f64],
         yt_s: &mut [f64],
     ) {
-        // A 2 x 8 regressor of constant shape: after inlining its zeros fold away.
-        let mut y = [0.0; 16];
-        self.regressor_with(terms, q, qdot, zeta, zeta_dot, &mut y);
-        super::regressor_times(
-            &y,
-            &theta_hat[..8],
-            &s[..2],
-            &mut y_theta[..2],
-            &mut yt_s[..8],
+        super::planar_regressor_products::<Self, 16>(
+            self, terms, q, qdot, zeta, zeta_dot, theta_hat, s, y_theta, yt_s,
         );
     }
     #[inline]
