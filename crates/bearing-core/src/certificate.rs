@@ -245,7 +245,7 @@ pub fn certificate_with(
     let y0 = sys.initial_state(sc)?;
     let s0 = sys.diagnostics(&y0).s.clone();
     let th0 = sc.theta_hat0().concat();
-    let v1_0 = V1::new(sc).evaluate(&sc.initial.follower_positions, &s0, &th0);
+    let v1_0 = V1::new(sc).evaluate(&sc.models, &sc.initial.follower_positions, &s0, &th0);
     let bounds: Vec<f64> = sc.models.iter().map(|m| m.inertia_lower_bound()).collect();
     let m_min = bounds.iter().cloned().fold(f64::INFINITY, f64::min);
     let f_norm = spectral_norm("certificate (|F|)", sc.leader.f())?;

@@ -176,8 +176,6 @@ pub struct ClosedLoop {
     diag: Diagnostics,
     /// The packed followers of the state [`OdeSystem::rhs`] evaluates (sized on first use).
     agents: Vec<f64>,
-    /// Derivative buffer of [`ClosedLoop::diagnostics`] (sized on first use).
-    dy: Vec<f64>,
     /// RK4 buffers (`acc`, two stage states and their packed followers), allocated by the
     /// first step.
     rk4: rk4::Buffers,
@@ -321,7 +319,6 @@ impl ClosedLoop {
                 tau: vec![0.0; nf * d],
             },
             agents: Vec::new(),
-            dy: Vec::new(),
             rk4: rk4::Buffers::default(),
         }
     }
@@ -364,10 +361,7 @@ impl ClosedLoop {
 
     /// Evaluates `zeta`, `s` and `tau` of every follower at state `y`.
     pub fn diagnostics(&mut self, y: &[f64]) -> &Diagnostics {
-        let mut dy = std::mem::take(&mut self.dy);
-        dy.resize(self.layout.len, 0.0);
-        self.evaluate(y, &mut dy, true);
-        self.dy = dy;
+        self.evaluate(y, None, true);
         &self.diag
     }
 
@@ -436,12 +430,11 @@ impl ClosedLoop {
         }
     }
 
-    /// One evaluation of the right-hand side (one thread), keeping the diagnostics when
-    /// `keep` is set.
-    fn evaluate(&mut self, y: &[f64], dy: &mut [f64], keep: bool) {
+    /// One evaluation of the right-hand side (one thread) into `dy` when given, keeping the
+    /// diagnostics when `keep` is set (the diagnostics alone need no derivative buffer).
+    fn evaluate(&mut self, y: &[f64], dy: Option<&mut [f64]>, keep: bool) {
         let l = self.layout;
         self.prepare_leaders(y);
-        self.leader_rates(y, dy);
         let mut diag = std::mem::take(&mut self.diag);
         let mut agents = std::mem::take(&mut self.agents);
         agents.resize(self.agents_len(), 0.0);
@@ -453,16 +446,22 @@ impl ClosedLoop {
             &y[l.eta_hat..l.theta_hat],
             &mut agents,
         );
-        let (head, theta_dot) = dy.split_at_mut(l.theta_hat);
-        let (head, eta_hat_dot) = head.split_at_mut(l.eta_hat);
-        let (head, qdd) = head.split_at_mut(l.qd);
-        head[l.q..].copy_from_slice(&y[l.qd..l.eta_hat]);
+        let rates = dy.map(|dy| {
+            self.leader_rates(y, dy);
+            let (head, theta_dot) = dy.split_at_mut(l.theta_hat);
+            let (head, eta_hat_dot) = head.split_at_mut(l.eta_hat);
+            let (head, qdd) = head.split_at_mut(l.qd);
+            head[l.q..].copy_from_slice(&y[l.qd..l.eta_hat]);
+            Rates {
+                qdd,
+                eta_hat_dot,
+                theta_dot,
+            }
+        });
         let v = Evaluate {
             law: self.law(),
             stage: self.stage(y, &agents),
-            qdd,
-            eta_hat_dot,
-            theta_dot,
+            rates,
             diag: keep.then_some(&mut diag),
         };
         // Not on the hot path: run-time dimensions keep one compiled copy per model type
@@ -478,13 +477,18 @@ impl ClosedLoop {
     }
 }
 
+/// The followers' parts of a derivative.
+struct Rates<'b> {
+    qdd: &'b mut [f64],
+    eta_hat_dot: &'b mut [f64],
+    theta_dot: &'b mut [f64],
+}
+
 /// The right-hand side over every follower, in order.
 struct Evaluate<'a, 'b> {
     law: Law<'a>,
     stage: Stage<'a>,
-    qdd: &'b mut [f64],
-    eta_hat_dot: &'b mut [f64],
-    theta_dot: &'b mut [f64],
+    rates: Option<Rates<'b>>,
     diag: Option<&'b mut Diagnostics>,
 }
 
@@ -492,14 +496,21 @@ impl Visitor for Evaluate<'_, '_> {
     type Out = ();
     fn run<D: Dim, W: Dim, M: ElModel + Sync>(mut self, dim: D, wdim: W, models: &[M]) {
         let (d, w) = (dim.get(), wdim.get());
+        let mut scratch = [0.0; law::MAX_PARAMS];
         for (i, model) in models.iter().enumerate() {
-            let th = &mut self.theta_dot[self.law.theta_ptr[i]..self.law.theta_ptr[i + 1]];
+            let (start, end) = (self.law.theta_ptr[i], self.law.theta_ptr[i + 1]);
+            let th = match self.rates.as_mut() {
+                Some(out) => &mut out.theta_dot[start..end],
+                None => &mut scratch[..end - start],
+            };
             let terms = law::terms_of(dim, wdim, model, i, &self.stage);
             let rates = self
                 .law
                 .follower(dim, wdim, model, i, &self.stage, terms, th);
-            self.qdd[i * d..(i + 1) * d].copy_from_slice(&rates.qdd[..d]);
-            self.eta_hat_dot[i * w..(i + 1) * w].copy_from_slice(&rates.eta_hat_dot[..w]);
+            if let Some(out) = self.rates.as_mut() {
+                out.qdd[i * d..(i + 1) * d].copy_from_slice(&rates.qdd[..d]);
+                out.eta_hat_dot[i * w..(i + 1) * w].copy_from_slice(&rates.eta_hat_dot[..w]);
+            }
             if let Some(diag) = self.diag.as_mut() {
                 diag.zeta[i * d..(i + 1) * d].copy_from_slice(&rates.zeta[..d]);
                 diag.s[i * d..(i + 1) * d].copy_from_slice(&rates.s[..d]);
@@ -514,7 +525,7 @@ impl OdeSystem for ClosedLoop {
         self.layout.len
     }
     fn rhs(&mut self, y: &[f64], dy: &mut [f64]) {
-        self.evaluate(y, dy, false);
+        self.evaluate(y, Some(dy), false);
     }
 }
 

@@ -15,11 +15,13 @@ use nalgebra::DMatrix;
 pub const V2_FOLLOWER_LIMIT: usize = 2000;
 
 /// `V1 = sum_i s_i^T M_i(q_i) s_i + theta_tilde_i^T Lambda_theta_i^{-1} theta_tilde_i`.
+///
+/// Holds only the inverted gains; the models (and their true parameters) are the
+/// scenario's, passed to [`V1::evaluate`], so that a large formation's models are not
+/// copied.
 #[derive(Debug, Clone)]
 pub struct V1 {
-    models: Vec<Model>,
     k_theta_inv: Vec<DMatrix<f64>>,
-    theta_true: Vec<f64>,
     mass: Vec<f64>,
 }
 
@@ -39,20 +41,20 @@ impl V1 {
             .collect();
         let d = sc.formation.dim();
         V1 {
-            models: sc.models.clone(),
             k_theta_inv,
-            theta_true: sc.models.iter().flat_map(|m| m.theta().to_vec()).collect(),
             mass: vec![0.0; d * d],
         }
     }
 
-    /// `V1` from follower positions `q_f`, sliding variables `s_f` (row-major `n_f x d`) and
-    /// the concatenated parameter estimates.
-    pub fn evaluate(&mut self, q: &[f64], s: &[f64], theta_hat: &[f64]) -> f64 {
+    /// `V1` of the followers with `models` (the scenario's) from their positions `q_f`,
+    /// sliding variables `s_f` (row-major `n_f x d`) and the concatenated parameter
+    /// estimates.
+    pub fn evaluate(&mut self, models: &[Model], q: &[f64], s: &[f64], theta_hat: &[f64]) -> f64 {
         let d = self.mass.len().isqrt();
         let mut total = 0.0;
         let mut off = 0;
-        for (i, m) in self.models.iter().enumerate() {
+        for (i, m) in models.iter().enumerate() {
+            let theta = m.theta();
             m.inertia(&q[i * d..(i + 1) * d], &mut self.mass);
             let si = &s[i * d..(i + 1) * d];
             for a in 0..d {
@@ -63,9 +65,9 @@ impl V1 {
             let r = m.n_params();
             let kinv = &self.k_theta_inv[i.min(self.k_theta_inv.len() - 1)];
             for a in 0..r {
-                let ta = theta_hat[off + a] - self.theta_true[off + a];
+                let ta = theta_hat[off + a] - theta[a];
                 for b in 0..r {
-                    let tb = theta_hat[off + b] - self.theta_true[off + b];
+                    let tb = theta_hat[off + b] - theta[b];
                     total += ta * kinv[(a, b)] * tb;
                 }
             }

@@ -98,8 +98,8 @@ struct Recorder {
     v2: Option<V2>,
     target0: Vec<f64>,
     order: Vec<usize>,
-    qf_buf: Vec<f64>,
     leader_buf: Vec<f64>,
+    /// `eta_hat_f - 1 (x) eta`, sized only when `V2` is evaluated.
     eta_tilde: Vec<f64>,
 }
 
@@ -116,7 +116,7 @@ fn record(
     let fm = &sc.formation;
     let n = fm.n();
     sys.leader_positions(y, &mut rec.leader_buf);
-    let diag = sys.diagnostics(y).clone();
+    let diag = sys.diagnostics(y);
     let eta = &y[l.eta..l.eta + w];
     let mut vc = vec![0.0; d];
     for p in 0..d {
@@ -160,10 +160,11 @@ fn record(
     traj.tau.extend_from_slice(&diag.tau);
     let th = &y[l.theta_hat..l.len];
     traj.theta_hat.extend_from_slice(th);
-    rec.qf_buf.copy_from_slice(&y[l.q..l.q + nf * d]);
-    traj.v1.push(rec.v1.evaluate(&rec.qf_buf, &diag.s, th));
+    let qf = &y[l.q..l.q + nf * d];
+    traj.v1.push(rec.v1.evaluate(&sc.models, qf, &diag.s, th));
     let v2 = match rec.v2.as_mut() {
         Some(v2) => {
+            rec.eta_tilde.resize(nf * w, 0.0);
             for i in 0..nf {
                 for a in 0..w {
                     rec.eta_tilde[i * w + a] = eh[i * w + a] - eta[a];
@@ -236,9 +237,8 @@ pub fn simulate(
         v2: V2::new(sc, &p)?,
         target0,
         order: Vec::with_capacity(n),
-        qf_buf: vec![0.0; nf * d],
         leader_buf: vec![0.0; fm.n_leaders() * d],
-        eta_tilde: vec![0.0; nf * w],
+        eta_tilde: Vec::new(),
     };
     let mut traj = Trajectory {
         n,
@@ -252,7 +252,6 @@ pub fn simulate(
     record(&mut traj, &mut rec, &mut sys, sc, &y, 0.0);
     let n_steps = opts.n_steps();
     let report_every = (20_000 / nf.max(1)).max(1);
-    let y0 = y.clone();
     let mut next = vec![0.0; y.len()];
     let layout = sys.layout();
     for step in 1..=n_steps {
@@ -262,6 +261,9 @@ pub fn simulate(
             let follower = follower_of(&layout, sc, bad);
             // The last finite state is usually already blowing up, its Jacobian meaningless;
             // the initial state's stiffness is the one a stable step must resolve.
+            // Rebuilt rather than kept: a copy of the initial state for the rare diverging run
+            // would be one more state vector (120 MB at 10^6 agents) held through every run.
+            let y0 = sys.initial_state(sc)?;
             let rho = jacobian_spectral_radius(&mut sys, &y0, 60);
             let by_jacobian = if rho.is_finite() && rho > 0.0 {
                 RK4_STABILITY_RADIUS / rho

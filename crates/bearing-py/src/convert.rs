@@ -88,19 +88,12 @@ fn shaped3<'py>(py: Python<'py>, v: Vec<f64>, a: usize, b: usize, c: usize) -> B
         .into_any()
 }
 
-/// Every array of a trajectory, shaped as the Python `Result` expects.
-pub fn trajectory_dict<'py>(py: Python<'py>, tr: &Trajectory) -> PyResult<Bound<'py, PyDict>> {
+/// Every array of a trajectory, shaped as the Python `Result` expects; the buffers move
+/// into the arrays without a copy.
+pub fn trajectory_dict(py: Python<'_>, tr: Trajectory) -> PyResult<Bound<'_, PyDict>> {
     let k = tr.len();
     let (n, d, nf, w) = (tr.n, tr.dim, tr.n_followers, tr.w);
     let out = PyDict::new(py);
-    out.set_item("t", Array1::from(tr.t.clone()).into_pyarray(py))?;
-    out.set_item("q", shaped3(py, tr.q.clone(), k, n, d))?;
-    out.set_item("qdot", shaped3(py, tr.qdot.clone(), k, n, d))?;
-    out.set_item("target", shaped3(py, tr.target.clone(), k, n, d))?;
-    out.set_item("eta", shaped2(py, tr.eta.clone(), k, w))?;
-    out.set_item("eta_hat", shaped3(py, tr.eta_hat.clone(), k, nf, w))?;
-    out.set_item("s", shaped3(py, tr.s.clone(), k, nf, d))?;
-    out.set_item("tau", shaped3(py, tr.tau.clone(), k, nf, d))?;
     let r_total: usize = tr.n_params.iter().sum();
     let list = PyList::empty(py);
     let mut off = 0;
@@ -109,16 +102,21 @@ pub fn trajectory_dict<'py>(py: Python<'py>, tr: &Trajectory) -> PyResult<Bound<
         list.append(a.into_pyarray(py))?;
         off += r;
     }
+    out.set_item("t", Array1::from(tr.t).into_pyarray(py))?;
+    out.set_item("q", shaped3(py, tr.q, k, n, d))?;
+    out.set_item("qdot", shaped3(py, tr.qdot, k, n, d))?;
+    out.set_item("target", shaped3(py, tr.target, k, n, d))?;
+    out.set_item("eta", shaped2(py, tr.eta, k, w))?;
+    out.set_item("eta_hat", shaped3(py, tr.eta_hat, k, nf, w))?;
+    out.set_item("s", shaped3(py, tr.s, k, nf, d))?;
+    out.set_item("tau", shaped3(py, tr.tau, k, nf, d))?;
     out.set_item("theta_hat", list)?;
-    out.set_item(
-        "position_error",
-        shaped2(py, tr.position_error.clone(), k, nf),
-    )?;
+    out.set_item("position_error", shaped2(py, tr.position_error, k, nf))?;
     out.set_item(
         "min_distance",
-        Array1::from(tr.min_distance.clone()).into_pyarray(py),
+        Array1::from(tr.min_distance).into_pyarray(py),
     )?;
-    out.set_item("V1", Array1::from(tr.v1.clone()).into_pyarray(py))?;
-    out.set_item("V2", Array1::from(tr.v2.clone()).into_pyarray(py))?;
+    out.set_item("V1", Array1::from(tr.v1).into_pyarray(py))?;
+    out.set_item("V2", Array1::from(tr.v2).into_pyarray(py))?;
     Ok(out)
 }

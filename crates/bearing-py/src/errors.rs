@@ -8,16 +8,23 @@ use pyo3::types::PyDict;
 
 /// Builds the Python exception for a core error, with its structured fields as attributes.
 pub fn to_pyerr(py: Python<'_>, err: CoreError) -> PyErr {
-    match build(py, &err) {
+    match build(py, err) {
         Ok(e) => e,
         Err(e) => e,
     }
 }
 
-fn build(py: Python<'_>, err: &CoreError) -> PyResult<PyErr> {
+fn build(py: Python<'_>, mut err: CoreError) -> PyResult<PyErr> {
     let module = py.import("bearingrs.errors")?;
     let attrs = PyDict::new(py);
-    let name = match err {
+    // The partial trajectory moves into NumPy arrays (the message does not show it).
+    let partial = match &mut err {
+        CoreError::Diverged { partial, .. } | CoreError::Interrupted { partial, .. } => {
+            std::mem::take(&mut **partial)
+        }
+        _ => Default::default(),
+    };
+    let name = match &err {
         CoreError::InvalidInput { field, .. } => {
             attrs.set_item("field", field)?;
             "InvalidInput"
@@ -35,7 +42,7 @@ fn build(py: Python<'_>, err: &CoreError) -> PyResult<PyErr> {
             time,
             follower,
             suggested_dt,
-            partial,
+            ..
         } => {
             attrs.set_item("time", time)?;
             attrs.set_item("follower", follower)?;
@@ -43,7 +50,7 @@ fn build(py: Python<'_>, err: &CoreError) -> PyResult<PyErr> {
             attrs.set_item("partial", trajectory_dict(py, partial)?)?;
             "SimulationDiverged"
         }
-        CoreError::Interrupted { time, partial } => {
+        CoreError::Interrupted { time, .. } => {
             attrs.set_item("time", time)?;
             attrs.set_item("partial", trajectory_dict(py, partial)?)?;
             "SimulationInterrupted"

@@ -219,7 +219,7 @@ impl PyScenario {
             };
             core_simulate(sc, &opts, &mut callback)
         })?;
-        trajectory_dict(py, &traj)
+        trajectory_dict(py, traj)
     }
 
     /// Every assumption of the paper: a list of dicts with `name`, `condition`, `value`,
