@@ -32,6 +32,28 @@ def test_result_arrays_have_the_documented_shapes(seed):
     assert np.allclose(res.eta[-1], seed.leader.state(0.1), atol=1e-12)
 
 
+def test_parameter_estimates_are_views_of_one_stacked_array(seed, tmp_path):
+    res = br.simulate(seed, 0.05, 1e-3, sample_every=10, progress=False)
+    th = res.theta_hat
+    assert len(th) == 4 and th.stacked.shape == (6, 32)
+    for i in range(4):
+        assert np.shares_memory(th[i], th.stacked)
+        np.testing.assert_array_equal(th[i], th.stacked[:, 8 * i : 8 * i + 8])
+    np.testing.assert_array_equal(th[-1], th[3])
+    assert [a.shape for a in th[1:3]] == [(6, 8), (6, 8)]
+    with pytest.raises(IndexError, match="follower index 4"):
+        th[4]
+    # a file in the earlier layout (one array per follower) still loads
+    path = res.save(tmp_path / "r.npz")
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files if k not in ("theta_hat_stacked", "n_params")}
+    for i in range(4):
+        arrays[f"theta_hat_{i}"] = th[i]
+    np.savez(tmp_path / "old.npz", **arrays)
+    old = br.Result.load(tmp_path / "old.npz")
+    np.testing.assert_array_equal(old.theta_hat.stacked, th.stacked)
+
+
 def test_initial_conditions_are_honoured(seed):
     res = seed.simulate(0.0, 1e-3, progress=False)
     q0, qdot0, eta_hat0, theta_hat0 = initial_state(seed)

@@ -2,9 +2,56 @@
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, overload
 
 import numpy as np
+
+
+class ParameterEstimates(Sequence):
+    """The followers' parameter estimates: item ``i`` is follower ``i``'s ``(K, r_i)`` array.
+
+    All estimates sit in one ``(K, sum_i r_i)`` array, :attr:`stacked`; the items are views
+    of its columns, made when asked for, so that a formation of 10^6 followers does not
+    hold 10^6 array objects.
+    """
+
+    def __init__(self, stacked: np.ndarray, n_params: Any):
+        self.stacked = np.asarray(stacked, dtype=float)
+        counts = np.asarray(n_params, dtype=np.int64).reshape(-1)
+        self.offsets = np.concatenate(([0], np.cumsum(counts)))
+        if self.stacked.ndim != 2 or self.stacked.shape[1] != self.offsets[-1]:
+            raise ValueError(
+                f"stacked estimates of shape {self.stacked.shape} do not hold "
+                f"{int(self.offsets[-1])} parameters in columns"
+            )
+
+    @classmethod
+    def from_arrays(cls, arrays: Any, samples: int) -> ParameterEstimates:
+        """From one ``(K, r_i)`` array per follower."""
+        arrays = [np.asarray(a, dtype=float).reshape(samples, -1) for a in arrays]
+        stacked = np.concatenate(arrays, axis=1) if arrays else np.zeros((samples, 0))
+        return cls(stacked, [a.shape[1] for a in arrays])
+
+    def __len__(self) -> int:
+        return len(self.offsets) - 1
+
+    @overload
+    def __getitem__(self, i: int) -> np.ndarray: ...
+    @overload
+    def __getitem__(self, i: slice) -> list[np.ndarray]: ...
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        k = int(i)
+        if k < 0:
+            k += len(self)
+        if not 0 <= k < len(self):
+            raise IndexError(f"follower index {i} out of range for {len(self)} followers")
+        return self.stacked[:, self.offsets[k] : self.offsets[k + 1]]
+
+    def __repr__(self) -> str:
+        return f"ParameterEstimates({len(self)} followers, stacked {self.stacked.shape})"
 
 
 class Result:
@@ -22,8 +69,9 @@ class Result:
         Observer states of the followers (ascending).
     s, tau : (K, n_f, d)
         Sliding variables and control inputs.
-    theta_hat : list of (K, r_i)
-        Parameter estimates of each follower.
+    theta_hat : ParameterEstimates
+        Parameter estimates of each follower: ``theta_hat[i]`` is ``(K, r_i)``; all of them
+        as one ``(K, sum r_i)`` array in ``theta_hat.stacked``.
     position_error : (K, n_f)
         ``|q_i - q*_i|``.
     min_distance : (K,)
@@ -52,7 +100,10 @@ class Result:
     def __init__(self, data: dict[str, Any], scenario: Any = None):
         for name in self._ARRAYS:
             setattr(self, name, np.asarray(data[name]))
-        self.theta_hat = [np.asarray(a) for a in data["theta_hat"]]
+        if "theta_hat_stacked" in data:
+            self.theta_hat = ParameterEstimates(data["theta_hat_stacked"], data["n_params"])
+        else:
+            self.theta_hat = ParameterEstimates.from_arrays(data["theta_hat"], len(self.t))
         self.scenario = scenario
         self.metadata: dict[str, Any] = {}
 
@@ -124,8 +175,8 @@ def save(result: Result, path: Any) -> Any:
 
     p = pathlib.Path(path)
     arrays = {name: getattr(result, name) for name in Result._ARRAYS}
-    for i, th in enumerate(result.theta_hat):
-        arrays[f"theta_hat_{i}"] = th
+    arrays["theta_hat_stacked"] = result.theta_hat.stacked
+    arrays["n_params"] = np.diff(result.theta_hat.offsets)
     meta = {"versions": _versions(), "n_followers": len(result.theta_hat)}
     if result.scenario is not None:
         meta["scenario_toml"] = scenario_file.dumps(scenario_file.to_document(result.scenario))
@@ -153,7 +204,11 @@ def load(path: Any) -> Result:
             raise InvalidInput(f"{p}: not a bearingrs result file (no metadata)")
         meta = json.loads(str(data["metadata"]))
         fields = {name: data[name] for name in Result._ARRAYS}
-        fields["theta_hat"] = [data[f"theta_hat_{i}"] for i in range(meta["n_followers"])]
+        if "theta_hat_stacked" in data.files:
+            fields["theta_hat_stacked"] = data["theta_hat_stacked"]
+            fields["n_params"] = data["n_params"]
+        else:  # files written before the estimates were stored stacked
+            fields["theta_hat"] = [data[f"theta_hat_{i}"] for i in range(meta["n_followers"])]
     scenario = None
     if "scenario_toml" in meta:
         import sys

@@ -5,7 +5,7 @@ use nalgebra::DMatrix;
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::PyDict;
 
 /// Row-major copy of a 2-D array view (any strides or memory order).
 pub fn flat2(a: &PyReadonlyArray2<'_, f64>) -> (Vec<f64>, usize, usize) {
@@ -95,13 +95,7 @@ pub fn trajectory_dict(py: Python<'_>, tr: Trajectory) -> PyResult<Bound<'_, PyD
     let (n, d, nf, w) = (tr.n, tr.dim, tr.n_followers, tr.w);
     let out = PyDict::new(py);
     let r_total: usize = tr.n_params.iter().sum();
-    let list = PyList::empty(py);
-    let mut off = 0;
-    for &r in &tr.n_params {
-        let a = Array2::from_shape_fn((k, r), |(s, c)| tr.theta_hat[s * r_total + off + c]);
-        list.append(a.into_pyarray(py))?;
-        off += r;
-    }
+    let n_params: Vec<i64> = tr.n_params.iter().map(|&r| r as i64).collect();
     out.set_item("t", Array1::from(tr.t).into_pyarray(py))?;
     out.set_item("q", shaped3(py, tr.q, k, n, d))?;
     out.set_item("qdot", shaped3(py, tr.qdot, k, n, d))?;
@@ -110,7 +104,9 @@ pub fn trajectory_dict(py: Python<'_>, tr: Trajectory) -> PyResult<Bound<'_, PyD
     out.set_item("eta_hat", shaped3(py, tr.eta_hat, k, nf, w))?;
     out.set_item("s", shaped3(py, tr.s, k, nf, d))?;
     out.set_item("tau", shaped3(py, tr.tau, k, nf, d))?;
-    out.set_item("theta_hat", list)?;
+    // One (K, sum r_i) array and the counts; Python views it per follower.
+    out.set_item("theta_hat_stacked", shaped2(py, tr.theta_hat, k, r_total))?;
+    out.set_item("n_params", Array1::from(n_params).into_pyarray(py))?;
     out.set_item("position_error", shaped2(py, tr.position_error, k, nf))?;
     out.set_item(
         "min_distance",
