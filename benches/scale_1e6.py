@@ -69,15 +69,20 @@ def main() -> None:
     elif what == "check":
         print(timed("check(samples=200)", sampler, lambda: sc.check(samples=200)))
     elif what == "simulate":
+        # the progress callback sees the time loop (after the set-up's target solve)
+        in_loop: list[float] = []
+        before = rss_gb()
         res = timed(
             "simulate(4 RK4 steps, samples at t = 0 and the end)",
             sampler,
-            lambda: sc.simulate(4e-5, 1e-5, sample_every=4, progress=False),
+            lambda: sc.simulate(
+                4e-5, 1e-5, sample_every=4, progress=lambda s, t: in_loop.append(rss_gb())
+            ),
         )
-        # the set-up (target by sparse Cholesky) comes first; the time loop after it
-        late = [r for t, r in sampler.trace if t > sampler.trace[-1][0] - 2.0]
-        print(f"  RSS over the last 2 s of the run: {max(late):.2f} GB; samples {len(res.t)}")
-
+        print(
+            f"  RSS: before {before:.2f} GB, in the time loop {max(in_loop):.2f} GB, "
+            f"with the result {rss_gb():.2f} GB; samples {len(res.t)}"
+        )
 
 if __name__ == "__main__":
     main()

@@ -6,6 +6,7 @@ use crate::error::{CoreError, Result};
 use crate::formation::Formation;
 use crate::leader::LeaderSystem;
 use crate::models::{ElModel, Model};
+use std::sync::Arc;
 
 /// Followers' initial velocities, given directly or through the sliding variable
 /// `s_i(0) = qd_i(0) - zeta_i(0)`.
@@ -53,8 +54,9 @@ pub struct Initial {
 /// A complete, checked problem.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
-    /// The formation.
-    pub formation: Formation,
+    /// The formation, shared (a large formation is not copied when a scenario is built from
+    /// one that Python also holds).
+    pub formation: Arc<Formation>,
     /// The leader system.
     pub leader: LeaderSystem,
     /// One model per follower (followers ascending).
@@ -87,12 +89,13 @@ fn check_array(field: &str, values: &[f64], rows: usize, cols: usize, what: &str
 impl Scenario {
     /// Assembles a scenario and checks that every part fits every other.
     pub fn new(
-        formation: Formation,
+        formation: impl Into<Arc<Formation>>,
         leader: LeaderSystem,
         models: Vec<Model>,
         controller: Controller,
         initial: Initial,
     ) -> Result<Self> {
+        let formation = formation.into();
         let d = formation.dim();
         let (nf, nl, w) = (formation.n_followers(), formation.n_leaders(), leader.w());
         if d > MAX_DIM {

@@ -9,11 +9,12 @@ use bearing_core::{target, CoreError, Formation};
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyReadonlyArray2};
 use pyo3::prelude::*;
+use std::sync::Arc;
 
 /// A formation: agents, undirected edges with desired bearings, leaders.
 #[pyclass(frozen, name = "Formation", module = "bearingrs._core")]
 pub struct PyFormation {
-    pub inner: Formation,
+    pub inner: Arc<Formation>,
 }
 
 fn block(name: &str) -> bearing_core::Result<Block> {
@@ -68,7 +69,9 @@ impl PyFormation {
             let l = indices("leaders", &leaders)?;
             Formation::new(n, d, &e, &g, &l)
         })
-        .map(|inner| PyFormation { inner })
+        .map(|inner| PyFormation {
+            inner: Arc::new(inner),
+        })
     }
 
     /// Formation whose bearings are those of the nominal `positions` `(n, d)`.
@@ -85,7 +88,9 @@ impl PyFormation {
             let l = indices("leaders", &leaders)?;
             Formation::from_positions(&p, d, &e?, &l)
         })
-        .map(|inner| PyFormation { inner })
+        .map(|inner| PyFormation {
+            inner: Arc::new(inner),
+        })
     }
 
     #[getter]

@@ -7,6 +7,7 @@ use crate::formation::PyFormation;
 use bearing_core::generators::{self, Generated};
 use bearing_core::Formation;
 use pyo3::prelude::*;
+use std::sync::Arc;
 
 type Output<'py> = (PyFormation, Bound<'py, PyAny>);
 
@@ -21,7 +22,12 @@ fn output<'py>(
         Ok((g, f))
     })?;
     let n = g.n();
-    Ok((PyFormation { inner }, shaped2(py, g.positions, n, g.dim)))
+    Ok((
+        PyFormation {
+            inner: Arc::new(inner),
+        },
+        shaped2(py, g.positions, n, g.dim),
+    ))
 }
 
 /// `nx x ny` lattice with one diagonal per cell; leaders at two opposite corners.

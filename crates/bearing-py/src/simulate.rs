@@ -12,6 +12,7 @@ use bearing_core::{
 use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 fn at_most_one<T>(
@@ -300,7 +301,12 @@ pub fn canonical_scenario<'py>(
     let out = PyDict::new(py);
     let fm = &sc.formation;
     let nf = fm.n_followers();
-    out.set_item("formation", PyFormation { inner: fm.clone() })?;
+    out.set_item(
+        "formation",
+        PyFormation {
+            inner: Arc::clone(&sc.formation),
+        },
+    )?;
     out.set_item("S", to_py2(py, sc.leader.s()))?;
     out.set_item("F", to_py2(py, sc.leader.f()))?;
     out.set_item("eta0", sc.leader.eta0().as_slice().to_vec())?;
