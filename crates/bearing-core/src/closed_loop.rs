@@ -162,8 +162,8 @@ pub struct ClosedLoop {
     /// `Lambda_s`, row-major `d x d`: one shared (`k_s_stride = 0`) or one per follower.
     k_s: Vec<f64>,
     k_s_stride: usize,
-    /// `Lambda_theta`, row-major `r_i x r_i`; follower `i`'s starts at `k_theta_start[i]`
-    /// (the same start for every follower when the gain is shared).
+    /// `Lambda_theta`, row-major `r_i x r_i`; follower `i`'s starts at `k_theta_start[i]`,
+    /// or at 0 for every follower when the gain is shared (`k_theta_start` then empty).
     k_theta: Vec<f64>,
     k_theta_start: Vec<usize>,
     /// Diagonals of the `Lambda_theta`, packed like `theta_hat`, when every one is diagonal.
@@ -174,9 +174,7 @@ pub struct ClosedLoop {
     /// like the followers' records ([`Stage::leaders`]).
     leaders: Vec<f64>,
     diag: Diagnostics,
-    /// The packed followers of the state [`OdeSystem::rhs`] evaluates (sized on first use).
-    agents: Vec<f64>,
-    /// RK4 buffers (`acc`, two stage states and their packed followers), allocated by the
+    /// RK4 buffers (two stage states and their packed followers), allocated by the
     /// first step.
     rk4: rk4::Buffers,
 }
@@ -263,7 +261,8 @@ impl ClosedLoop {
             starts.push(k_theta.len());
             k_theta.extend(flat(kt));
         }
-        let k_theta_start: Vec<usize> = (0..nf).map(|i| starts[i.min(starts.len() - 1)]).collect();
+        let shared_k_theta = starts.len() == 1;
+        let k_theta_start: Vec<usize> = if shared_k_theta { Vec::new() } else { starts };
         let mut theta_ptr = Vec::with_capacity(nf + 1);
         let mut off = 0;
         for m in &sc.models {
@@ -271,6 +270,8 @@ impl ClosedLoop {
             off += m.n_params();
         }
         theta_ptr.push(off);
+        // The diagonals of a shared diagonal gain are stored once (r values), per-follower
+        // ones packed like theta_hat.
         let k_theta_diag = sc
             .controller
             .k_theta()
@@ -281,6 +282,9 @@ impl ClosedLoop {
                 off.iter().all(|x| *x == 0.0)
             })
             .then(|| {
+                if shared_k_theta {
+                    return sc.controller.k_theta()[0].diagonal().as_slice().to_vec();
+                }
                 (0..nf)
                     .flat_map(|i| {
                         sc.controller
@@ -318,7 +322,6 @@ impl ClosedLoop {
                 s: vec![0.0; nf * d],
                 tau: vec![0.0; nf * d],
             },
-            agents: Vec::new(),
             rk4: rk4::Buffers::default(),
         }
     }
@@ -436,7 +439,7 @@ impl ClosedLoop {
         let l = self.layout;
         self.prepare_leaders(y);
         let mut diag = std::mem::take(&mut self.diag);
-        let mut agents = std::mem::take(&mut self.agents);
+        let mut agents = std::mem::take(&mut self.rk4.agents_a);
         agents.resize(self.agents_len(), 0.0);
         law::pack(
             Runtime(l.d),
@@ -473,7 +476,7 @@ impl ClosedLoop {
             Followers::Mixed(m) => v.run(Runtime(l.d), Runtime(l.w), m),
         }
         self.diag = diag;
-        self.agents = agents;
+        self.rk4.agents_a = agents;
     }
 }
 

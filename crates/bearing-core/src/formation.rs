@@ -344,19 +344,78 @@ impl Formation {
     }
 
     /// For every agent, its incident edges as `(neighbour, edge index)`, in edge order.
-    pub fn adjacency(&self) -> Vec<Vec<(usize, usize)>> {
-        let mut adj = vec![Vec::new(); self.n];
-        for (k, &(i, j)) in self.edges.iter().enumerate() {
-            adj[i].push((j, k));
-            adj[j].push((i, k));
+    pub fn adjacency(&self) -> Adjacency {
+        // Counting sort into one buffer: a list per agent would be 10^6 small allocations
+        // (and their slack) for a large formation.
+        let mut ptr = vec![0usize; self.n + 1];
+        for &(i, j) in &self.edges {
+            ptr[i + 1] += 1;
+            ptr[j + 1] += 1;
         }
-        adj
+        for a in 0..self.n {
+            ptr[a + 1] += ptr[a];
+        }
+        let mut fill = ptr[..self.n].to_vec();
+        let mut entries = vec![(0, 0); 2 * self.edges.len()];
+        for (k, &(i, j)) in self.edges.iter().enumerate() {
+            entries[fill[i]] = (j, k);
+            fill[i] += 1;
+            entries[fill[j]] = (i, k);
+            fill[j] += 1;
+        }
+        Adjacency { ptr, entries }
+    }
+}
+
+/// Incident edges of every agent (compressed rows), from [`Formation::adjacency`]:
+/// `adjacency[a]` is agent `a`'s `(neighbour, edge index)` list, in edge order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Adjacency {
+    ptr: Vec<usize>,
+    entries: Vec<(usize, usize)>,
+}
+
+impl Adjacency {
+    /// Number of agents.
+    pub fn len(&self) -> usize {
+        self.ptr.len() - 1
+    }
+
+    /// Whether there are no agents.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Every agent's list, in agent order.
+    pub fn iter(&self) -> impl Iterator<Item = &[(usize, usize)]> + '_ {
+        (0..self.len()).map(move |a| &self[a])
+    }
+}
+
+impl std::ops::Index<usize> for Adjacency {
+    type Output = [(usize, usize)];
+    fn index(&self, a: usize) -> &[(usize, usize)] {
+        &self.entries[self.ptr[a]..self.ptr[a + 1]]
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn adjacency_lists_every_edge_at_both_ends_in_edge_order() {
+        let (p, e) = square();
+        let f = Formation::from_positions(&p, 2, &e, &[0, 1]).unwrap();
+        let adj = f.adjacency();
+        assert_eq!(adj.len(), 4);
+        // written out from the edge list (0,1),(1,2),(2,3),(3,0),(0,2)
+        assert_eq!(&adj[0], &[(1, 0), (3, 3), (2, 4)]);
+        assert_eq!(&adj[1], &[(0, 0), (2, 1)]);
+        assert_eq!(&adj[2], &[(1, 1), (3, 2), (0, 4)]);
+        assert_eq!(&adj[3], &[(2, 2), (0, 3)]);
+        assert_eq!(adj.iter().map(<[_]>::len).sum::<usize>(), 2 * e.len());
+    }
 
     fn square() -> (Vec<f64>, Vec<(usize, usize)>) {
         let p = vec![0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0];

@@ -133,10 +133,12 @@ pub(super) struct Law<'a> {
     /// `Lambda_s` (`d x d`): one shared (stride 0) or one per follower.
     pub k_s: &'a [f64],
     pub k_s_stride: usize,
-    /// Full `Lambda_theta` (row-major `r_i x r_i`) starting at `k_theta_start[i]`.
+    /// Full `Lambda_theta` (row-major `r_i x r_i`) starting at `k_theta_start[i]`, or at 0
+    /// for everyone when `k_theta_start` is empty (one shared gain).
     pub k_theta: &'a [f64],
     pub k_theta_start: &'a [usize],
-    /// The diagonals of every `Lambda_theta`, packed like `theta_hat`, when all are diagonal.
+    /// The diagonals of every `Lambda_theta`, packed like `theta_hat`, when all are diagonal;
+    /// just `r` values when one gain is shared (`k_theta_start` empty).
     pub k_theta_diag: Option<&'a [f64]>,
     /// Start of follower `i`'s parameters within `theta_hat_f`.
     pub theta_ptr: &'a [usize],
@@ -259,7 +261,11 @@ impl Law<'_> {
         match self.k_theta_diag {
             // Lambda_theta diagonal (the usual choice): r products instead of r^2.
             Some(diag) => {
-                let kd = &diag[start..][..r];
+                let kd = if self.k_theta_start.is_empty() {
+                    &diag[..r]
+                } else {
+                    &diag[start..][..r]
+                };
                 for (o, k) in theta_dot.iter_mut().zip(kd) {
                     *o *= -k;
                 }
@@ -268,7 +274,7 @@ impl Law<'_> {
                 let r = theta_dot.len();
                 let mut yts = [0.0; MAX_PARAMS];
                 yts[..r].copy_from_slice(theta_dot);
-                let start = self.k_theta_start[i];
+                let start = self.k_theta_start.get(i).copied().unwrap_or(0);
                 let kt = &self.k_theta[start..start + r * r];
                 for (o, row) in theta_dot.iter_mut().zip(kt.chunks_exact(r)) {
                     *o = -row.iter().zip(&yts[..r]).map(|(a, b)| a * b).sum::<f64>();

@@ -12,17 +12,22 @@
 //! follower's arithmetic depends on how the blocks are spread over threads, for any thread
 //! count.
 
-use super::law::{own, pack, params, terms_of, Dim, Law, Stage};
+use super::law::{
+    own, pack, params, terms_of, Dim, Law, Stage, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS,
+};
 use super::{dispatch, ClosedLoop, Layout, Visitor, BLOCK, PARALLEL_FOLLOWERS};
 use crate::models::ElModel;
 
-/// The running sum, two stage states and their packed followers, sized by the first step.
+/// Two stage states and their packed followers, sized by the first step. The running sum
+/// lives in the caller's output buffer, which becomes the new state in place: one state
+/// vector fewer (120 MB at 10^6 followers).
 #[derive(Debug, Clone, Default)]
 pub(super) struct Buffers {
-    acc: Vec<f64>,
     a: Vec<f64>,
     b: Vec<f64>,
-    agents_a: Vec<f64>,
+    /// Also the packed followers of [`ClosedLoop::rhs`] and the diagnostics, which never
+    /// run inside a step.
+    pub(super) agents_a: Vec<f64>,
     agents_b: Vec<f64>,
 }
 
@@ -38,41 +43,25 @@ enum Combine {
 }
 
 impl Combine {
-    /// Applies the combination to one segment; `out` holds `k` on entry. Returns whether
-    /// every written entry is finite (only checked by the last stage).
+    /// A first or middle stage on one segment: updates `acc` and writes the next stage
+    /// state into `out`, which holds `k` on entry.
     #[inline(always)]
-    fn apply(self, y: &[f64], acc: &mut [f64], out: &mut [f64]) -> bool {
-        match self {
-            Combine::First { weight, next } => {
-                for ((o, a), yv) in out.iter_mut().zip(acc.iter_mut()).zip(y) {
-                    let k = *o;
-                    *a = yv + weight * k;
-                    *o = yv + next * k;
-                }
-                true
-            }
-            Combine::Middle { weight, next } => {
-                for ((o, a), yv) in out.iter_mut().zip(acc.iter_mut()).zip(y) {
-                    let k = *o;
-                    *a += weight * k;
-                    *o = yv + next * k;
-                }
-                true
-            }
-            Combine::Last { weight } => {
-                let mut finite = true;
-                for (o, a) in out.iter_mut().zip(acc.iter()) {
-                    *o = a + weight * *o;
-                    finite &= o.is_finite();
-                }
-                finite
-            }
+    fn apply(self, y: &[f64], acc: &mut [f64], out: &mut [f64]) {
+        for ((o, a), yv) in out.iter_mut().zip(acc.iter_mut()).zip(y) {
+            *o = self.one(*yv, a, *o);
         }
     }
-}
 
-impl Combine {
-    /// One entry of a middle stage: updates `acc` and returns the next stage's value.
+    /// [`Combine::apply`] with `k` given apart from `out`.
+    #[inline(always)]
+    fn apply_to(self, y: &[f64], acc: &mut [f64], k: &[f64], out: &mut [f64]) {
+        for (((o, a), yv), kv) in out.iter_mut().zip(acc.iter_mut()).zip(y).zip(k) {
+            *o = self.one(*yv, a, *kv);
+        }
+    }
+
+    /// One entry of a first or middle stage: updates `acc` and returns the next stage's
+    /// value.
     #[inline(always)]
     fn one(self, y: f64, acc: &mut f64, k: f64) -> f64 {
         match self {
@@ -84,53 +73,38 @@ impl Combine {
                 *acc += weight * k;
                 y + next * k
             }
-            Combine::Last { weight } => *acc + weight * k,
+            Combine::Last { .. } => unreachable!("the last stage combines in place"),
         }
     }
 
-    /// [`Combine::apply`] with `k` given apart from `out`.
+    /// The last stage in place: `acc = acc + weight k`, the new state. Returns whether every
+    /// entry is finite.
     #[inline(always)]
-    fn apply_to(self, y: &[f64], acc: &mut [f64], k: &[f64], out: &mut [f64]) -> bool {
-        match self {
-            Combine::First { weight, next } => {
-                for (((o, a), yv), kv) in out.iter_mut().zip(acc.iter_mut()).zip(y).zip(k) {
-                    *a = yv + weight * kv;
-                    *o = yv + next * kv;
-                }
-                true
-            }
-            Combine::Middle { weight, next } => {
-                for (((o, a), yv), kv) in out.iter_mut().zip(acc.iter_mut()).zip(y).zip(k) {
-                    *a += weight * kv;
-                    *o = yv + next * kv;
-                }
-                true
-            }
-            Combine::Last { weight } => {
-                let mut finite = true;
-                for ((o, a), kv) in out.iter_mut().zip(acc.iter()).zip(k) {
-                    *o = a + weight * kv;
-                    finite &= o.is_finite();
-                }
-                finite
-            }
+    fn apply_to_acc(self, acc: &mut [f64], k: &[f64]) -> bool {
+        let Combine::Last { weight } = self else {
+            unreachable!("only the last stage combines in place")
+        };
+        let mut finite = true;
+        for (a, kv) in acc.iter_mut().zip(k) {
+            *a += weight * kv;
+            finite &= a.is_finite();
         }
+        finite
     }
 }
 
 impl ClosedLoop {
-    /// Writes one RK4 step of size `dt` from `y` into `next` (`y` is not touched) and tells
-    /// whether every entry of `next` is finite, so that a diverging run keeps its last
-    /// finite state. Followers are spread over the rayon pool in blocks when there are at
+    /// Writes one RK4 step of size `dt` from `y` into `next` (`y` is not touched; `next`
+    /// holds the running sum during the step) and tells whether every entry of `next` is
+    /// finite, so that a diverging run keeps its last finite state. Followers are spread over the rayon pool in blocks when there are at
     /// least [`PARALLEL_FOLLOWERS`] of them; the result does not depend on the pool size.
     pub fn step_into(&mut self, y: &[f64], next: &mut [f64], dt: f64) -> bool {
         let len = self.layout.len;
         assert!(y.len() == len && next.len() == len, "state length");
         let mut buf = std::mem::take(&mut self.rk4);
-        if buf.acc.len() != len {
+        if buf.a.len() != len {
             let packed = self.agents_len();
             buf = Buffers {
-                acc: vec![0.0; len],
                 a: vec![0.0; len],
                 b: vec![0.0; len],
                 agents_a: vec![0.0; packed],
@@ -139,12 +113,12 @@ impl ClosedLoop {
         }
         let (h2, h3, h6) = (0.5 * dt, dt / 3.0, dt / 6.0);
         let Buffers {
-            acc,
             a,
             b,
             agents_a,
             agents_b,
         } = &mut buf;
+        let acc = next;
         let l = self.layout;
         dispatch(
             &self.models,
@@ -161,19 +135,19 @@ impl ClosedLoop {
             weight: h6,
             next: h2,
         };
-        self.sweep_stage((y, agents_a), y, acc, (a, Some(agents_b)), first);
+        self.sweep_stage((y, agents_a), y, acc, Some((a, agents_b)), first);
         let second = Combine::Middle {
             weight: h3,
             next: h2,
         };
-        self.sweep_stage((a, agents_b), y, acc, (b, Some(agents_a)), second);
+        self.sweep_stage((a, agents_b), y, acc, Some((b, agents_a)), second);
         let third = Combine::Middle {
             weight: h3,
             next: dt,
         };
-        self.sweep_stage((b, agents_a), y, acc, (a, Some(agents_b)), third);
+        self.sweep_stage((b, agents_a), y, acc, Some((a, agents_b)), third);
         let last = Combine::Last { weight: h6 };
-        let finite = self.sweep_stage((a, agents_b), y, acc, (next, None), last);
+        let finite = self.sweep_stage((a, agents_b), y, acc, None, last);
         self.rk4 = buf;
         finite
     }
@@ -184,20 +158,35 @@ impl ClosedLoop {
     }
 
     /// Evaluates the stage at `input` (with its packed followers) and combines, writing the
-    /// next state (and its packed followers, unless it is the last stage): the leader
-    /// system first (a few numbers), then every follower.
+    /// next stage state and its packed followers, or, for the last stage (`out` `None`), the
+    /// new state into `acc` in place: the leader system first (a few numbers), then every
+    /// follower.
     fn sweep_stage(
         &mut self,
         (input, agents): (&[f64], &[f64]),
         y: &[f64],
         acc: &mut [f64],
-        (out, packed): (&mut [f64], Option<&mut Vec<f64>>),
+        out: Option<(&mut [f64], &mut Vec<f64>)>,
         combine: Combine,
     ) -> bool {
         let l = self.layout;
         self.prepare_leaders(input);
-        self.leader_rates(input, &mut out[..l.q]);
-        let mut finite = combine.apply(&y[..l.q], &mut acc[..l.q], &mut out[..l.q]);
+        // the leader system's rates (w + d values)
+        let mut k = [0.0; MAX_LEADER_STATE + MAX_DIM];
+        let k = &mut k[..l.q];
+        self.leader_rates(input, k);
+        let mut finite = true;
+        let out = match out {
+            Some((out, packed)) => {
+                out[..l.q].copy_from_slice(k);
+                combine.apply(&y[..l.q], &mut acc[..l.q], &mut out[..l.q]);
+                Some(PartsMut::of(out, l, Some(&mut packed[..])))
+            }
+            None => {
+                finite &= combine.apply_to_acc(&mut acc[..l.q], k);
+                None
+            }
+        };
         let sweep = Sweep {
             law: self.law(),
             stage: self.stage(input, agents),
@@ -206,7 +195,6 @@ impl ClosedLoop {
             parallel: self.parallel(),
         };
         let acc = PartsMut::of(acc, l, None);
-        let out = PartsMut::of(out, l, packed.map(|p| &mut p[..]));
         finite &= dispatch(&self.models, l.d, l.w, SweepAll { sweep, acc, out });
         finite
     }
@@ -287,6 +275,23 @@ impl<'a> PartsMut<'a> {
     }
 }
 
+/// [`PartsMut::split`] of an optional next stage state.
+fn split_opt(
+    out: Option<PartsMut<'_>>,
+    m: usize,
+    d: usize,
+    w: usize,
+    r: usize,
+) -> (Option<PartsMut<'_>>, Option<PartsMut<'_>>) {
+    match out {
+        Some(o) => {
+            let (o0, o1) = o.split(m, d, w, r);
+            (Some(o0), Some(o1))
+        }
+        None => (None, None),
+    }
+}
+
 /// Packs the followers of `y` (the first stage's input) into `agents`.
 struct PackAll<'a> {
     y: &'a [f64],
@@ -329,7 +334,8 @@ struct Sweep<'a> {
 struct SweepAll<'a, 'b> {
     sweep: Sweep<'a>,
     acc: PartsMut<'b>,
-    out: PartsMut<'b>,
+    /// The next stage state, or `None` for the last stage (the new state goes into `acc`).
+    out: Option<PartsMut<'b>>,
 }
 
 impl Visitor for SweepAll<'_, '_> {
@@ -351,7 +357,7 @@ impl Sweep<'_> {
         models: &[M],
         range: std::ops::Range<usize>,
         acc: PartsMut<'_>,
-        out: PartsMut<'_>,
+        out: Option<PartsMut<'_>>,
     ) -> bool {
         let n = range.end - range.start;
         let ptr = self.law.theta_ptr;
@@ -364,7 +370,7 @@ impl Sweep<'_> {
                 let end = (start + BLOCK).min(range.end);
                 let (m, r) = (end - start, ptr[end] - ptr[start]);
                 let (acc0, acc1) = acc.split(m, d, w, r);
-                let (out0, out1) = out.split(m, d, w, r);
+                let (out0, out1) = split_opt(out, m, d, w, r);
                 finite &= self.block(dim, wdim, models, start..end, acc0, out0);
                 (acc, out, start) = (acc1, out1, end);
             }
@@ -373,7 +379,7 @@ impl Sweep<'_> {
         let mid = range.start + (n / BLOCK).div_ceil(2) * BLOCK;
         let (m, r) = (mid - range.start, ptr[mid] - ptr[range.start]);
         let (acc0, acc1) = acc.split(m, d, w, r);
-        let (out0, out1) = out.split(m, d, w, r);
+        let (out0, out1) = split_opt(out, m, d, w, r);
         let (f0, f1) = rayon::join(
             || self.blocks(dim, wdim, models, range.start..mid, acc0, out0),
             || self.blocks(dim, wdim, models, mid..range.end, acc1, out1),
@@ -391,7 +397,7 @@ impl Sweep<'_> {
         models: &[M],
         range: std::ops::Range<usize>,
         acc: PartsMut<'_>,
-        mut out: PartsMut<'_>,
+        mut out: Option<PartsMut<'_>>,
     ) -> bool {
         let (d, w) = (dim.get(), wdim.get());
         let stride = 2 * d + w;
@@ -407,6 +413,9 @@ impl Sweep<'_> {
         for (k, t) in terms.iter_mut().enumerate().take(n) {
             *t = terms_of(dim, wdim, &models[first + k], first + k, &self.stage);
         }
+        // The last stage's parameter rates (the middle ones go straight into the next stage
+        // state, which the combination then overwrites in place).
+        let mut theta_rates = [0.0; MAX_PARAMS];
         for i in range {
             let li = i - first;
             // slices as `[start..][..len]`, so that their lengths are the (often
@@ -415,15 +424,13 @@ impl Sweep<'_> {
             let (gt, r) = params::<M>(ptr, i);
             let ts = gt - base;
             let (gq, ge) = (i * d, i * w);
-            let rates = self.law.follower(
-                dim,
-                wdim,
-                &models[i],
-                i,
-                &self.stage,
-                terms[li],
-                &mut out.theta_hat[ts..][..r],
-            );
+            let theta_dot = match out.as_mut() {
+                Some(out) => &mut out.theta_hat[ts..][..r],
+                None => &mut theta_rates[..r],
+            };
+            let rates =
+                self.law
+                    .follower(dim, wdim, &models[i], i, &self.stage, terms[li], theta_dot);
             // k of the positions is the stage's velocity. A stage state's positions,
             // velocities and estimates are only ever read through its packed records, so
             // the middle stages write those alone; the last writes the new state.
@@ -441,8 +448,9 @@ impl Sweep<'_> {
                 &mut acc.qd[qs..][..d],
                 &mut acc.eta_hat[es..][..w],
             );
-            match out.agents.as_deref_mut() {
-                Some(agents) => {
+            match out.as_mut() {
+                Some(out) => {
+                    let agents = out.agents.as_deref_mut().expect("a stage state is packed");
                     let rec = &mut agents[li * stride..][..stride];
                     let (pairs, oe) = rec.split_at_mut(2 * d);
                     for p in 0..d {
@@ -450,18 +458,19 @@ impl Sweep<'_> {
                         pairs[2 * p + 1] = c.one(yqd[p], &mut aqd[p], kqd[p]);
                     }
                     c.apply_to(ye, ae, ke, oe);
+                    c.apply(
+                        &self.y.theta_hat[gt..][..r],
+                        &mut acc.theta_hat[ts..][..r],
+                        &mut out.theta_hat[ts..][..r],
+                    );
                 }
                 None => {
-                    finite &= c.apply_to(yq, aq, kq, &mut out.q[qs..][..d]);
-                    finite &= c.apply_to(yqd, aqd, kqd, &mut out.qd[qs..][..d]);
-                    finite &= c.apply_to(ye, ae, ke, &mut out.eta_hat[es..][..w]);
+                    finite &= c.apply_to_acc(aq, kq);
+                    finite &= c.apply_to_acc(aqd, kqd);
+                    finite &= c.apply_to_acc(ae, ke);
+                    finite &= c.apply_to_acc(&mut acc.theta_hat[ts..][..r], &theta_rates[..r]);
                 }
             }
-            finite &= c.apply(
-                &self.y.theta_hat[gt..][..r],
-                &mut acc.theta_hat[ts..][..r],
-                &mut out.theta_hat[ts..][..r],
-            );
         }
         finite
     }
