@@ -7,14 +7,16 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 SCRIPT = r"""
 import sys, time
 import bearingrs as br
-sc = br.scenarios.seed_example()
+sc = eval(sys.argv[1])
 print("ready", flush=True)
 start = time.monotonic()
 try:
-    sc.simulate(1e5, 1e-4, 10000, progress=False)
+    sc.simulate(1e5, 1e-4, 10**7, progress=False)
 except br.SimulationInterrupted as exc:
     print("interrupted", exc.time, len(exc.result), round(time.monotonic() - start, 3), flush=True)
     sys.exit(0)
@@ -22,8 +24,19 @@ sys.exit(1)
 """
 
 
-def test_sigint_interrupts_a_long_run():
-    p = subprocess.Popen([sys.executable, "-c", SCRIPT], stdout=subprocess.PIPE, text=True)
+@pytest.mark.parametrize(
+    "scenario",
+    [
+        "br.scenarios.seed_example()",
+        # 1 054 followers: on a machine with two or more threads the time loop runs on the
+        # pool and this thread only watches it
+        "br.scenarios.planar_lattice(33, 32)",
+    ],
+)
+def test_sigint_interrupts_a_long_run(scenario):
+    p = subprocess.Popen(
+        [sys.executable, "-c", SCRIPT, scenario], stdout=subprocess.PIPE, text=True
+    )
     assert p.stdout.readline().strip() == "ready"
     time.sleep(1.0)
     sent = time.monotonic()

@@ -23,7 +23,7 @@ use law::{Dim, Fixed, Law, Runtime, Stage};
 /// Followers per parallel task: large enough that scheduling costs are negligible.
 const BLOCK: usize = 256;
 /// Below this many followers one thread is faster than splitting the work.
-pub const PARALLEL_FOLLOWERS: usize = 1024;
+pub const PARALLEL_FOLLOWERS: usize = 512;
 
 /// Offsets of the parts of the state vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

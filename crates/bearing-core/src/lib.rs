@@ -31,6 +31,7 @@ pub mod target;
 pub mod testing;
 pub mod trajectory;
 pub mod trig;
+pub mod watch;
 
 pub use control::Controller;
 pub use error::{CoreError, Result};
@@ -40,3 +41,4 @@ pub use models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlanar};
 pub use scenario::{Initial, InitialObserver, InitialParameters, InitialVelocity, Scenario};
 pub use simulate::{simulate, Progress, SimOptions};
 pub use trajectory::Trajectory;
+pub use watch::simulate_watched;

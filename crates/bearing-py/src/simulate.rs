@@ -7,13 +7,13 @@ use crate::leader::PyLeaderSystem;
 use crate::models::PyModel;
 use bearing_core::scenario::{InitialObserver, InitialParameters, InitialVelocity};
 use bearing_core::{
-    simulate as core_simulate, Controller, CoreError, Initial, Progress, Scenario, SimOptions,
+    simulate_watched, Controller, CoreError, Initial, Progress, Scenario, SimOptions,
 };
 use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 fn at_most_one<T>(
     field: &str,
@@ -201,13 +201,10 @@ impl PyScenario {
         }
         let sc = &self.inner;
         let traj = run(py, move || {
-            let mut last = Instant::now();
-            let mut callback = |p: Progress| {
-                // Re-take the GIL at most ten times a second: for Ctrl-C and the progress bar.
-                if last.elapsed() < Duration::from_millis(100) && p.step < p.total {
-                    return true;
-                }
-                last = Instant::now();
+            // Called on this (the Python) thread at most ten times a second, while a large
+            // run's time loop works on the thread pool: for Ctrl-C, which only this thread
+            // sees, and the progress bar.
+            let mut watch = |p: Progress| {
                 Python::attach(|py| {
                     if py.check_signals().is_err() {
                         return false;
@@ -218,7 +215,7 @@ impl PyScenario {
                     }
                 })
             };
-            core_simulate(sc, &opts, &mut callback)
+            simulate_watched(sc, &opts, Duration::from_millis(100), &mut watch)
         })?;
         trajectory_dict(py, traj)
     }

@@ -1,0 +1,132 @@
+//! A simulation run on the thread pool while the calling thread watches it.
+//!
+//! A stage of a large formation is split over the rayon pool by `rayon::join`. Called from
+//! a thread outside the pool, every such join is handed to the pool and the caller sleeps
+//! until it is done: two thread wake-ups per stage, eight per RK4 step, which at 10^3
+//! followers cost more than the second core gains. Called from a worker, the join keeps one
+//! half on that worker and the other is taken by a worker that is still spinning. So the
+//! time loop of a parallel run goes to the pool as one job, and the calling thread, which
+//! may be the one a host program needs for its own work (Python's main thread, the only one
+//! that sees Ctrl-C), wakes at a fixed interval to report progress and ask whether to stop.
+
+use crate::closed_loop::PARALLEL_FOLLOWERS;
+use crate::error::Result;
+use crate::scenario::Scenario;
+use crate::simulate::{simulate, Progress, SimOptions};
+use crate::trajectory::Trajectory;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{channel, RecvTimeoutError};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Whether [`simulate_watched`] runs the time loop on the pool: when the stages are split
+/// over threads at all.
+pub fn runs_on_pool(sc: &Scenario) -> bool {
+    sc.formation.n_followers() >= PARALLEL_FOLLOWERS && rayon::current_num_threads() > 1
+}
+
+/// [`simulate`] with `watch` called on the calling thread at most every `every` with the
+/// latest progress (and once at the end); `watch` returns `false` to stop the run, which
+/// then ends with [`crate::CoreError::Interrupted`] as with [`simulate`]'s own callback.
+/// Results are bit-identical to [`simulate`]'s: only where the loop runs changes.
+pub fn simulate_watched(
+    sc: &Scenario,
+    opts: &SimOptions,
+    every: Duration,
+    watch: &mut dyn FnMut(Progress) -> bool,
+) -> Result<Trajectory> {
+    if !runs_on_pool(sc) {
+        let mut last = Instant::now();
+        return simulate(sc, opts, &mut |p| {
+            if last.elapsed() < every && p.step < p.total {
+                return true;
+            }
+            last = Instant::now();
+            watch(p)
+        });
+    }
+    let stop = AtomicBool::new(false);
+    let latest: Mutex<Option<Progress>> = Mutex::new(None);
+    let (done_tx, done_rx) = channel::<()>();
+    let mut outcome = None;
+    rayon::in_place_scope(|scope| {
+        let (stop, latest, outcome) = (&stop, &latest, &mut outcome);
+        scope.spawn(move |_| {
+            let result = simulate(sc, opts, &mut |p| {
+                *latest.lock().unwrap_or_else(|e| e.into_inner()) = Some(p);
+                !stop.load(Ordering::Relaxed)
+            });
+            *outcome = Some(result);
+            // The receiver outlives this job (it waits in the same scope).
+            let _ = done_tx.send(());
+        });
+        loop {
+            match done_rx.recv_timeout(every) {
+                Ok(()) | Err(RecvTimeoutError::Disconnected) => break,
+                Err(RecvTimeoutError::Timeout) => {
+                    let p = *latest.lock().unwrap_or_else(|e| e.into_inner());
+                    if let Some(p) = p {
+                        if !watch(p) {
+                            stop.store(true, Ordering::Relaxed);
+                        }
+                    }
+                }
+            }
+        }
+    });
+    if let Some(p) = *latest.lock().unwrap_or_else(|e| e.into_inner()) {
+        // the final report (the run's last call has step == total)
+        watch(p);
+    }
+    // A panic in the job is resumed by the scope before this point.
+    outcome.expect("the spawned run stores its outcome before the scope ends")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problems::planar_lattice;
+
+    fn pool(threads: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool")
+    }
+
+    #[test]
+    fn the_watched_run_equals_the_plain_one_bit_for_bit() {
+        // 33 x 32: 1 054 followers, above PARALLEL_FOLLOWERS, so the loop goes to the pool
+        let sc = planar_lattice(33, 32, 3).expect("lattice");
+        let opts = SimOptions::new(6e-5, 1e-5, 3);
+        let plain = simulate(&sc, &opts, &mut |_| true).expect("plain");
+        let mut calls = Vec::new();
+        let watched = pool(2).install(|| {
+            assert!(runs_on_pool(&sc));
+            simulate_watched(&sc, &opts, Duration::from_millis(1), &mut |p| {
+                calls.push(p);
+                true
+            })
+        });
+        assert_eq!(watched.expect("watched"), plain);
+        // the last report is the end of the run
+        let last = calls.last().expect("at least the final report");
+        assert_eq!((last.step, last.total), (6, 6));
+    }
+
+    #[test]
+    fn a_watcher_returning_false_interrupts_the_run_with_its_samples() {
+        let sc = planar_lattice(33, 32, 3).expect("lattice");
+        // long enough that the watcher is asked before the end
+        let opts = SimOptions::new(1.0, 1e-5, 1000);
+        let out = pool(2)
+            .install(|| simulate_watched(&sc, &opts, Duration::from_millis(1), &mut |_| false));
+        match out {
+            Err(crate::CoreError::Interrupted { time, partial }) => {
+                assert!(time < 1.0, "stopped at {time}");
+                assert!(!partial.t.is_empty(), "keeps the samples so far");
+            }
+            other => panic!("expected Interrupted, got {other:?}"),
+        }
+    }
+}
