@@ -2,6 +2,7 @@
 //! Euler-Lagrange agents (Cheng, Guay, Wang, Che). Pure Rust; the Python bindings live in
 //! `bearing-py`.
 
+pub mod amg;
 pub mod certificate;
 pub mod check;
 pub mod cholesky;
