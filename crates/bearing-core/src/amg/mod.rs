@@ -192,13 +192,6 @@ impl Hierarchy {
         let mut a = a;
         let mut theta = opts.strength;
         while a.nrows > opts.coarse_size && levels.len() + 1 < opts.max_levels {
-            let t0 = std::time::Instant::now();
-            let trace = std::env::var("AMG_TRACE").is_ok();
-            let lap = |what: &str| {
-                if trace {
-                    eprintln!("    {what}: {:.3} s", t0.elapsed().as_secs_f64());
-                }
-            };
             let (sp, sa) = aggregate::strength(&a, &nodes, theta);
             let (agg, count) = aggregate::aggregate(&sp, &sa);
             drop((sp, sa));
@@ -207,20 +200,15 @@ impl Hierarchy {
             }
             let (agg_ptr, agg_nodes) = aggregate::members(&agg, count);
             drop(agg);
-            lap("aggregation");
             let tent = prolong::tentative(&nodes, &agg_ptr, &agg_nodes, &cand, k);
             if tent.p.ncols as f64 > 0.9 * a.nrows as f64 {
                 break;
             }
-            lap("tentative");
             let dinv = jacobi::BlockDiag::new(&a, &nodes);
             let est = prolong::spectral_radius(&a, &dinv, opts.lanczos_steps, opts.seed);
             let omega = 4.0 / (3.0 * est);
-            lap("rho");
             let p = prolong::smooth(&a, &dinv, &tent, omega);
-            lap("smooth");
             let ac = prolong::galerkin(&a, &p, &nodes, &tent.coarse, &agg_ptr, &agg_nodes);
-            lap("galerkin");
             let hi = opts.rho_safety * est;
             info.push(LevelInfo {
                 rows: a.nrows,
