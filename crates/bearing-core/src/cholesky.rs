@@ -78,23 +78,45 @@ fn lower_csc(a: &CsrMatrix) -> std::result::Result<CscArrays, FactorError> {
     Ok((col_ptr, row_idx, values))
 }
 
-/// A fill-reducing ordering of the `block x block` block structure: AMD on the graph of the
-/// blocks (`n / block` vertices instead of `n`, for formations one block per agent), each
-/// block kept contiguous. Returns `(forward, inverse)` with `forward[new] = old`.
-fn block_amd(
-    a: &CsrMatrix,
+/// A column index of a CSR pattern (`usize` in [`CsrMatrix`], `u32` in the multigrid's).
+pub trait ColumnIndex: Copy + Sync {
+    /// The index as `usize`.
+    fn index(self) -> usize;
+}
+
+impl ColumnIndex for usize {
+    #[inline]
+    fn index(self) -> usize {
+        self
+    }
+}
+
+impl ColumnIndex for u32 {
+    #[inline]
+    fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// The graph of the `block x block` blocks of the square CSR pattern `(indptr, indices)`, as
+/// CSC arrays (both triangles and the diagonal; symmetric for a symmetric pattern).
+fn block_graph<C: ColumnIndex>(
+    nrows: usize,
+    indptr: &[usize],
+    indices: &[C],
     block: usize,
 ) -> std::result::Result<(Vec<u32>, Vec<u32>), FactorError> {
-    let nb = a.nrows / block;
-    let mut col_ptr = vec![0u32];
-    let mut row_idx: Vec<u32> = Vec::with_capacity(a.nnz() / (block * block) + nb);
+    let nb = nrows / block;
+    let mut col_ptr = Vec::with_capacity(nb + 1);
+    col_ptr.push(0u32);
+    let mut row_idx: Vec<u32> = Vec::with_capacity(indices.len() / (block * block) + nb);
     let mut seen = vec![usize::MAX; nb];
     for bj in 0..nb {
         let start = row_idx.len();
         for p in 0..block {
             let r = bj * block + p;
-            for k in a.indptr[r]..a.indptr[r + 1] {
-                let bi = a.indices[k] / block;
+            for &c in &indices[indptr[r]..indptr[r + 1]] {
+                let bi = c.index() / block;
                 if seen[bi] != bj {
                     seen[bi] = bj;
                     row_idx.push(to_u32(bi)?);
@@ -104,7 +126,16 @@ fn block_amd(
         row_idx[start..].sort_unstable();
         col_ptr.push(to_u32(row_idx.len())?);
     }
-    let pattern = SymbolicSparseColMatRef::new_checked(nb, nb, &col_ptr, None, &row_idx);
+    Ok((col_ptr, row_idx))
+}
+
+/// AMD on the graph `(col_ptr, row_idx)` of `nb` vertices: `(forward, inverse)`.
+fn amd_order(
+    nb: usize,
+    col_ptr: &[u32],
+    row_idx: &[u32],
+) -> std::result::Result<(Vec<u32>, Vec<u32>), FactorError> {
+    let pattern = SymbolicSparseColMatRef::new_checked(nb, nb, col_ptr, None, row_idx);
     let mut fwd = vec![0u32; nb];
     let mut inv = vec![0u32; nb];
     let mut mem =
@@ -117,6 +148,19 @@ fn block_amd(
         MemStack::new(&mut mem),
     )
     .map_err(other)?;
+    Ok((fwd, inv))
+}
+
+/// A fill-reducing ordering of the `block x block` block structure: AMD on the graph of the
+/// blocks (`n / block` vertices instead of `n`, for formations one block per agent), each
+/// block kept contiguous. Returns `(forward, inverse)` with `forward[new] = old`.
+fn block_amd(
+    a: &CsrMatrix,
+    block: usize,
+) -> std::result::Result<(Vec<u32>, Vec<u32>), FactorError> {
+    let nb = a.nrows / block;
+    let (col_ptr, row_idx) = block_graph(a.nrows, &a.indptr, &a.indices, block)?;
+    let (fwd, _) = amd_order(nb, &col_ptr, &row_idx)?;
     let b = block as u32;
     let fwd_dof: Vec<u32> = fwd
         .iter()
@@ -127,6 +171,39 @@ fn block_amd(
         inv_dof[old as usize] = new as u32;
     }
     Ok((fwd_dof, inv_dof))
+}
+
+/// The number of entries the Cholesky factor of [`SparseCholesky::new`] would store for a
+/// symmetric matrix of the CSR pattern `(indptr, indices)` (`nrows` square), without any
+/// numeric work: the same block AMD ordering, then faer's symbolic factorisation of the block
+/// graph, each block entry counted as `block^2` values. The factor's supernodes hold whole
+/// blocks, so this is close to [`SparseCholesky::factor_entries`], and above it: the block
+/// graph's supernodes are relaxed more (measured 16% over on a planar lattice, 9% on a 3-D
+/// one), a conservative figure for a memory budget. The factor's memory is 8 bytes an entry.
+pub fn predicted_factor_entries<C: ColumnIndex>(
+    nrows: usize,
+    indptr: &[usize],
+    indices: &[C],
+    block: usize,
+) -> std::result::Result<usize, FactorError> {
+    let block = if block >= 1 && nrows % block == 0 {
+        block
+    } else {
+        1
+    };
+    let nb = nrows / block;
+    let (col_ptr, row_idx) = block_graph(nrows, indptr, indices, block)?;
+    let (fwd, inv) = amd_order(nb, &col_ptr, &row_idx)?;
+    let pattern = SymbolicSparseColMatRef::new_checked(nb, nb, &col_ptr, None, &row_idx);
+    let perm = PermRef::new_checked(&fwd, &inv, nb);
+    let symbolic = factorize_symbolic_cholesky(
+        pattern,
+        Side::Lower,
+        SymmetricOrdering::Custom(perm),
+        Default::default(),
+    )
+    .map_err(other)?;
+    Ok(symbolic.len_val() * block * block)
 }
 
 impl SparseCholesky {
@@ -297,6 +374,32 @@ mod tests {
                 assert!(c.solve_checked(&a, &b, "test").is_err());
             }
             Err(e) => panic!("{e:?}"),
+        }
+    }
+
+    #[test]
+    fn predicted_factor_size_matches_the_factor() {
+        // one unknown a block: the same ordering and symbolic analysis, the same count
+        let a = random_spd(400, 5);
+        let predicted = predicted_factor_entries(a.nrows, &a.indptr, &a.indices, 1).unwrap();
+        assert_eq!(
+            predicted,
+            SparseCholesky::new(&a, 1).unwrap().factor_entries()
+        );
+        // blocks of d: within a few per cent
+        for g in [
+            crate::generators::lattice_2d(60, 50, 10.0).unwrap(),
+            crate::generators::lattice_3d(12, 10, 8, 1.0).unwrap(),
+        ] {
+            let f = g.formation().unwrap();
+            let bff = crate::laplacian::bearing_laplacian_ff(&f);
+            let predicted =
+                predicted_factor_entries(bff.nrows, &bff.indptr, &bff.indices, g.dim).unwrap();
+            let actual = SparseCholesky::new(&bff.to_csr(), g.dim)
+                .unwrap()
+                .factor_entries();
+            let ratio = predicted as f64 / actual as f64;
+            assert!((1.0..1.25).contains(&ratio), "{predicted} vs {actual}");
         }
     }
 }

@@ -1,15 +1,24 @@
 //! The target formation `q*_f = -B_ff^{-1} B_fl q_l` and the spectral quantities of
-//! Assumption 1 and of the observer gain condition: dense for small formations, sparse
-//! Cholesky and Lanczos (cholesky.rs, eigen.rs) above the dense limits.
+//! Assumption 1 and of the observer gain condition: dense for small formations; above the
+//! dense limits sparse Cholesky and Lanczos (cholesky.rs, eigen.rs) while the predicted
+//! Cholesky factor fits [`FACTOR_BUDGET_BYTES`], smoothed-aggregation multigrid with
+//! conjugate gradients and LOBPCG (amg/) beyond.
 
-use crate::cholesky::{norm, FactorError, SparseCholesky};
-use crate::eigen::{basis_within, lambda_max, lambda_min_factored, lambda_min_psd, LanczosOptions};
+use crate::amg::{self, lobpcg_smallest, pcg, AmgOptions, Csr, Hierarchy, LobpcgOptions};
+use crate::cholesky::{norm, predicted_factor_entries, FactorError, SparseCholesky};
+use crate::eigen::{
+    basis_within, lambda_max, lambda_min_factored, lambda_min_psd, EigenPair, LanczosOptions,
+};
 use crate::error::{CoreError, Result};
 use crate::formation::Formation;
-use crate::laplacian::laplacian_sparse;
-use crate::laplacian::{bearing_laplacian_dense, bearing_laplacian_sparse, laplacian_dense, Block};
+use crate::laplacian::{
+    bearing_laplacian_dense, bearing_laplacian_ff, bearing_target_rhs, laplacian_dense,
+    laplacian_ff, Block,
+};
+use crate::sparse::CsrMatrix;
 use crate::testing::Rng;
 use nalgebra::DMatrix;
+use std::time::Instant;
 
 /// Up to this size of `B_ff` or `L_ff` (rows) their eigenvalues come from the dense
 /// symmetric eigen-solver; above it from Lanczos on the sparse matrix (at 2000 rows the dense
@@ -21,6 +30,13 @@ pub const DENSE_SOLVE_LIMIT: usize = 800;
 /// Memory the Lanczos basis may take (vectors of `n_f d` values): 256 MB keeps 16 vectors
 /// at 10^6 planar followers.
 pub const LANCZOS_BASIS_BYTES: usize = 256 << 20;
+
+/// Memory the sparse Cholesky factor of `B_ff` or `L_ff` may take: above the dense limits the
+/// factor's size is predicted from its symbolic analysis (no numeric work, see
+/// [`predicted_factor_entries`]); a factor within 512 MiB is computed (10^5 planar agents:
+/// ~140 MB), a larger one is not and the multigrid path runs instead (10^6 planar agents: a
+/// 2.45 GB factor; the multigrid hierarchy takes about a fifth of that).
+pub const FACTOR_BUDGET_BYTES: usize = 512 << 20;
 
 /// Relative threshold below which `lambda_min(B_ff) / |B_ff|` counts as singular.
 const SINGULAR_RTOL: f64 = 1e-12;
@@ -106,15 +122,6 @@ pub fn check_leader_positions(f: &Formation, leader_positions: &[f64]) -> Result
     Ok(())
 }
 
-/// `-B_fl q_l`, the right-hand side of the target equation.
-fn target_rhs(f: &Formation, leader_positions: &[f64]) -> Vec<f64> {
-    let bfl = bearing_laplacian_sparse(f, Block::Followers, Block::Leaders);
-    let mut rhs = vec![0.0; bfl.nrows];
-    bfl.mul_vec(leader_positions, &mut rhs);
-    rhs.iter_mut().for_each(|x| *x = -*x);
-    rhs
-}
-
 /// Sparse Cholesky of `B_ff`, or the Assumption 1 error naming the free motion.
 fn factor_bff(f: &Formation, bff: &crate::sparse::CsrMatrix) -> Result<SparseCholesky> {
     match SparseCholesky::new(bff, f.dim()) {
@@ -181,6 +188,200 @@ fn solve_accurately(
     })
 }
 
+/// How the formation-scale solvers run above the dense limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SolverOptions {
+    /// Up to this many rows of `B_ff` (or `L_ff`) the dense path runs.
+    pub dense_limit: usize,
+    /// The sparse Cholesky factor is computed when its predicted size is within this many
+    /// bytes; otherwise the multigrid path runs (0 forces it, `usize::MAX` forbids it).
+    pub factor_budget_bytes: usize,
+}
+
+impl SolverOptions {
+    /// The dense path up to `dense_limit` rows, the factor within [`FACTOR_BUDGET_BYTES`].
+    pub fn with_dense_limit(dense_limit: usize) -> Self {
+        SolverOptions {
+            dense_limit,
+            factor_budget_bytes: FACTOR_BUDGET_BYTES,
+        }
+    }
+}
+
+/// The path a computation took.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolverPath {
+    /// Dense factorisation or eigen-solver.
+    Dense,
+    /// Sparse Cholesky (with Lanczos for eigenvalues).
+    Factor,
+    /// Smoothed-aggregation multigrid (conjugate gradients, LOBPCG).
+    Multigrid,
+}
+
+/// What a formation-scale computation did: the path chosen and, on the multigrid path, the
+/// hierarchy and the iterations; the time of each phase.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolverReport {
+    /// The path chosen.
+    pub path: SolverPath,
+    /// Predicted entries of the sparse Cholesky factor (8 bytes each), when predicted.
+    pub predicted_factor_entries: Option<usize>,
+    /// Levels of the (last) multigrid hierarchy, finest first.
+    pub levels: Vec<amg::LevelInfo>,
+    /// Its operator complexity.
+    pub operator_complexity: f64,
+    /// Its bytes.
+    pub hierarchy_bytes: usize,
+    /// Conjugate-gradient iterations of each solve, in order.
+    pub pcg_iterations: Vec<usize>,
+    /// LOBPCG iterations.
+    pub lobpcg_iterations: Option<usize>,
+    /// `(phase, seconds)` in order.
+    pub phases: Vec<(&'static str, f64)>,
+}
+
+impl SolverReport {
+    fn new() -> Self {
+        SolverReport {
+            path: SolverPath::Dense,
+            predicted_factor_entries: None,
+            levels: Vec::new(),
+            operator_complexity: 0.0,
+            hierarchy_bytes: 0,
+            pcg_iterations: Vec::new(),
+            lobpcg_iterations: None,
+            phases: Vec::new(),
+        }
+    }
+
+    fn phase(&mut self, name: &'static str, since: Instant) {
+        self.phases.push((name, since.elapsed().as_secs_f64()));
+    }
+
+    fn hierarchy(&mut self, h: &Hierarchy) {
+        self.levels = h.levels().to_vec();
+        self.operator_complexity = h.operator_complexity();
+        self.hierarchy_bytes = h.bytes();
+    }
+}
+
+/// Whether the factor of the symmetric `a` (blocks of `block` rows) fits the budget; the
+/// prediction is recorded.
+fn factor_fits(a: &Csr, block: usize, budget: usize, report: &mut SolverReport) -> Result<bool> {
+    if budget == usize::MAX {
+        return Ok(true);
+    }
+    let t = Instant::now();
+    let entries = predicted_factor_entries(a.nrows, &a.indptr, &a.indices, block)
+        .map_err(|e| CoreError::numerical("symbolic Cholesky", format!("{e:?}")))?;
+    report.phase("symbolic factor size", t);
+    report.predicted_factor_entries = Some(entries);
+    Ok(entries.saturating_mul(8) <= budget)
+}
+
+/// Conjugate-gradient solve of the loose target equation (the scaling candidate): relative
+/// residual and iteration bound.
+const LOOSE_RTOL: f64 = 1e-3;
+const LOOSE_MAX_ITER: usize = 200;
+
+/// Seed of the pseudo-random leader vector whose harmonic extension is the scaling candidate
+/// when no leader positions are given.
+const CANDIDATE_SEED: u64 = 0x3c6e_f372;
+
+/// `B_ff` through the multigrid: `lambda_min(B_ff)` by LOBPCG and, given the right-hand side,
+/// the target by conjugate gradients.
+///
+/// The candidates of the hierarchy are the `d` translations and a *scaling candidate*:
+/// a bearing Laplacian's local near-null space is the translations and the scaling of the
+/// nominal configuration, which the formation does not store. A first hierarchy on the
+/// translations alone solves `B_ff x = rhs` loosely (relative residual [`LOOSE_RTOL`]); `x`
+/// approximates the target, a translated and scaled copy of the nominal configuration on a
+/// bearing-rigid formation, and joins the candidates of the second hierarchy (built on the
+/// first one's aggregates), which preconditions LOBPCG and the accurate solve warm-started
+/// from `x`. Without leader positions (`lambda_min` alone) `rhs = -B_fl q_l` for a fixed
+/// pseudo-random `q_l`: its `B_ff`-harmonic extension.
+///
+/// A `lambda_min` at or under [`singular_threshold`] is the Assumption 1 error naming the
+/// free motion (the LOBPCG vector); otherwise the target's conjugate gradients must reach a
+/// relative residual of `1e-12`.
+fn bff_multigrid(
+    f: &Formation,
+    bff: Csr,
+    rhs: Option<&[f64]>,
+    report: &mut SolverReport,
+) -> Result<(EigenPair, Option<Result<Vec<f64>>>)> {
+    report.path = SolverPath::Multigrid;
+    let d = f.dim();
+    let n = bff.nrows;
+    let opts = AmgOptions::default();
+    // the target's own equation when it has a nonzero right-hand side (then the loose
+    // solution is also the accurate solve's start)
+    let warm = matches!(rhs, Some(b) if b.iter().any(|&v| v != 0.0));
+    let random_rhs;
+    let rhs_for_candidate = match rhs {
+        Some(b) if warm => b,
+        _ => {
+            let q = Rng::new(CANDIDATE_SEED).vec(f.n_leaders() * d, 1.0);
+            random_rhs = bearing_target_rhs(f, &q);
+            &random_rhs
+        }
+    };
+    let mut cands = amg::translations(n / d, d);
+    let t = Instant::now();
+    let h0 = Hierarchy::new(bff, d, &cands, &opts)?;
+    report.phase("hierarchy (translations)", t);
+    let t = Instant::now();
+    let mut x = vec![0.0; n];
+    let loose = amg::PcgOptions {
+        max_iter: LOOSE_MAX_ITER,
+        rtol: LOOSE_RTOL,
+    };
+    // a failure (a singular B_ff) still leaves a usable iterate in x
+    let its = match pcg(&h0, rhs_for_candidate, &mut x, &loose, "target (loose)") {
+        Ok(rep) => rep.iterations,
+        Err(_) => LOOSE_MAX_ITER,
+    };
+    report.pcg_iterations.push(its);
+    report.phase("loose solve (scaling candidate)", t);
+    let t = Instant::now();
+    let usable = x.iter().all(|v| v.is_finite()) && x.iter().any(|&v| v != 0.0);
+    if usable {
+        cands.push(x.clone());
+    }
+    let h = h0.rebuild(&cands, &opts)?;
+    report.phase("hierarchy (with scaling)", t);
+    report.hierarchy(&h);
+    let t = Instant::now();
+    let pair = lobpcg_smallest(&h, &LobpcgOptions::default(), "lambda_min(B_ff)")?;
+    report.lobpcg_iterations = Some(pair.iterations);
+    report.phase("LOBPCG lambda_min(B_ff)", t);
+    let Some(rhs) = rhs else {
+        return Ok((pair, None));
+    };
+    if pair.value.is_nan() || pair.value <= singular_threshold(f) {
+        let err = assumption1(describe_motion(f, pair.value, &pair.vector));
+        return Ok((pair, Some(Err(err))));
+    }
+    let t = Instant::now();
+    if !(usable && warm) {
+        x.iter_mut().for_each(|v| *v = 0.0);
+    }
+    let accurate = amg::PcgOptions::default();
+    let target = match pcg(&h, rhs, &mut x, &accurate, "target") {
+        Ok(rep) => {
+            report.pcg_iterations.push(rep.iterations);
+            Ok(x)
+        }
+        Err(e) => Err(assumption1(format!(
+            "the sparse solve for the target is inaccurate ({e}); B_ff is singular or \
+             nearly so"
+        ))),
+    };
+    report.phase("accurate solve (target)", t);
+    Ok((pair, Some(target)))
+}
+
 /// Followers' target positions `q*_f = -B_ff^{-1} B_fl q_l`, in follower order, row-major.
 pub fn target_followers(f: &Formation, leader_positions: &[f64]) -> Result<Vec<f64>> {
     target_followers_with(f, leader_positions, DENSE_SOLVE_LIMIT)
@@ -192,10 +393,24 @@ pub fn target_followers_with(
     leader_positions: &[f64],
     dense_limit: usize,
 ) -> Result<Vec<f64>> {
+    target_followers_opts(
+        f,
+        leader_positions,
+        &SolverOptions::with_dense_limit(dense_limit),
+    )
+}
+
+/// [`target_followers`] with the given paths. On the multigrid path `lambda_min(B_ff)` is
+/// computed too (by LOBPCG, as the check of Assumption 1 that the factor gives for free).
+pub fn target_followers_opts(
+    f: &Formation,
+    leader_positions: &[f64],
+    opts: &SolverOptions,
+) -> Result<Vec<f64>> {
     check_leader_positions(f, leader_positions)?;
-    let rhs = target_rhs(f, leader_positions);
+    let rhs = bearing_target_rhs(f, leader_positions);
     let size = rhs.len();
-    if size <= dense_limit {
+    if size <= opts.dense_limit {
         let bff = bearing_laplacian_dense(f, Block::Followers, Block::Followers);
         let scale = bff.amax().max(f64::MIN_POSITIVE);
         let chol = (bff.clone() / scale).cholesky();
@@ -207,9 +422,16 @@ pub fn target_followers_with(
             _ => Err(assumption1(unconstrained_motion(f, &bff))),
         }
     } else {
-        let bff = bearing_laplacian_sparse(f, Block::Followers, Block::Followers);
-        let chol = factor_bff(f, &bff)?;
-        solve_target(f, &bff, &chol, &rhs, None)
+        let mut report = SolverReport::new();
+        let bff = bearing_laplacian_ff(f);
+        if factor_fits(&bff, f.dim(), opts.factor_budget_bytes, &mut report)? {
+            let bff = bff.to_csr();
+            let chol = factor_bff(f, &bff)?;
+            solve_target(f, &bff, &chol, &rhs, None)
+        } else {
+            let (_, target) = bff_multigrid(f, bff, Some(&rhs), &mut report)?;
+            target.expect("a target was asked for")
+        }
     }
 }
 
@@ -240,13 +462,26 @@ pub fn lambda_min_bearing_ff(f: &Formation) -> Result<f64> {
 
 /// [`lambda_min_bearing_ff`] with the dense path used up to `dense_limit` rows.
 pub fn lambda_min_bearing_ff_with(f: &Formation, dense_limit: usize) -> Result<f64> {
+    lambda_min_bearing_ff_opts(f, &SolverOptions::with_dense_limit(dense_limit))
+}
+
+/// [`lambda_min_bearing_ff`] with the given paths (on the multigrid path the scaling
+/// candidate is the harmonic extension of a pseudo-random leader vector, see
+/// [`bff_multigrid`]).
+pub fn lambda_min_bearing_ff_opts(f: &Formation, opts: &SolverOptions) -> Result<f64> {
     let rows = f.n_followers() * f.dim();
-    if rows <= dense_limit {
+    if rows <= opts.dense_limit {
         let bff = bearing_laplacian_dense(f, Block::Followers, Block::Followers);
         return Ok(bff.symmetric_eigenvalues().min());
     }
-    let bff = bearing_laplacian_sparse(f, Block::Followers, Block::Followers);
-    Ok(lambda_min_psd(&bff, f.dim(), &lanczos_for(rows), "lambda_min(B_ff)")?.value)
+    let mut report = SolverReport::new();
+    let bff = bearing_laplacian_ff(f);
+    if factor_fits(&bff, f.dim(), opts.factor_budget_bytes, &mut report)? {
+        let bff = bff.to_csr();
+        Ok(lambda_min_psd(&bff, f.dim(), &lanczos_for(rows), "lambda_min(B_ff)")?.value)
+    } else {
+        Ok(bff_multigrid(f, bff, None, &mut report)?.0.value)
+    }
 }
 
 /// `lambda_min(B_ff)` and, when it is positive, the followers' target, from one sparse
@@ -257,35 +492,63 @@ pub fn lambda_min_and_target(
     leader_positions: &[f64],
     dense_limit: usize,
 ) -> Result<(f64, Result<Vec<f64>>)> {
+    let (lambda, target, _) = lambda_min_and_target_report(
+        f,
+        leader_positions,
+        &SolverOptions::with_dense_limit(dense_limit),
+    )?;
+    Ok((lambda, target))
+}
+
+/// [`lambda_min_and_target`] with the given paths, and what it did.
+pub fn lambda_min_and_target_report(
+    f: &Formation,
+    leader_positions: &[f64],
+    opts: &SolverOptions,
+) -> Result<(f64, Result<Vec<f64>>, SolverReport)> {
     check_leader_positions(f, leader_positions)?;
+    let mut report = SolverReport::new();
     let rows = f.n_followers() * f.dim();
-    if rows <= dense_limit {
-        let lambda = lambda_min_bearing_ff_with(f, dense_limit)?;
-        return Ok((
-            lambda,
-            target_followers_with(f, leader_positions, dense_limit),
-        ));
+    if rows <= opts.dense_limit {
+        let lambda = lambda_min_bearing_ff_opts(f, opts)?;
+        let target = target_followers_opts(f, leader_positions, opts);
+        return Ok((lambda, target, report));
     }
-    let bff = bearing_laplacian_sparse(f, Block::Followers, Block::Followers);
-    let opts = lanczos_for(rows);
-    match SparseCholesky::new(&bff, f.dim()) {
+    let t = Instant::now();
+    let bff = bearing_laplacian_ff(f);
+    let rhs = bearing_target_rhs(f, leader_positions);
+    report.phase("assembly of B_ff", t);
+    if !factor_fits(&bff, f.dim(), opts.factor_budget_bytes, &mut report)? {
+        let (pair, target) = bff_multigrid(f, bff, Some(&rhs), &mut report)?;
+        return Ok((pair.value, target.expect("a target was asked for"), report));
+    }
+    report.path = SolverPath::Factor;
+    let bff = bff.to_csr();
+    let lanczos = lanczos_for(rows);
+    let t = Instant::now();
+    let result = match SparseCholesky::new(&bff, f.dim()) {
         Ok(chol) => {
-            let pair = lambda_min_factored(&bff, &chol, &opts, "lambda_min(B_ff)")?;
-            let rhs = target_rhs(f, leader_positions);
+            report.phase("sparse Cholesky", t);
+            let t = Instant::now();
+            let pair = lambda_min_factored(&bff, &chol, &lanczos, "lambda_min(B_ff)")?;
+            report.phase("Lanczos lambda_min(B_ff)", t);
+            let t = Instant::now();
             let target = if pair.value > SINGULAR_RTOL * chol.norm1() {
                 solve_target(f, &bff, &chol, &rhs, Some(pair.value))
             } else {
                 Err(assumption1(describe_motion(f, pair.value, &pair.vector)))
             };
-            Ok((pair.value, target))
+            report.phase("solve (target)", t);
+            (pair.value, target)
         }
         Err(FactorError::NotPositiveDefinite) => {
-            let pair = lambda_min_psd(&bff, f.dim(), &opts, "lambda_min(B_ff)")?;
+            let pair = lambda_min_psd(&bff, f.dim(), &lanczos, "lambda_min(B_ff)")?;
             let err = assumption1(describe_motion(f, pair.value, &pair.vector));
-            Ok((pair.value, Err(err)))
+            (pair.value, Err(err))
         }
-        Err(FactorError::Other(m)) => Err(CoreError::numerical("lambda_min(B_ff)", m)),
-    }
+        Err(FactorError::Other(m)) => return Err(CoreError::numerical("lambda_min(B_ff)", m)),
+    };
+    Ok((result.0, result.1, report))
 }
 
 /// Least and largest eigenvalues of `L_ff` (positive definite iff every follower is connected
@@ -296,27 +559,70 @@ pub fn laplacian_ff_extremes(f: &Formation) -> Result<(f64, f64)> {
 
 /// [`laplacian_ff_extremes`] with the dense path used up to `dense_limit` rows.
 pub fn laplacian_ff_extremes_with(f: &Formation, dense_limit: usize) -> Result<(f64, f64)> {
+    laplacian_ff_extremes_opts(f, &SolverOptions::with_dense_limit(dense_limit))
+}
+
+/// [`laplacian_ff_extremes`] with the given paths (`lambda_max` by plain Lanczos on every
+/// sparse path: it needs no factor).
+pub fn laplacian_ff_extremes_opts(f: &Formation, opts: &SolverOptions) -> Result<(f64, f64)> {
     let rows = f.n_followers();
-    if rows <= dense_limit {
+    if rows <= opts.dense_limit {
         let ev = laplacian_dense(f, Block::Followers, Block::Followers).symmetric_eigenvalues();
         return Ok((ev.min(), ev.max()));
     }
-    let lff = laplacian_sparse(f, Block::Followers, Block::Followers);
-    let opts = lanczos_for(rows);
-    let lo = lambda_min_psd(&lff, 1, &opts, "lambda_min(L_ff)")?.value;
-    let hi = lambda_max(&lff, &opts, "lambda_max(L_ff)")?.value;
+    let (lo, lff) = lff_lambda_min(f, opts, &mut SolverReport::new())?;
+    let hi = lambda_max(&lff, &lanczos_for(rows), "lambda_max(L_ff)")?.value;
     Ok((lo, hi))
 }
 
-/// `lambda_min(L_ff)` alone (the observer gain condition needs no more): dense up to
-/// `dense_limit` rows, shift-invert Lanczos above.
-pub fn lambda_min_laplacian_ff_with(f: &Formation, dense_limit: usize) -> Result<f64> {
+/// `lambda_min(L_ff)` above the dense limit (shift-invert Lanczos on the factor, or LOBPCG
+/// with the multigrid on the constant candidate), and `L_ff`.
+fn lff_lambda_min(
+    f: &Formation,
+    opts: &SolverOptions,
+    report: &mut SolverReport,
+) -> Result<(f64, CsrMatrix)> {
     let rows = f.n_followers();
-    if rows <= dense_limit {
-        return Ok(laplacian_ff_extremes_with(f, dense_limit)?.0);
+    let t = Instant::now();
+    let lff = laplacian_ff(f);
+    report.phase("assembly of L_ff", t);
+    if factor_fits(&lff, 1, opts.factor_budget_bytes, report)? {
+        report.path = SolverPath::Factor;
+        let t = Instant::now();
+        let lff = lff.to_csr();
+        let lo = lambda_min_psd(&lff, 1, &lanczos_for(rows), "lambda_min(L_ff)")?.value;
+        report.phase("Cholesky + Lanczos lambda_min(L_ff)", t);
+        return Ok((lo, lff));
     }
-    let lff = laplacian_sparse(f, Block::Followers, Block::Followers);
-    Ok(lambda_min_psd(&lff, 1, &lanczos_for(rows), "lambda_min(L_ff)")?.value)
+    report.path = SolverPath::Multigrid;
+    let t = Instant::now();
+    let h = Hierarchy::new(lff, 1, &[vec![1.0; rows]], &AmgOptions::default())?;
+    report.phase("hierarchy (constants)", t);
+    report.hierarchy(&h);
+    let t = Instant::now();
+    let pair = lobpcg_smallest(&h, &LobpcgOptions::default(), "lambda_min(L_ff)")?;
+    report.lobpcg_iterations = Some(pair.iterations);
+    report.phase("LOBPCG lambda_min(L_ff)", t);
+    Ok((pair.value, h.into_matrix().to_csr()))
+}
+
+/// `lambda_min(L_ff)` alone (the observer gain condition needs no more): dense up to
+/// `dense_limit` rows, shift-invert Lanczos or multigrid LOBPCG above.
+pub fn lambda_min_laplacian_ff_with(f: &Formation, dense_limit: usize) -> Result<f64> {
+    Ok(lambda_min_laplacian_ff_report(f, &SolverOptions::with_dense_limit(dense_limit))?.0)
+}
+
+/// `lambda_min(L_ff)` with the given paths, and what it did.
+pub fn lambda_min_laplacian_ff_report(
+    f: &Formation,
+    opts: &SolverOptions,
+) -> Result<(f64, SolverReport)> {
+    let mut report = SolverReport::new();
+    if f.n_followers() <= opts.dense_limit {
+        return Ok((laplacian_ff_extremes_opts(f, opts)?.0, report));
+    }
+    let (lo, _) = lff_lambda_min(f, opts, &mut report)?;
+    Ok((lo, report))
 }
 
 /// The level under which a computed `lambda_min(B_ff)` counts as zero: `1e-12` times
@@ -453,5 +759,161 @@ mod tests {
         let (_, hi_sparse) = laplacian_ff_extremes_with(&f, 0).unwrap();
         assert!((hi - hi_sparse).abs() < 1e-8 * hi);
         assert!(laplacian_ff_upper_bound(&f) >= hi);
+    }
+
+    /// The sparse paths of every size: the factor (never the multigrid) and the multigrid
+    /// (a zero budget).
+    fn factor_only() -> SolverOptions {
+        SolverOptions {
+            dense_limit: 0,
+            factor_budget_bytes: usize::MAX,
+        }
+    }
+
+    fn multigrid_only() -> SolverOptions {
+        SolverOptions {
+            dense_limit: 0,
+            factor_budget_bytes: 0,
+        }
+    }
+
+    fn rel(x: &[f64], y: &[f64]) -> f64 {
+        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        x.iter()
+            .zip(y)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+            / scale
+    }
+
+    #[test]
+    fn multigrid_path_matches_the_factor_path() {
+        for g in [
+            crate::generators::lattice_2d(60, 50, 10.0).unwrap(),
+            crate::generators::lattice_3d(14, 12, 10, 1.0).unwrap(),
+        ] {
+            let f = g.formation().unwrap();
+            let d = f.dim();
+            let pos = &g.positions;
+            // leaders moved off their nominal positions: a target that is not the nominal one
+            let lp: Vec<f64> = f
+                .leaders()
+                .iter()
+                .enumerate()
+                .flat_map(|(k, &a)| {
+                    (0..d).map(move |p| pos[a * d + p] * 1.3 + 0.1 * (k + p) as f64)
+                })
+                .collect();
+            let (lf, tf, rf) = lambda_min_and_target_report(&f, &lp, &factor_only()).unwrap();
+            let (lm, tm, rm) = lambda_min_and_target_report(&f, &lp, &multigrid_only()).unwrap();
+            assert_eq!(rf.path, SolverPath::Factor);
+            assert_eq!(rm.path, SolverPath::Multigrid);
+            assert!(rm.levels.len() >= 2, "{:?}", rm.levels);
+            let (tf, tm) = (tf.unwrap(), tm.unwrap());
+            assert!(rel(&tm, &tf) < 1e-9, "dim {d}: target {:e}", rel(&tm, &tf));
+            assert!((lm - lf).abs() < 1e-8 * lf, "dim {d}: {lm} vs {lf}");
+            let t = target_followers_opts(&f, &lp, &multigrid_only()).unwrap();
+            assert!(rel(&t, &tf) < 1e-9);
+            // lambda_min alone: the harmonic extension of a pseudo-random leader vector
+            let l = lambda_min_bearing_ff_opts(&f, &multigrid_only()).unwrap();
+            assert!((l - lf).abs() < 1e-8 * lf, "dim {d}: {l} vs {lf}");
+            let lo_f = lambda_min_laplacian_ff_report(&f, &factor_only())
+                .unwrap()
+                .0;
+            let (lo, rep) = lambda_min_laplacian_ff_report(&f, &multigrid_only()).unwrap();
+            assert_eq!(rep.path, SolverPath::Multigrid);
+            assert!((lo - lo_f).abs() < 1e-8 * lo_f, "dim {d}: {lo} vs {lo_f}");
+        }
+        // both ends of L_ff (plain Lanczos for lambda_max converges at this size)
+        let f = crate::generators::lattice_2d(20, 15, 1.0)
+            .unwrap()
+            .formation()
+            .unwrap();
+        let (lo_f, hi_f) = laplacian_ff_extremes_opts(&f, &factor_only()).unwrap();
+        let (lo_m, hi_m) = laplacian_ff_extremes_opts(&f, &multigrid_only()).unwrap();
+        assert!((lo_m - lo_f).abs() < 1e-8 * lo_f, "{lo_m} vs {lo_f}");
+        assert!((hi_m - hi_f).abs() < 1e-8 * hi_f, "{hi_m} vs {hi_f}");
+    }
+
+    #[test]
+    fn multigrid_path_refuses_singular_bff_and_names_the_free_motion() {
+        // follower 2 slides along x (the coarsest level alone, factorised with a shift)
+        let p = [0.0, 0.0, 0.0, 1.0, 1.0, 0.0];
+        let f = Formation::from_positions(&p, 2, &[(0, 1), (2, 0)], &[0, 1]).unwrap();
+        let lp = [0.0, 0.0, 0.0, 1.0];
+        let msg = target_followers_opts(&f, &lp, &multigrid_only())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("Assumption 1") && msg.contains("follower 2"),
+            "{msg}"
+        );
+        // along x (the sign of either coordinate is the vector's)
+        assert!(
+            (msg.contains("(1.000, ") || msg.contains("(-1.000, ")) && msg.contains("0.000) "),
+            "{msg}"
+        );
+        // one leader on a lattice of several levels: the scaling about it is free
+        let g = crate::generators::lattice_2d(50, 50, 1.0).unwrap();
+        let f0 = g.formation().unwrap();
+        let f = Formation::new(f0.n(), 2, f0.edges(), f0.bearings(), &[0]).unwrap();
+        let (lambda, t, rep) =
+            lambda_min_and_target_report(&f, &[0.3, -0.2], &multigrid_only()).unwrap();
+        assert_eq!(rep.path, SolverPath::Multigrid);
+        assert!(rep.levels.len() >= 2, "{:?}", rep.levels);
+        assert!(lambda.abs() <= singular_threshold(&f), "{lambda}");
+        let err = t.unwrap_err();
+        assert!(matches!(err, CoreError::AssumptionViolated { .. }), "{err}");
+        assert!(err.to_string().contains("can move along"), "{err}");
+        let err = target_followers_opts(&f, &[0.3, -0.2], &multigrid_only()).unwrap_err();
+        assert!(matches!(err, CoreError::AssumptionViolated { .. }), "{err}");
+        assert!(
+            lambda_min_bearing_ff_opts(&f, &multigrid_only())
+                .unwrap()
+                .abs()
+                < 1e-9
+        );
+    }
+
+    #[test]
+    fn the_budget_chooses_the_factor_or_the_multigrid() {
+        let g = crate::generators::lattice_2d(40, 30, 10.0).unwrap();
+        let f = g.formation().unwrap();
+        let lp: Vec<f64> = f
+            .leaders()
+            .iter()
+            .flat_map(|&a| [g.positions[2 * a], g.positions[2 * a + 1]])
+            .collect();
+        let default = SolverOptions::with_dense_limit(0);
+        let (_, _, rep) = lambda_min_and_target_report(&f, &lp, &default).unwrap();
+        assert_eq!(rep.path, SolverPath::Factor);
+        let entries = rep.predicted_factor_entries.unwrap();
+        assert!(entries > 0 && entries * 8 < FACTOR_BUDGET_BYTES);
+        // a budget just under the predicted factor
+        let tight = SolverOptions {
+            dense_limit: 0,
+            factor_budget_bytes: entries * 8 - 1,
+        };
+        let (_, t, rep) = lambda_min_and_target_report(&f, &lp, &tight).unwrap();
+        assert_eq!(rep.path, SolverPath::Multigrid);
+        assert!(rep.lobpcg_iterations.is_some() && rep.pcg_iterations.len() == 2);
+        t.unwrap();
+        let exact = SolverOptions {
+            dense_limit: 0,
+            factor_budget_bytes: entries * 8,
+        };
+        let (_, _, rep) = lambda_min_and_target_report(&f, &lp, &exact).unwrap();
+        assert_eq!(rep.path, SolverPath::Factor);
+        let (_, rep) = lambda_min_laplacian_ff_report(&f, &default).unwrap();
+        assert_eq!(rep.path, SolverPath::Factor);
+        let (_, rep) = lambda_min_laplacian_ff_report(
+            &f,
+            &SolverOptions {
+                dense_limit: 0,
+                factor_budget_bytes: 1,
+            },
+        )
+        .unwrap();
+        assert_eq!(rep.path, SolverPath::Multigrid);
     }
 }

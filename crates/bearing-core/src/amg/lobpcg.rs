@@ -105,8 +105,7 @@ fn orthonormalise(basis: &[&[f64]], v: &mut Vecs, mut av: Option<&mut Vecs>, aba
 }
 
 /// `sum_j s_j c_j` for the columns `c` of the coefficient matrix (rows `offset..`).
-fn combine(s: &[&[f64]], coef: &DMatrix<f64>, col: usize, offset: usize) -> Vec<f64> {
-    let n = s[0].len();
+fn combine(n: usize, s: &[&[f64]], coef: &DMatrix<f64>, col: usize, offset: usize) -> Vec<f64> {
     let mut out = vec![0.0; n];
     for (j, v) in s.iter().enumerate() {
         let c = coef[(offset + j, col)];
@@ -214,12 +213,15 @@ pub fn lobpcg_smallest(h: &Hierarchy, opts: &LobpcgOptions, routine: &str) -> Re
         let keep = m.min(k);
         let coef = DMatrix::from_fn(k, keep, |i, j| eig.eigenvectors[(i, order[j])]);
         let nx = x.len();
-        let x_new: Vecs = (0..keep).map(|j| combine(&s, &coef, j, 0)).collect();
-        let ax_new: Vecs = (0..keep).map(|j| combine(&as_, &coef, j, 0)).collect();
-        // P: the part of the new X outside the old X
-        let p_new: Vecs = (0..keep).map(|j| combine(&s[nx..], &coef, j, nx)).collect();
-        let ap_new: Vecs = (0..keep)
-            .map(|j| combine(&as_[nx..], &coef, j, nx))
+        let x_new: Vecs = (0..keep).map(|j| combine(n, &s, &coef, j, 0)).collect();
+        let ax_new: Vecs = (0..keep).map(|j| combine(n, &as_, &coef, j, 0)).collect();
+        // P: the part of the new X outside the old X (none when X spans the whole space)
+        let outside = if k > nx { keep } else { 0 };
+        let p_new: Vecs = (0..outside)
+            .map(|j| combine(n, &s[nx..], &coef, j, nx))
+            .collect();
+        let ap_new: Vecs = (0..outside)
+            .map(|j| combine(n, &as_[nx..], &coef, j, nx))
             .collect();
         x = x_new;
         ax = ax_new;

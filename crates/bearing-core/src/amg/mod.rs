@@ -76,6 +76,10 @@ struct Level {
     dinv: jacobi::BlockDiag,
     smoother: Chebyshev,
     p: Csr,
+    /// The Lanczos estimate of `rho(D^{-1} A)`.
+    est: f64,
+    /// The aggregates of the level's nodes, CSR `(ptr, nodes)`.
+    aggregates: (Vec<usize>, Vec<u32>),
 }
 
 /// Size of one level.
@@ -103,6 +107,15 @@ pub struct Hierarchy {
     coarsest_shift: f64,
     info: Vec<LevelInfo>,
     norm_inf: f64,
+    /// Unknowns of a finest-level node.
+    block: usize,
+}
+
+/// What [`Hierarchy::rebuild`] keeps of a hierarchy.
+struct Reuse {
+    aggregates: Vec<(Vec<usize>, Vec<u32>)>,
+    dinv: jacobi::BlockDiag,
+    est: f64,
 }
 
 /// Vectors of one level of the V-cycle.
@@ -165,6 +178,36 @@ impl Hierarchy {
     /// nodes of `block` consecutive ones, for the near-null-space `candidates` (each of
     /// length `a.nrows`; translations and similar vectors that `a` nearly annihilates).
     pub fn new(a: Csr, block: usize, candidates: &[Vec<f64>], opts: &AmgOptions) -> Result<Self> {
+        Self::build(a, block, candidates, opts, None)
+    }
+
+    /// A hierarchy of the same matrix for other `candidates` on the aggregates of this one
+    /// (the strength of connection and the aggregation are not redone, and the finest
+    /// level's block diagonal and `rho(D^{-1} A)` estimate are kept): for a candidate found
+    /// with this hierarchy's help, such as an approximate solution.
+    pub fn rebuild(self, candidates: &[Vec<f64>], opts: &AmgOptions) -> Result<Self> {
+        let block = self.block;
+        let mut levels = self.levels.into_iter();
+        let Some(first) = levels.next() else {
+            return Self::build(self.coarsest, block, candidates, opts, None);
+        };
+        let mut aggregates = vec![first.aggregates];
+        aggregates.extend(levels.map(|l| l.aggregates));
+        let reuse = Reuse {
+            aggregates,
+            dinv: first.dinv,
+            est: first.est,
+        };
+        Self::build(first.a, block, candidates, opts, Some(reuse))
+    }
+
+    fn build(
+        a: Csr,
+        block: usize,
+        candidates: &[Vec<f64>],
+        opts: &AmgOptions,
+        reuse: Option<Reuse>,
+    ) -> Result<Self> {
         let n = a.nrows;
         if a.ncols != n {
             return Err(CoreError::invalid("AMG matrix", "not square"));
@@ -191,21 +234,38 @@ impl Hierarchy {
         let mut info = Vec::new();
         let mut a = a;
         let mut theta = opts.strength;
+        let (mut reused_aggregates, mut finest) = match reuse {
+            Some(r) => (Some(r.aggregates.into_iter()), Some((r.dinv, r.est))),
+            None => (None, None),
+        };
         while a.nrows > opts.coarse_size && levels.len() + 1 < opts.max_levels {
-            let (sp, sa) = aggregate::strength(&a, &nodes, theta);
-            let (agg, count) = aggregate::aggregate(&sp, &sa);
-            drop((sp, sa));
-            if count == 0 || count == nodes.len() {
-                break;
-            }
-            let (agg_ptr, agg_nodes) = aggregate::members(&agg, count);
-            drop(agg);
+            let (agg_ptr, agg_nodes) = match reused_aggregates.as_mut() {
+                Some(it) => match it.next() {
+                    Some(x) => x,
+                    None => break,
+                },
+                None => {
+                    let (sp, sa) = aggregate::strength(&a, &nodes, theta);
+                    let (agg, count) = aggregate::aggregate(&sp, &sa);
+                    drop((sp, sa));
+                    if count == 0 || count == nodes.len() {
+                        break;
+                    }
+                    aggregate::members(&agg, count)
+                }
+            };
             let tent = prolong::tentative(&nodes, &agg_ptr, &agg_nodes, &cand, k);
             if tent.p.ncols as f64 > 0.9 * a.nrows as f64 {
                 break;
             }
-            let dinv = jacobi::BlockDiag::new(&a, &nodes);
-            let est = prolong::spectral_radius(&a, &dinv, opts.lanczos_steps, opts.seed);
+            let (dinv, est) = match finest.take() {
+                Some(x) => x,
+                None => {
+                    let dinv = jacobi::BlockDiag::new(&a, &nodes);
+                    let est = prolong::spectral_radius(&a, &dinv, opts.lanczos_steps, opts.seed);
+                    (dinv, est)
+                }
+            };
             let omega = 4.0 / (3.0 * est);
             let p = prolong::smooth(&a, &dinv, &tent, omega);
             let ac = prolong::galerkin(&a, &p, &nodes, &tent.coarse, &agg_ptr, &agg_nodes);
@@ -226,6 +286,8 @@ impl Hierarchy {
                 dinv,
                 p,
                 a,
+                est,
+                aggregates: (agg_ptr, agg_nodes),
             });
             cand = tent.candidates;
             nodes = tent.coarse;
@@ -247,6 +309,7 @@ impl Hierarchy {
             coarsest_shift,
             info,
             norm_inf,
+            block,
         })
     }
 
