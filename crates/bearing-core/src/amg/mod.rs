@@ -32,7 +32,7 @@ use aggregate::Nodes;
 use smoother::{Chebyshev, Scratch};
 
 /// Parameters of the set-up and of the V-cycle.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AmgOptions {
     /// Strength threshold of the finest level, halved on each coarser one (Vanek et al.).
     pub strength: f64,
@@ -186,19 +186,38 @@ impl Hierarchy {
     /// level's block diagonal and `rho(D^{-1} A)` estimate are kept): for a candidate found
     /// with this hierarchy's help, such as an approximate solution.
     pub fn rebuild(self, candidates: &[Vec<f64>], opts: &AmgOptions) -> Result<Self> {
-        let block = self.block;
-        let mut levels = self.levels.into_iter();
+        let Hierarchy {
+            levels,
+            coarsest,
+            chol,
+            block,
+            ..
+        } = self;
+        let mut levels = levels.into_iter();
         let Some(first) = levels.next() else {
-            return Self::build(self.coarsest, block, candidates, opts, None);
+            drop(chol);
+            return Self::build(coarsest, block, candidates, opts, None);
         };
-        let mut aggregates = vec![first.aggregates];
+        // everything but the finest operator, its block diagonal and the aggregates goes
+        // before the new levels are built
+        drop((chol, coarsest));
+        let Level {
+            a,
+            dinv,
+            est,
+            aggregates: first_aggregates,
+            p,
+            ..
+        } = first;
+        drop(p);
+        let mut aggregates = vec![first_aggregates];
         aggregates.extend(levels.map(|l| l.aggregates));
         let reuse = Reuse {
             aggregates,
-            dinv: first.dinv,
-            est: first.est,
+            dinv,
+            est,
         };
-        Self::build(first.a, block, candidates, opts, Some(reuse))
+        Self::build(a, block, candidates, opts, Some(reuse))
     }
 
     fn build(
