@@ -1,72 +1,98 @@
-//! Set-up costs of a large braced lattice, each timed once: formation, `B_ff` assembly, the
-//! target (sparse Cholesky), `lambda_min(B_ff)` (shift-invert Lanczos), `lambda_min(L_ff)`.
-//! Usage: `setup_scale [SIDE]` (default 1000, i.e. 10^6 agents); run it under
-//! `/usr/bin/time -v` for the peak memory.
+//! Set-up costs of a large braced lattice, each timed once: the formation, then the target
+//! with `lambda_min(B_ff)` and `lambda_min(L_ff)` as the check and the certificate compute
+//! them, with the path each took (sparse Cholesky or multigrid, decided by the predicted
+//! factor size), the multigrid hierarchy, the iterations and the time of every phase.
+//!
+//! Usage: `setup_scale [SIDE] [auto|factor|multigrid] [DEGREE] [BLOCK]` (default 1000, i.e.
+//! 10^6 agents, the path by the factor budget, Chebyshev degree 1, LOBPCG block 1); run it under `/usr/bin/time -v` for
+//! the peak memory.
 
 use bearing_core::generators::lattice_2d;
-use bearing_core::laplacian::{bearing_laplacian_sparse, Block};
-use bearing_core::target::{lambda_min_and_target, lambda_min_laplacian_ff_with, DENSE_LIMIT};
+use bearing_core::target::{
+    lambda_min_and_target_report, lambda_min_laplacian_ff_report, SolverOptions, SolverReport,
+    DENSE_LIMIT,
+};
 use std::time::Instant;
 
+/// `VmHWM` (peak resident memory) of this process so far, MB.
+fn peak_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kb| kb / 1e3)
+}
+
+fn print_report(r: &SolverReport) {
+    print!("  path: {:?}", r.path);
+    if let Some(e) = r.predicted_factor_entries {
+        print!(
+            " (predicted factor: {e} entries, {:.0} MB)",
+            e as f64 * 8e-6
+        );
+    }
+    println!();
+    if !r.levels.is_empty() {
+        println!(
+            "  hierarchy: {} levels, operator complexity {:.3}, {:.0} MB",
+            r.levels.len(),
+            r.operator_complexity,
+            r.hierarchy_bytes as f64 * 1e-6
+        );
+        for l in &r.levels {
+            println!(
+                "    {:>8} rows {:>8} nodes {:>9} entries  P {:>9} entries  rho {:.3}",
+                l.rows, l.nodes, l.nnz, l.p_nnz, l.rho
+            );
+        }
+    }
+    if !r.pcg_iterations.is_empty() {
+        println!("  conjugate-gradient iterations: {:?}", r.pcg_iterations);
+    }
+    if let Some(it) = r.lobpcg_iterations {
+        println!("  LOBPCG iterations: {it}");
+    }
+    for (name, secs) in &r.phases {
+        println!("    {name}: {secs:.2} s");
+    }
+}
+
 fn main() {
-    let side: usize = std::env::args()
-        .nth(1)
-        .and_then(|a| a.parse().ok())
-        .unwrap_or(1000);
+    let mut args = std::env::args().skip(1);
+    let side: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(1000);
+    let mut opts = SolverOptions::with_dense_limit(DENSE_LIMIT);
+    match args.next().as_deref() {
+        Some("factor") => opts.factor_budget_bytes = usize::MAX,
+        Some("multigrid") => opts.factor_budget_bytes = 0,
+        _ => {}
+    }
+    if let Some(deg) = args.next().and_then(|a| a.parse().ok()) {
+        opts.amg.degree = deg;
+    }
+    if let Some(block) = args.next().and_then(|a| a.parse().ok()) {
+        opts.lobpcg.block = block;
+    }
     let t = Instant::now();
     let g = lattice_2d(side, side, 10.0).expect("lattice");
     let f = g.formation().expect("formation");
     println!(
-        "formation of {} agents: {:.2} s",
+        "formation of {} agents: {:.2} s, peak {:.0} MB",
         f.n(),
-        t.elapsed().as_secs_f64()
-    );
-    let t = Instant::now();
-    let bff = bearing_laplacian_sparse(&f, Block::Followers, Block::Followers);
-    println!(
-        "B_ff assembly ({} rows, {} entries): {:.2} s",
-        bff.nrows,
-        bff.nnz(),
-        t.elapsed().as_secs_f64()
-    );
-    let t = Instant::now();
-    let chol = bearing_core::cholesky::SparseCholesky::new(&bff, 2).expect("factor");
-    println!(
-        "  sparse Cholesky alone: {:.2} s, {} factor entries ({:.0} MB)",
         t.elapsed().as_secs_f64(),
-        chol.factor_entries(),
-        chol.factor_entries() as f64 * 8e-6
+        peak_mb()
     );
-    let mut x = vec![1.0; bff.nrows];
-    let t = Instant::now();
-    chol.solve_in_place(&mut x);
-    println!("  one solve: {:.3} s", t.elapsed().as_secs_f64());
-    let t = Instant::now();
-    let opts = bearing_core::eigen::LanczosOptions {
-        basis: bearing_core::eigen::basis_within(
-            bearing_core::target::LANCZOS_BASIS_BYTES,
-            bff.nrows,
-        ),
-        ..Default::default()
-    };
-    let pair = bearing_core::eigen::lambda_min_factored(&bff, &chol, &opts, "lambda_min(B_ff)")
-        .expect("lambda_min");
-    println!(
-        "  Lanczos alone: {:.2} s, {} solves, lambda_min {:.9e}, residual {:.1e}",
-        t.elapsed().as_secs_f64(),
-        pair.iterations,
-        pair.value,
-        pair.residual
-    );
-    drop(chol);
-    drop(bff);
     let leaders: Vec<f64> = f
         .leaders()
         .iter()
         .flat_map(|&a| [g.positions[2 * a], g.positions[2 * a + 1]])
         .collect();
     let t = Instant::now();
-    let (lambda, target) = lambda_min_and_target(&f, &leaders, DENSE_LIMIT).expect("analysis");
+    let (lambda, target, report) =
+        lambda_min_and_target_report(&f, &leaders, &opts).expect("analysis");
+    let secs = t.elapsed().as_secs_f64();
     let target = target.expect("target");
     let err = target
         .iter()
@@ -74,13 +100,18 @@ fn main() {
         .map(|(x, k)| (x - g.positions[k]).abs())
         .fold(0.0, f64::max);
     println!(
-        "target + lambda_min(B_ff) = {lambda:.6e}: {:.2} s (max |q* - nominal| = {err:.2e})",
-        t.elapsed().as_secs_f64()
+        "target + lambda_min(B_ff) = {lambda:.9e}: {secs:.2} s (max |q* - nominal| = \
+         {err:.2e}), peak {:.0} MB",
+        peak_mb()
     );
+    print_report(&report);
+    drop(target);
     let t = Instant::now();
-    let l = lambda_min_laplacian_ff_with(&f, DENSE_LIMIT).expect("lambda_min(L_ff)");
+    let (l, report) = lambda_min_laplacian_ff_report(&f, &opts).expect("lambda_min(L_ff)");
     println!(
-        "lambda_min(L_ff) = {l:.6e}: {:.2} s",
-        t.elapsed().as_secs_f64()
+        "lambda_min(L_ff) = {l:.9e}: {:.2} s, peak {:.0} MB",
+        t.elapsed().as_secs_f64(),
+        peak_mb()
     );
+    print_report(&report);
 }

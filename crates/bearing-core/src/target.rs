@@ -189,13 +189,21 @@ fn solve_accurately(
 }
 
 /// How the formation-scale solvers run above the dense limits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverOptions {
     /// Up to this many rows of `B_ff` (or `L_ff`) the dense path runs.
     pub dense_limit: usize,
     /// The sparse Cholesky factor is computed when its predicted size is within this many
     /// bytes; otherwise the multigrid path runs (0 forces it, `usize::MAX` forbids it).
     pub factor_budget_bytes: usize,
+    /// The multigrid's parameters: by default Chebyshev smoothing of degree 1 (on the
+    /// 10^6-agent lattice 14 + 19 conjugate-gradient and 21 LOBPCG iterations, 14.6 s for the
+    /// target and `lambda_min(B_ff)`, against 13 + 15 and 19 iterations, 17.7 s, at degree 2).
+    pub amg: AmgOptions,
+    /// LOBPCG's parameters on the multigrid path: one vector by default (on the 10^6-agent
+    /// lattice 19 iterations, 8 s, against 18 iterations and 18 s for a block of two; one
+    /// V-cycle an iteration instead of two).
+    pub lobpcg: LobpcgOptions,
 }
 
 impl SolverOptions {
@@ -204,6 +212,14 @@ impl SolverOptions {
         SolverOptions {
             dense_limit,
             factor_budget_bytes: FACTOR_BUDGET_BYTES,
+            amg: AmgOptions {
+                degree: 1,
+                ..AmgOptions::default()
+            },
+            lobpcg: LobpcgOptions {
+                block: 1,
+                ..LobpcgOptions::default()
+            },
         }
     }
 }
@@ -309,12 +325,13 @@ fn bff_multigrid(
     f: &Formation,
     bff: Csr,
     rhs: Option<&[f64]>,
+    opts: &AmgOptions,
+    lobpcg: &LobpcgOptions,
     report: &mut SolverReport,
 ) -> Result<(EigenPair, Option<Result<Vec<f64>>>)> {
     report.path = SolverPath::Multigrid;
     let d = f.dim();
     let n = bff.nrows;
-    let opts = AmgOptions::default();
     // the target's own equation when it has a nonzero right-hand side (then the loose
     // solution is also the accurate solve's start)
     let warm = matches!(rhs, Some(b) if b.iter().any(|&v| v != 0.0));
@@ -329,7 +346,7 @@ fn bff_multigrid(
     };
     let mut cands = amg::translations(n / d, d);
     let t = Instant::now();
-    let h0 = Hierarchy::new(bff, d, &cands, &opts)?;
+    let h0 = Hierarchy::new(bff, d, &cands, opts)?;
     report.phase("hierarchy (translations)", t);
     let t = Instant::now();
     let mut x = vec![0.0; n];
@@ -347,13 +364,19 @@ fn bff_multigrid(
     let t = Instant::now();
     let usable = x.iter().all(|v| v.is_finite()) && x.iter().any(|&v| v != 0.0);
     if usable {
-        cands.push(x.clone());
+        cands.push(x);
     }
-    let h = h0.rebuild(&cands, &opts)?;
+    let h = h0.rebuild(&cands, opts)?;
+    x = if usable {
+        cands.pop().expect("the scaling candidate")
+    } else {
+        vec![0.0; n]
+    };
+    drop(cands);
     report.phase("hierarchy (with scaling)", t);
     report.hierarchy(&h);
     let t = Instant::now();
-    let pair = lobpcg_smallest(&h, &LobpcgOptions::default(), "lambda_min(B_ff)")?;
+    let pair = lobpcg_smallest(&h, lobpcg, "lambda_min(B_ff)")?;
     report.lobpcg_iterations = Some(pair.iterations);
     report.phase("LOBPCG lambda_min(B_ff)", t);
     let Some(rhs) = rhs else {
@@ -363,8 +386,13 @@ fn bff_multigrid(
         let err = assumption1(describe_motion(f, pair.value, &pair.vector));
         return Ok((pair, Some(Err(err))));
     }
+    // the eigenvector is not needed any more: its memory goes to the solve
+    let pair = EigenPair {
+        vector: Vec::new(),
+        ..pair
+    };
     let t = Instant::now();
-    if !(usable && warm) {
+    if !warm {
         x.iter_mut().for_each(|v| *v = 0.0);
     }
     let accurate = amg::PcgOptions::default();
@@ -429,7 +457,8 @@ pub fn target_followers_opts(
             let chol = factor_bff(f, &bff)?;
             solve_target(f, &bff, &chol, &rhs, None)
         } else {
-            let (_, target) = bff_multigrid(f, bff, Some(&rhs), &mut report)?;
+            let (_, target) =
+                bff_multigrid(f, bff, Some(&rhs), &opts.amg, &opts.lobpcg, &mut report)?;
             target.expect("a target was asked for")
         }
     }
@@ -480,7 +509,11 @@ pub fn lambda_min_bearing_ff_opts(f: &Formation, opts: &SolverOptions) -> Result
         let bff = bff.to_csr();
         Ok(lambda_min_psd(&bff, f.dim(), &lanczos_for(rows), "lambda_min(B_ff)")?.value)
     } else {
-        Ok(bff_multigrid(f, bff, None, &mut report)?.0.value)
+        Ok(
+            bff_multigrid(f, bff, None, &opts.amg, &opts.lobpcg, &mut report)?
+                .0
+                .value,
+        )
     }
 }
 
@@ -519,7 +552,8 @@ pub fn lambda_min_and_target_report(
     let rhs = bearing_target_rhs(f, leader_positions);
     report.phase("assembly of B_ff", t);
     if !factor_fits(&bff, f.dim(), opts.factor_budget_bytes, &mut report)? {
-        let (pair, target) = bff_multigrid(f, bff, Some(&rhs), &mut report)?;
+        let (pair, target) =
+            bff_multigrid(f, bff, Some(&rhs), &opts.amg, &opts.lobpcg, &mut report)?;
         return Ok((pair.value, target.expect("a target was asked for"), report));
     }
     report.path = SolverPath::Factor;
@@ -596,11 +630,11 @@ fn lff_lambda_min(
     }
     report.path = SolverPath::Multigrid;
     let t = Instant::now();
-    let h = Hierarchy::new(lff, 1, &[vec![1.0; rows]], &AmgOptions::default())?;
+    let h = Hierarchy::new(lff, 1, &[vec![1.0; rows]], &opts.amg)?;
     report.phase("hierarchy (constants)", t);
     report.hierarchy(&h);
     let t = Instant::now();
-    let pair = lobpcg_smallest(&h, &LobpcgOptions::default(), "lambda_min(L_ff)")?;
+    let pair = lobpcg_smallest(&h, &opts.lobpcg, "lambda_min(L_ff)")?;
     report.lobpcg_iterations = Some(pair.iterations);
     report.phase("LOBPCG lambda_min(L_ff)", t);
     Ok((pair.value, h.into_matrix().to_csr()))
@@ -765,15 +799,15 @@ mod tests {
     /// (a zero budget).
     fn factor_only() -> SolverOptions {
         SolverOptions {
-            dense_limit: 0,
             factor_budget_bytes: usize::MAX,
+            ..SolverOptions::with_dense_limit(0)
         }
     }
 
     fn multigrid_only() -> SolverOptions {
         SolverOptions {
-            dense_limit: 0,
             factor_budget_bytes: 0,
+            ..SolverOptions::with_dense_limit(0)
         }
     }
 
@@ -891,16 +925,16 @@ mod tests {
         assert!(entries > 0 && entries * 8 < FACTOR_BUDGET_BYTES);
         // a budget just under the predicted factor
         let tight = SolverOptions {
-            dense_limit: 0,
             factor_budget_bytes: entries * 8 - 1,
+            ..default
         };
         let (_, t, rep) = lambda_min_and_target_report(&f, &lp, &tight).unwrap();
         assert_eq!(rep.path, SolverPath::Multigrid);
         assert!(rep.lobpcg_iterations.is_some() && rep.pcg_iterations.len() == 2);
         t.unwrap();
         let exact = SolverOptions {
-            dense_limit: 0,
             factor_budget_bytes: entries * 8,
+            ..default
         };
         let (_, _, rep) = lambda_min_and_target_report(&f, &lp, &exact).unwrap();
         assert_eq!(rep.path, SolverPath::Factor);
@@ -909,8 +943,8 @@ mod tests {
         let (_, rep) = lambda_min_laplacian_ff_report(
             &f,
             &SolverOptions {
-                dense_limit: 0,
                 factor_budget_bytes: 1,
+                ..default
             },
         )
         .unwrap();
