@@ -517,8 +517,9 @@ pub fn lambda_min_bearing_ff_opts(f: &Formation, opts: &SolverOptions) -> Result
     }
 }
 
-/// `lambda_min(B_ff)` and, when it is positive, the followers' target, from one sparse
-/// factorisation above `dense_limit` rows (what the check and the certificate need). The
+/// `lambda_min(B_ff)` and, when it is positive, the followers' target (what the check and the
+/// certificate need), above `dense_limit` rows from one sparse factorisation when its
+/// predicted size fits [`FACTOR_BUDGET_BYTES`], from one multigrid hierarchy otherwise. The
 /// target is an error exactly when [`target_followers_with`] would give one.
 pub fn lambda_min_and_target(
     f: &Formation,
