@@ -31,16 +31,18 @@ DT = 1e-5  # small enough for the stiff printed model at every size
 
 
 def per_step(run, steps_a: int, steps_b: int, repeats: int = 3) -> float:
-    """Seconds per RK4 step: best over repeats of (t(b) - t(a)) / (b - a)."""
-    best = float("inf")
+    """Seconds per RK4 step: (t(b) - t(a)) / (b - a) with each run length's best time over
+    the repeats (a minimum of differences would pick the repeat where a pause on a shared
+    machine lengthened the short run)."""
+    best_a = best_b = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
         run(steps_a)
         t1 = time.perf_counter()
         run(steps_b)
         t2 = time.perf_counter()
-        best = min(best, ((t2 - t1) - (t1 - t0)) / (steps_b - steps_a))
-    return max(best, 1e-12)
+        best_a, best_b = min(best_a, t1 - t0), min(best_b, t2 - t1)
+    return max((best_b - best_a) / (steps_b - steps_a), 1e-12)
 
 
 def rust_per_step(sc: br.Scenario, steps: int, repeats: int = 3) -> float:
@@ -69,7 +71,7 @@ def measure(name: str, sc: br.Scenario, rust_steps: int, ref_steps: tuple[int, i
         reference_run(sc, k * DT, DT, max(k, 1))
 
     tr = rust_per_step(sc, rust_steps)
-    tn = per_step(ref, *ref_steps, repeats=2)
+    tn = per_step(ref, *ref_steps, repeats=3)
     return {
         "case": name,
         "n": sc.formation.n,
@@ -87,7 +89,7 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="only n = 6 and 10^3")
     args = parser.parse_args()
     # Rust runs of about a second (the progress reports come at most ten times a second)
-    cases = [("seed example", br.scenarios.seed_example(), 600_000, (20, 220))]
+    cases = [("seed example", br.scenarios.seed_example(), 600_000, (20, 1020))]
     sizes = [(32, 32)] if args.quick else [(32, 32), (100, 100), (317, 316)]
     for nx, ny in sizes:
         n = nx * ny

@@ -173,6 +173,25 @@ fn block_amd(
     Ok((fwd_dof, inv_dof))
 }
 
+/// faer's symbolic Cholesky of the lower-triangle pattern (`n` columns) in the given
+/// ordering (`fwd`, `inv`).
+fn symbolic_factor(
+    n: usize,
+    col_ptr: &[u32],
+    row_idx: &[u32],
+    (fwd, inv): (&[u32], &[u32]),
+) -> std::result::Result<SymbolicCholesky<u32>, FactorError> {
+    let pattern = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
+    let perm = PermRef::new_checked(fwd, inv, n);
+    factorize_symbolic_cholesky(
+        pattern,
+        Side::Lower,
+        SymmetricOrdering::Custom(perm),
+        Default::default(),
+    )
+    .map_err(other)
+}
+
 /// The number of entries the Cholesky factor of [`SparseCholesky::new`] would store for a
 /// symmetric matrix of the CSR pattern `(indptr, indices)` (`nrows` square), without any
 /// numeric work: the same block AMD ordering, then faer's symbolic factorisation of the block
@@ -194,16 +213,7 @@ pub fn predicted_factor_entries<C: ColumnIndex>(
     let nb = nrows / block;
     let (col_ptr, row_idx) = block_graph(nrows, indptr, indices, block)?;
     let (fwd, inv) = amd_order(nb, &col_ptr, &row_idx)?;
-    let pattern = SymbolicSparseColMatRef::new_checked(nb, nb, &col_ptr, None, &row_idx);
-    let perm = PermRef::new_checked(&fwd, &inv, nb);
-    let symbolic = factorize_symbolic_cholesky(
-        pattern,
-        Side::Lower,
-        SymmetricOrdering::Custom(perm),
-        Default::default(),
-    )
-    .map_err(other)?;
-    Ok(symbolic.len_val() * block * block)
+    Ok(symbolic_factor(nb, &col_ptr, &row_idx, (&fwd, &inv))?.len_val() * block * block)
 }
 
 impl SparseCholesky {
@@ -227,15 +237,8 @@ impl SparseCholesky {
             .fold(0.0, f64::max);
         let (fwd, inv) = block_amd(a, block)?;
         let (col_ptr, row_idx, lower) = lower_csc(a)?;
+        let symbolic = symbolic_factor(n, &col_ptr, &row_idx, (&fwd, &inv))?;
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let perm = PermRef::new_checked(&fwd, &inv, n);
-        let symbolic = factorize_symbolic_cholesky(
-            pattern,
-            Side::Lower,
-            SymmetricOrdering::Custom(perm),
-            Default::default(),
-        )
-        .map_err(other)?;
         let mut values = Vec::new();
         values.try_reserve_exact(symbolic.len_val()).map_err(|_| {
             FactorError::Other(format!(

@@ -812,14 +812,7 @@ mod tests {
         }
     }
 
-    fn rel(x: &[f64], y: &[f64]) -> f64 {
-        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        x.iter()
-            .zip(y)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max)
-            / scale
-    }
+    use crate::testing::max_rel_diff as rel;
 
     #[test]
     fn multigrid_path_matches_the_factor_path() {

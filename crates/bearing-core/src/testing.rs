@@ -99,3 +99,13 @@ pub fn dirichlet_grid(nx: usize, ny: usize) -> crate::formation::Formation {
     crate::formation::Formation::from_positions(&pos, 2, &edges, &leaders)
         .expect("the Dirichlet grid is well formed")
 }
+
+/// `max_i |x_i - y_i| / max_i |y_i|`: the largest difference relative to `y`'s scale.
+pub fn max_rel_diff(x: &[f64], y: &[f64]) -> f64 {
+    let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    x.iter()
+        .zip(y)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+        / scale
+}

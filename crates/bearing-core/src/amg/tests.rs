@@ -48,14 +48,7 @@ fn bearing_problem(g: &Generated, scaling: bool) -> (CsrMatrix, Vec<Vec<f64>>) {
     (bff, cands)
 }
 
-fn max_rel_diff(x: &[f64], y: &[f64]) -> f64 {
-    let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    x.iter()
-        .zip(y)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max)
-        / scale
-}
+use crate::testing::max_rel_diff;
 
 fn generated() -> Vec<(&'static str, Generated)> {
     vec![
