@@ -84,5 +84,6 @@ def main() -> None:
             f"with the result {rss_gb():.2f} GB; samples {len(res.t)}"
         )
 
+
 if __name__ == "__main__":
     main()
