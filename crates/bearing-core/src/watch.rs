@@ -96,8 +96,8 @@ mod tests {
 
     #[test]
     fn the_watched_run_equals_the_plain_one_bit_for_bit() {
-        // 33 x 32: 1 054 followers, above PARALLEL_FOLLOWERS, so the loop goes to the pool
-        let sc = planar_lattice(33, 32, 3).expect("lattice");
+        // 23 x 23: 527 followers, above PARALLEL_FOLLOWERS, so the loop goes to the pool
+        let sc = planar_lattice(23, 23, 3).expect("lattice");
         let opts = SimOptions::new(6e-5, 1e-5, 3);
         let plain = simulate(&sc, &opts, &mut |_| true).expect("plain");
         let mut calls = Vec::new();
@@ -116,9 +116,9 @@ mod tests {
 
     #[test]
     fn a_watcher_returning_false_interrupts_the_run_with_its_samples() {
-        let sc = planar_lattice(33, 32, 3).expect("lattice");
+        let sc = planar_lattice(23, 23, 3).expect("lattice");
         // long enough that the watcher is asked before the end
-        let opts = SimOptions::new(1.0, 1e-5, 1000);
+        let opts = SimOptions::new(1.0, 1e-5, 10_000);
         let out = pool(2)
             .install(|| simulate_watched(&sc, &opts, Duration::from_millis(1), &mut |_| false));
         match out {
