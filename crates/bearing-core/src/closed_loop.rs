@@ -25,6 +25,12 @@ const BLOCK: usize = 256;
 /// Below this many followers one thread is faster than splitting the work.
 pub const PARALLEL_FOLLOWERS: usize = 512;
 
+/// Whether a stage over `n_followers` followers is split over the rayon pool: the one rule
+/// the sweep and [`crate::watch::simulate_watched`] share.
+pub fn splits_over_threads(n_followers: usize) -> bool {
+    n_followers >= PARALLEL_FOLLOWERS && rayon::current_num_threads() > 1
+}
+
 /// Offsets of the parts of the state vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Layout {

@@ -9,7 +9,7 @@
 //! may be the one a host program needs for its own work (Python's main thread, the only one
 //! that sees Ctrl-C), wakes at a fixed interval to report progress and ask whether to stop.
 
-use crate::closed_loop::PARALLEL_FOLLOWERS;
+use crate::closed_loop::splits_over_threads;
 use crate::error::Result;
 use crate::scenario::Scenario;
 use crate::simulate::{simulate, Progress, SimOptions};
@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 /// Whether [`simulate_watched`] runs the time loop on the pool: when the stages are split
 /// over threads at all.
 pub fn runs_on_pool(sc: &Scenario) -> bool {
-    sc.formation.n_followers() >= PARALLEL_FOLLOWERS && rayon::current_num_threads() > 1
+    splits_over_threads(sc.formation.n_followers())
 }
 
 /// [`simulate`] with `watch` called on the calling thread at most every `every` with the

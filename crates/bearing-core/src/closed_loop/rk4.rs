@@ -15,7 +15,7 @@
 use super::law::{
     own, pack, params, terms_of, Dim, Law, Stage, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS,
 };
-use super::{dispatch, ClosedLoop, Layout, Visitor, BLOCK, PARALLEL_FOLLOWERS};
+use super::{dispatch, ClosedLoop, Layout, Visitor, BLOCK};
 use crate::models::ElModel;
 
 /// Two stage states and their packed followers, sized by the first step. The running sum
@@ -97,7 +97,7 @@ impl ClosedLoop {
     /// Writes one RK4 step of size `dt` from `y` into `next` (`y` is not touched; `next`
     /// holds the running sum during the step) and tells whether every entry of `next` is
     /// finite, so that a diverging run keeps its last finite state. Followers are spread over the rayon pool in blocks when there are at
-    /// least [`PARALLEL_FOLLOWERS`] of them; the result does not depend on the pool size.
+    /// least [`super::PARALLEL_FOLLOWERS`] of them; the result does not depend on the pool size.
     pub fn step_into(&mut self, y: &[f64], next: &mut [f64], dt: f64) -> bool {
         let len = self.layout.len;
         assert!(y.len() == len && next.len() == len, "state length");
@@ -154,7 +154,7 @@ impl ClosedLoop {
 
     /// Whether the followers are worth spreading over threads.
     fn parallel(&self) -> bool {
-        self.layout.nf >= PARALLEL_FOLLOWERS && rayon::current_num_threads() > 1
+        super::splits_over_threads(self.layout.nf)
     }
 
     /// Evaluates the stage at `input` (with its packed followers) and combines, writing the
