@@ -155,15 +155,12 @@ pub struct ClosedLoop {
     observer_injection: Vec<f64>,
     /// Leaders' initial positions, row-major `n_l x d`.
     leader_pos0: Vec<f64>,
-    /// Each follower's follower neighbours (CSR, follower slots) and their bearings, then
-    /// its leader neighbours (leader slots): two lists so that the inner loop never asks
-    /// which kind of agent it reads.
-    follower_ptr: Vec<usize>,
-    follower_idx: Vec<u32>,
-    follower_bearing: Vec<f64>,
-    leader_ptr: Vec<usize>,
-    leader_idx: Vec<u32>,
-    leader_bearing: Vec<f64>,
+    /// Each follower's neighbours (CSR over followers) and their bearings. A neighbour is a
+    /// record slot of [`law::Stage::agents`]: a follower's own slot, or `n_f + k` for leader
+    /// `k`, so that the inner loop never asks which kind of agent it reads.
+    neighbour_ptr: Vec<usize>,
+    neighbour_idx: Vec<u32>,
+    neighbour_bearing: Vec<f64>,
     models: Followers,
     /// `Lambda_s`, row-major `d x d`: one shared (`k_s_stride = 0`) or one per follower.
     k_s: Vec<f64>,
@@ -176,9 +173,6 @@ pub struct ClosedLoop {
     k_theta_diag: Option<Vec<f64>>,
     /// Start of follower `i`'s parameters within `theta_hat_f`.
     theta_ptr: Vec<usize>,
-    /// Leaders' positions and common velocity at the state being evaluated, interleaved
-    /// like the followers' records ([`Stage::leaders`]).
-    leaders: Vec<f64>,
     diag: Diagnostics,
     /// RK4 buffers (two stage states and their packed followers), allocated by the
     /// first step.
@@ -229,26 +223,20 @@ impl ClosedLoop {
         // Agent counts fit in u32 (the scenario checks it): half the index traffic of usize.
         let slot = |k: usize| u32::try_from(k).expect("agent slots fit in u32");
         let adjacency = fm.adjacency();
-        let (mut follower_ptr, mut leader_ptr) = (vec![0], vec![0]);
-        let (mut follower_idx, mut leader_idx) = (Vec::new(), Vec::new());
-        let (mut follower_bearing, mut leader_bearing) = (Vec::new(), Vec::new());
+        let mut neighbour_ptr = Vec::with_capacity(nf + 1);
+        neighbour_ptr.push(0);
+        let (mut neighbour_idx, mut neighbour_bearing) = (Vec::new(), Vec::new());
         for &agent in fm.followers() {
             for &(j, k) in &adjacency[agent] {
                 // P(g) = P(-g): the orientation of the stored bearing does not matter.
-                match fm.follower_slot(j) {
-                    Some(fj) => {
-                        follower_idx.push(slot(fj));
-                        follower_bearing.extend_from_slice(fm.bearing(k));
-                    }
-                    None => {
-                        let lj = fm.leader_slot(j).expect("agent is a leader");
-                        leader_idx.push(slot(lj));
-                        leader_bearing.extend_from_slice(fm.bearing(k));
-                    }
-                }
+                let record = match fm.follower_slot(j) {
+                    Some(fj) => fj,
+                    None => nf + fm.leader_slot(j).expect("agent is a leader"),
+                };
+                neighbour_idx.push(slot(record));
+                neighbour_bearing.extend_from_slice(fm.bearing(k));
             }
-            follower_ptr.push(follower_idx.len());
-            leader_ptr.push(leader_idx.len());
+            neighbour_ptr.push(neighbour_idx.len());
         }
         // Shared gains are stored once (stride 0), per-follower ones back to back.
         let flat = |m: &nalgebra::DMatrix<f64>| {
@@ -309,12 +297,9 @@ impl ClosedLoop {
             f,
             observer_injection,
             leader_pos0: sc.initial.leader_positions.clone(),
-            follower_ptr,
-            follower_idx,
-            follower_bearing,
-            leader_ptr,
-            leader_idx,
-            leader_bearing,
+            neighbour_ptr,
+            neighbour_idx,
+            neighbour_bearing,
             models: Followers::new(&sc.models),
             k_s,
             k_s_stride,
@@ -322,7 +307,6 @@ impl ClosedLoop {
             k_theta_start,
             k_theta_diag,
             theta_ptr,
-            leaders: vec![0.0; nl * 2 * d],
             diag: Diagnostics {
                 zeta: vec![0.0; nf * d],
                 s: vec![0.0; nf * d],
@@ -374,20 +358,25 @@ impl ClosedLoop {
         &self.diag
     }
 
-    /// Sets the leaders' positions and common velocity at state `y`; returns nothing but
-    /// leaves them where [`ClosedLoop::stage`] reads them.
-    fn prepare_leaders(&mut self, y: &[f64]) {
+    /// Writes the leaders' records of state `y` after the followers' in `agents` (packed
+    /// like [`law::Stage::agents`]): positions `q_l(0) + delta` and the common velocity
+    /// `F eta` interleaved, then `eta` itself, which is what a follower's observer compares
+    /// with when its neighbour is a leader (a leader's "estimate" is exact).
+    fn pack_leaders(&self, y: &[f64], agents: &mut [f64]) {
         let l = self.layout;
         let (d, w) = (l.d, l.w);
+        let stride = 2 * d + w;
         let eta = &y[l.eta..l.eta + w];
         let mut vc = [0.0; MAX_DIM];
         matvec(&self.f, eta, &mut vc[..d]);
         let delta = &y[l.delta..l.delta + d];
-        for k in 0..self.nl {
+        let records = agents[l.nf * stride..].chunks_exact_mut(stride);
+        for (rec, q0) in records.zip(self.leader_pos0.chunks_exact(d)) {
             for p in 0..d {
-                self.leaders[k * 2 * d + 2 * p] = self.leader_pos0[k * d + p] + delta[p];
-                self.leaders[k * 2 * d + 2 * p + 1] = vc[p];
+                rec[2 * p] = q0[p] + delta[p];
+                rec[2 * p + 1] = vc[p];
             }
+            rec[2 * d..].copy_from_slice(eta);
         }
     }
 
@@ -406,12 +395,9 @@ impl ClosedLoop {
             s: &self.s,
             f: &self.f,
             injection: &self.observer_injection,
-            follower_ptr: &self.follower_ptr,
-            follower_idx: &self.follower_idx,
-            follower_bearing: &self.follower_bearing,
-            leader_ptr: &self.leader_ptr,
-            leader_idx: &self.leader_idx,
-            leader_bearing: &self.leader_bearing,
+            neighbour_ptr: &self.neighbour_ptr,
+            neighbour_idx: &self.neighbour_idx,
+            neighbour_bearing: &self.neighbour_bearing,
             k_s: &self.k_s,
             k_s_stride: self.k_s_stride,
             k_theta: &self.k_theta,
@@ -421,21 +407,19 @@ impl ClosedLoop {
         }
     }
 
-    /// Length of the packed followers of one state ([`Stage::agents`]).
+    /// Length of the packed agents of one state ([`Stage::agents`]): followers, then
+    /// leaders.
     fn agents_len(&self) -> usize {
         let l = self.layout;
-        l.nf * (2 * l.d + l.w)
+        (l.nf + self.nl) * (2 * l.d + l.w)
     }
 
-    /// The followers' part of state `y` (packed in `agents`) with the leaders' data of the
-    /// last [`ClosedLoop::prepare_leaders`].
+    /// State `y` as the law reads it: its agents packed in `agents`, its estimates.
     fn stage<'a>(&'a self, y: &'a [f64], agents: &'a [f64]) -> Stage<'a> {
         let l = self.layout;
         Stage {
             agents,
             theta_hat: &y[l.theta_hat..l.len],
-            eta: &y[l.eta..l.eta + l.w],
-            leaders: &self.leaders,
         }
     }
 
@@ -443,7 +427,6 @@ impl ClosedLoop {
     /// diagnostics when `keep` is set (the diagnostics alone need no derivative buffer).
     fn evaluate(&mut self, y: &[f64], dy: Option<&mut [f64]>, keep: bool) {
         let l = self.layout;
-        self.prepare_leaders(y);
         let mut diag = std::mem::take(&mut self.diag);
         let mut agents = std::mem::take(&mut self.rk4.agents_a);
         agents.resize(self.agents_len(), 0.0);
@@ -455,6 +438,7 @@ impl ClosedLoop {
             &y[l.eta_hat..l.theta_hat],
             &mut agents,
         );
+        self.pack_leaders(y, &mut agents);
         let rates = dy.map(|dy| {
             self.leader_rates(y, dy);
             let (head, theta_dot) = dy.split_at_mut(l.theta_hat);

@@ -42,22 +42,16 @@ impl Dim for Runtime {
     }
 }
 
-/// The follower part of one (stage) state, plus what the followers read of the leaders.
+/// One (stage) state as the law reads it.
 #[derive(Clone, Copy)]
 pub(super) struct Stage<'a> {
-    /// One record per follower (stride `2 d + w`): `q_i` and `qd_i` interleaved
-    /// (`q_1, qd_1, q_2, qd_2, ...`), then `eta_hat_i`. What a follower reads of a
-    /// neighbour sits in one place, and the position and velocity terms, which go through
-    /// the same projection, pair up for two-wide SIMD.
+    /// One record per agent (stride `2 d + w`), followers first, then leaders: `q` and `qd`
+    /// interleaved (`q_1, qd_1, q_2, qd_2, ...`), then `eta_hat` (`eta` for a leader). What
+    /// a follower reads of a neighbour sits in one place, and the position and velocity
+    /// terms, which go through the same projection, pair up for two-wide SIMD.
     pub agents: &'a [f64],
     /// `theta_hat_f` of the state being evaluated.
     pub theta_hat: &'a [f64],
-    /// The leader system's state `eta`: what a follower's observer compares with when its
-    /// neighbour is a leader (a leader's "estimate" is exact).
-    pub eta: &'a [f64],
-    /// Leaders' positions and their common velocity `F eta`, interleaved like `agents`
-    /// (stride `2 d`).
-    pub leaders: &'a [f64],
 }
 
 /// A follower's position and velocity from its record.
@@ -121,15 +115,11 @@ pub(super) struct Law<'a> {
     pub s: &'a [f64],
     pub f: &'a [f64],
     pub injection: &'a [f64],
-    /// Follower neighbours of each follower (CSR over followers, internal numbering) with
-    /// their bearings (`d` values per entry).
-    pub follower_ptr: &'a [usize],
-    pub follower_idx: &'a [u32],
-    pub follower_bearing: &'a [f64],
-    /// Leader neighbours of each follower (leader slots) with their bearings.
-    pub leader_ptr: &'a [usize],
-    pub leader_idx: &'a [u32],
-    pub leader_bearing: &'a [f64],
+    /// Neighbours of each follower (CSR over followers; record slots of [`Stage::agents`])
+    /// with their bearings (`d` values per entry).
+    pub neighbour_ptr: &'a [usize],
+    pub neighbour_idx: &'a [u32],
+    pub neighbour_bearing: &'a [f64],
     /// `Lambda_s` (`d x d`): one shared (stride 0) or one per follower.
     pub k_s: &'a [f64],
     pub k_s_stride: usize,
@@ -173,6 +163,9 @@ impl Law<'_> {
     ) -> FollowerRates {
         let (d, w) = (dim.get(), wdim.get());
         let stride = 2 * d + w;
+        // The matrices at their exact lengths: with compile-time `d` and `w` every index
+        // below is then a constant within bounds, and no check is left in the code.
+        let (s_mat, injection, f) = (&self.s[..w * w], &self.injection[..w * w], &self.f[..d * w]);
         let me = &st.agents[i * stride..][..stride];
         let (pair_i, ehi) = (&me[..2 * d], &me[2 * d..]);
         let (qi, qdi) = own(dim, me);
@@ -181,26 +174,19 @@ impl Law<'_> {
         // interleaved
         let mut acc_e = [0.0; MAX_LEADER_STATE];
         let mut acc_p = [0.0; 2 * MAX_DIM];
-        for e in self.follower_ptr[i]..self.follower_ptr[i + 1] {
-            let j = self.follower_idx[e] as usize;
-            let other = &st.agents[j * stride..][..stride];
+        // neighbours and bearings zipped: one check per follower, not two per neighbour
+        let (lo, hi) = (self.neighbour_ptr[i], self.neighbour_ptr[i + 1]);
+        let neighbours = self.neighbour_idx[lo..hi]
+            .iter()
+            .zip(self.neighbour_bearing[lo * d..hi * d].chunks_exact(d));
+        for (&j, g) in neighbours {
+            let other = &st.agents[j as usize * stride..][..stride];
             neighbour(
                 dim,
                 wdim,
                 (pair_i, ehi),
-                &self.follower_bearing[e * d..][..d],
+                g,
                 (&other[..2 * d], &other[2 * d..]),
-                (&mut acc_e, &mut acc_p),
-            );
-        }
-        for e in self.leader_ptr[i]..self.leader_ptr[i + 1] {
-            let k = self.leader_idx[e] as usize;
-            neighbour(
-                dim,
-                wdim,
-                (pair_i, ehi),
-                &self.leader_bearing[e * d..][..d],
-                (&st.leaders[k * 2 * d..][..2 * d], &st.eta[..w]),
                 (&mut acc_e, &mut acc_p),
             );
         }
@@ -217,7 +203,7 @@ impl Law<'_> {
         for a in 0..w {
             let mut v = 0.0;
             for c in 0..w {
-                v += self.s[a * w + c] * ehi[c] - self.injection[a * w + c] * acc_e[c];
+                v += s_mat[a * w + c] * ehi[c] - injection[a * w + c] * acc_e[c];
             }
             ehd[a] = v;
         }
@@ -227,8 +213,8 @@ impl Law<'_> {
         for p in 0..d {
             let (mut fe, mut fed) = (0.0, 0.0);
             for c in 0..w {
-                fe += self.f[p * w + c] * ehi[c];
-                fed += self.f[p * w + c] * ehd[c];
+                fe += f[p * w + c] * ehi[c];
+                fed += f[p * w + c] * ehd[c];
             }
             rates.zeta[p] = fe - acc_p[2 * p];
             zeta_dot[p] = fed - acc_p[2 * p + 1];
@@ -302,19 +288,21 @@ fn neighbour<D: Dim, W: Dim>(
         acc_e[a] += ehi[a] - ehj[a];
     }
     let (pi, pj, g) = (&pair_i[..2 * d], &pair_j[..2 * d], &g[..d]);
-    let mut dp = [0.0; 2 * MAX_DIM];
-    let mut gp = [0.0; 2];
+    // Each step on a whole (position, velocity) pair, the two lanes of one SIMD register:
+    // x_p = pair_i[p] - pair_j[p], (g.q_ij, g.qd_ij) = sum_p g_p x_p, and
+    // acc[p] += x_p - g_p (g.q_ij, g.qd_ij). No step mixes the lanes.
+    let mut x = [[0.0; 2]; MAX_DIM];
+    let mut gx = [0.0; 2];
     for p in 0..d {
-        for c in 0..2 {
-            dp[2 * p + c] = pi[2 * p + c] - pj[2 * p + c];
-            gp[c] += g[p] * dp[2 * p + c];
-        }
+        let xp = [pi[2 * p] - pj[2 * p], pi[2 * p + 1] - pj[2 * p + 1]];
+        gx = [gx[0] + g[p] * xp[0], gx[1] + g[p] * xp[1]];
+        x[p] = xp;
     }
     // P(g) v = v - g (g . v); P(g) = P(-g), so the stored orientation is irrelevant.
     for p in 0..d {
-        for c in 0..2 {
-            acc_p[2 * p + c] += dp[2 * p + c] - g[p] * gp[c];
-        }
+        let (a0, a1) = (acc_p[2 * p], acc_p[2 * p + 1]);
+        acc_p[2 * p] = a0 + (x[p][0] - g[p] * gx[0]);
+        acc_p[2 * p + 1] = a1 + (x[p][1] - g[p] * gx[1]);
     }
 }
 

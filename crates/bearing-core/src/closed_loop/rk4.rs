@@ -127,10 +127,11 @@ impl ClosedLoop {
             PackAll {
                 y,
                 layout: l,
-                agents: agents_a,
+                agents: &mut agents_a[..l.nf * (2 * l.d + l.w)],
                 parallel: self.parallel(),
             },
         );
+        self.pack_leaders(y, agents_a);
         let first = Combine::First {
             weight: h6,
             next: h2,
@@ -170,7 +171,6 @@ impl ClosedLoop {
         combine: Combine,
     ) -> bool {
         let l = self.layout;
-        self.prepare_leaders(input);
         // the leader system's rates (w + d values)
         let mut k = [0.0; MAX_LEADER_STATE + MAX_DIM];
         let k = &mut k[..l.q];
@@ -180,7 +180,9 @@ impl ClosedLoop {
             Some((out, packed)) => {
                 out[..l.q].copy_from_slice(k);
                 combine.apply(&y[..l.q], &mut acc[..l.q], &mut out[..l.q]);
-                Some(PartsMut::of(out, l, Some(&mut packed[..])))
+                // the next stage's leaders are known now; its followers, block by block
+                self.pack_leaders(out, packed);
+                Some(PartsMut::of(out, l, Some(&mut packed[..l.nf * (2 * l.d + l.w)])))
             }
             None => {
                 finite &= combine.apply_to_acc(&mut acc[..l.q], k);
@@ -397,7 +399,7 @@ impl Sweep<'_> {
         models: &[M],
         range: std::ops::Range<usize>,
         acc: PartsMut<'_>,
-        mut out: Option<PartsMut<'_>>,
+        out: Option<PartsMut<'_>>,
     ) -> bool {
         let (d, w) = (dim.get(), wdim.get());
         let stride = 2 * d + w;
@@ -413,58 +415,63 @@ impl Sweep<'_> {
         for (k, t) in terms.iter_mut().enumerate().take(n) {
             *t = terms_of(dim, wdim, &models[first + k], first + k, &self.stage);
         }
-        // The last stage's parameter rates (the middle ones go straight into the next stage
-        // state, which the combination then overwrites in place).
+        // The parameter rates of one follower, combined from there: kept apart from the
+        // three arrays they combine into, the combination vectorises.
         let mut theta_rates = [0.0; MAX_PARAMS];
-        for i in range {
+        // Every per-follower part as a chunk iterator over the block, zipped: one bounds
+        // check per part and block instead of two per part and follower.
+        let (lo, hi) = (first * stride, range.end * stride);
+        let records = self.stage.agents[lo..hi].chunks_exact(stride);
+        let (lo, hi) = (first * d, range.end * d);
+        let ys = self.y.q[lo..hi]
+            .chunks_exact(d)
+            .zip(self.y.qd[lo..hi].chunks_exact(d))
+            .zip(self.y.eta_hat[first * w..range.end * w].chunks_exact(w));
+        let accs = acc
+            .q
+            .chunks_exact_mut(d)
+            .zip(acc.qd.chunks_exact_mut(d))
+            .zip(acc.eta_hat.chunks_exact_mut(w));
+        let (mut out_records, out_theta) = match out {
+            Some(out) => {
+                let agents = out.agents.expect("a stage state is packed");
+                (Some(agents.chunks_exact_mut(stride)), Some(out.theta_hat))
+            }
+            None => (None, None),
+        };
+        let mut out_theta = out_theta;
+        let followers = range.clone().zip(records).zip(ys).zip(accs);
+        for (((i, me), ((yq, yqd), ye)), ((aq, aqd), ae)) in followers {
             let li = i - first;
-            // slices as `[start..][..len]`, so that their lengths are the (often
-            // compile-time) `len` and the checks inside the follower's code fold away
-            let (qs, es) = (li * d, li * w);
             let (gt, r) = params::<M>(ptr, i);
             let ts = gt - base;
-            let (gq, ge) = (i * d, i * w);
-            let theta_dot = match out.as_mut() {
-                Some(out) => &mut out.theta_hat[ts..][..r],
-                None => &mut theta_rates[..r],
-            };
+            let theta_dot = &mut theta_rates[..r];
             let rates =
                 self.law
                     .follower(dim, wdim, &models[i], i, &self.stage, terms[li], theta_dot);
             // k of the positions is the stage's velocity. A stage state's positions,
             // velocities and estimates are only ever read through its packed records, so
             // the middle stages write those alone; the last writes the new state.
-            let me = &self.stage.agents[i * stride..][..stride];
             let (_, kq) = own(dim, me);
             let c = self.combine;
             let (kq, kqd, ke) = (&kq[..d], &rates.qdd[..d], &rates.eta_hat_dot[..w]);
-            let (yq, yqd, ye) = (
-                &self.y.q[gq..][..d],
-                &self.y.qd[gq..][..d],
-                &self.y.eta_hat[ge..][..w],
-            );
-            let (aq, aqd, ae) = (
-                &mut acc.q[qs..][..d],
-                &mut acc.qd[qs..][..d],
-                &mut acc.eta_hat[es..][..w],
-            );
-            match out.as_mut() {
-                Some(out) => {
-                    let agents = out.agents.as_deref_mut().expect("a stage state is packed");
-                    let rec = &mut agents[li * stride..][..stride];
+            match (out_records.as_mut(), out_theta.as_deref_mut()) {
+                (Some(recs), Some(out_theta)) => {
+                    let rec = recs.next().expect("one record per follower");
                     let (pairs, oe) = rec.split_at_mut(2 * d);
                     for p in 0..d {
                         pairs[2 * p] = c.one(yq[p], &mut aq[p], kq[p]);
                         pairs[2 * p + 1] = c.one(yqd[p], &mut aqd[p], kqd[p]);
                     }
                     c.apply_to(ye, ae, ke, oe);
-                    c.apply(
+                    c.apply_to(
                         &self.y.theta_hat[gt..][..r],
                         &mut acc.theta_hat[ts..][..r],
-                        &mut out.theta_hat[ts..][..r],
+                        &theta_rates[..r],
+                        &mut out_theta[ts..][..r],
                     );
                 }
-                None => {
+                _ => {
                     finite &= c.apply_to_acc(aq, kq);
                     finite &= c.apply_to_acc(aqd, kqd);
                     finite &= c.apply_to_acc(ae, ke);

@@ -95,7 +95,7 @@ impl ElModel for ConsistentPlanar {
     fn regressor_products(
         &self,
         terms: [f64; 2],
-        q: &[f64],
+        _q: &[f64],
         qdot: &[f64],
         zeta: &[f64],
         zeta_dot: &[f64],
@@ -104,9 +104,24 @@ impl ElModel for ConsistentPlanar {
         y_theta: &mut [f64],
         yt_s: &mut [f64],
     ) {
-        super::planar_regressor_products::<Self, 10>(
-            self, terms, q, qdot, zeta, zeta_dot, theta_hat, s, y_theta, yt_s,
+        // The non-zero entries of `regressor_with` alone (structural zeros are not folded
+        // by the compiler): row 1 holds columns 0-2, row 2 columns 1, 3 and 4.
+        let [sn, c] = terms;
+        let h = 0.5 * sn;
+        let (y00, y01, y02) = (
+            zeta_dot[0],
+            c * zeta_dot[0] - h * (qdot[1] * zeta[0] + qdot[0] * zeta[1]),
+            qdot[0],
         );
+        let (y11, y13, y14) = (h * qdot[0] * zeta[0], zeta_dot[1], qdot[1]);
+        let (th, yt_s) = (&theta_hat[..5], &mut yt_s[..5]);
+        y_theta[0] = y00 * th[0] + y01 * th[1] + y02 * th[2];
+        y_theta[1] = y11 * th[1] + y13 * th[3] + y14 * th[4];
+        yt_s[0] = y00 * s[0];
+        yt_s[1] = y01 * s[0] + y11 * s[1];
+        yt_s[2] = y02 * s[0];
+        yt_s[3] = y13 * s[1];
+        yt_s[4] = y14 * s[1];
     }
     #[inline]
     fn acceleration_with(

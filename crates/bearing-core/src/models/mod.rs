@@ -242,34 +242,6 @@ pub(crate) fn regressor_times(
     }
 }
 
-/// [`ElModel::regressor_products`] of a planar model whose `2 x (N / 2)` regressor has a
-/// shape fixed by its type: `Y` goes to a buffer of exactly `N` entries, so that after
-/// inlining its structural zeros fold away.
-#[inline(always)]
-pub(crate) fn planar_regressor_products<M: ElModel, const N: usize>(
-    model: &M,
-    terms: [f64; 2],
-    q: &[f64],
-    qdot: &[f64],
-    zeta: &[f64],
-    zeta_dot: &[f64],
-    theta_hat: &[f64],
-    s: &[f64],
-    y_theta: &mut [f64],
-    yt_s: &mut [f64],
-) {
-    let r = N / 2;
-    let mut y = [0.0; N];
-    model.regressor_with(terms, q, qdot, zeta, zeta_dot, &mut y);
-    regressor_times(
-        &y,
-        &theta_hat[..r],
-        &s[..2],
-        &mut y_theta[..2],
-        &mut yt_s[..r],
-    );
-}
-
 /// Checks that `theta` has `expected` finite entries.
 pub(crate) fn check_theta(theta: &[f64], expected: usize, model: &str) -> Result<()> {
     if theta.len() != expected {

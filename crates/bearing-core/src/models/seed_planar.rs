@@ -103,7 +103,7 @@ impl ElModel for SeedPlanar {
     fn regressor_products(
         &self,
         terms: [f64; 2],
-        q: &[f64],
+        _q: &[f64],
         qdot: &[f64],
         zeta: &[f64],
         zeta_dot: &[f64],
@@ -112,9 +112,26 @@ impl ElModel for SeedPlanar {
         y_theta: &mut [f64],
         yt_s: &mut [f64],
     ) {
-        super::planar_regressor_products::<Self, 16>(
-            self, terms, q, qdot, zeta, zeta_dot, theta_hat, s, y_theta, yt_s,
-        );
+        // The non-zero entries of `regressor_with` alone: row 1 holds columns 0-4, row 2
+        // columns 5-7. A product with a structural zero is not folded by the compiler
+        // (0 x inf is NaN), so the dense product would cost twice the multiplications.
+        let [sn, c] = terms;
+        let y = [
+            zeta_dot[0],
+            c * zeta_dot[0],
+            sn * qdot[1] * zeta[0],
+            sn * qdot[0] * zeta[1],
+            qdot[0],
+            zeta_dot[1],
+            sn * qdot[0] * zeta[0],
+            qdot[1],
+        ];
+        let (th, yt_s) = (&theta_hat[..8], &mut yt_s[..8]);
+        y_theta[0] = y[0] * th[0] + y[1] * th[1] + y[2] * th[2] + y[3] * th[3] + y[4] * th[4];
+        y_theta[1] = y[5] * th[5] + y[6] * th[6] + y[7] * th[7];
+        for k in 0..8 {
+            yt_s[k] = y[k] * s[usize::from(k >= 5)];
+        }
     }
     #[inline]
     fn acceleration_with(
