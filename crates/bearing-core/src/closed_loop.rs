@@ -169,8 +169,9 @@ pub struct ClosedLoop {
     /// or at 0 for every follower when the gain is shared (`k_theta_start` then empty).
     k_theta: Vec<f64>,
     k_theta_start: Vec<usize>,
-    /// Diagonals of the `Lambda_theta`, packed like `theta_hat`, when every one is diagonal.
-    k_theta_diag: Option<Vec<f64>>,
+    /// Negated diagonals of the `Lambda_theta`, packed like `theta_hat`, when every one is
+    /// diagonal.
+    neg_k_theta_diag: Option<Vec<f64>>,
     /// Start of follower `i`'s parameters within `theta_hat_f`.
     theta_ptr: Vec<usize>,
     diag: Diagnostics,
@@ -264,9 +265,9 @@ impl ClosedLoop {
             off += m.n_params();
         }
         theta_ptr.push(off);
-        // The diagonals of a shared diagonal gain are stored once (r values), per-follower
-        // ones packed like theta_hat.
-        let k_theta_diag = sc
+        // The negated diagonals (theta_hat_dot = -Lambda_theta Y^T s) of a shared diagonal
+        // gain are stored once (r values), per-follower ones packed like theta_hat.
+        let neg_k_theta_diag = sc
             .controller
             .k_theta()
             .iter()
@@ -277,7 +278,7 @@ impl ClosedLoop {
             })
             .then(|| {
                 if shared_k_theta {
-                    return sc.controller.k_theta()[0].diagonal().as_slice().to_vec();
+                    return sc.controller.k_theta()[0].diagonal().iter().map(|k| -k).collect();
                 }
                 (0..nf)
                     .flat_map(|i| {
@@ -285,7 +286,7 @@ impl ClosedLoop {
                             .k_theta_of(i)
                             .diagonal()
                             .iter()
-                            .copied()
+                            .map(|k| -k)
                             .collect::<Vec<_>>()
                     })
                     .collect()
@@ -305,7 +306,7 @@ impl ClosedLoop {
             k_s_stride,
             k_theta,
             k_theta_start,
-            k_theta_diag,
+            neg_k_theta_diag,
             theta_ptr,
             diag: Diagnostics {
                 zeta: vec![0.0; nf * d],
@@ -402,7 +403,7 @@ impl ClosedLoop {
             k_s_stride: self.k_s_stride,
             k_theta: &self.k_theta,
             k_theta_start: &self.k_theta_start,
-            k_theta_diag: self.k_theta_diag.as_deref(),
+            neg_k_theta_diag: self.neg_k_theta_diag.as_deref(),
             theta_ptr: &self.theta_ptr,
         }
     }

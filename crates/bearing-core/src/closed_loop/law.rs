@@ -127,9 +127,9 @@ pub(super) struct Law<'a> {
     /// for everyone when `k_theta_start` is empty (one shared gain).
     pub k_theta: &'a [f64],
     pub k_theta_start: &'a [usize],
-    /// The diagonals of every `Lambda_theta`, packed like `theta_hat`, when all are diagonal;
-    /// just `r` values when one gain is shared (`k_theta_start` empty).
-    pub k_theta_diag: Option<&'a [f64]>,
+    /// The negated diagonals of every `Lambda_theta`, packed like `theta_hat`, when all are
+    /// diagonal; just `r` values when one gain is shared (`k_theta_start` empty).
+    pub neg_k_theta_diag: Option<&'a [f64]>,
     /// Start of follower `i`'s parameters within `theta_hat_f`.
     pub theta_ptr: &'a [usize],
 }
@@ -200,19 +200,18 @@ impl Law<'_> {
             tau: [0.0; MAX_DIM],
         };
         let ehd = &mut rates.eta_hat_dot;
+        // (every sum below starts from its first term: `0.0 + x` is not folded away, since
+        // it would turn -0.0 into 0.0)
         for a in 0..w {
-            let mut v = 0.0;
-            for c in 0..w {
-                v += s_mat[a * w + c] * ehi[c] - injection[a * w + c] * acc_e[c];
-            }
-            ehd[a] = v;
+            let term = |c: usize| s_mat[a * w + c] * ehi[c] - injection[a * w + c] * acc_e[c];
+            ehd[a] = (1..w).fold(term(0), |v, c| v + term(c));
         }
         // zeta_i = F eta_hat_i - sum P q_ij, zeta_dot_i = F eta_hat_dot_i - sum P qd_ij,
         // s_i = qd_i - zeta_i.
         let mut zeta_dot = [0.0; MAX_DIM];
         for p in 0..d {
-            let (mut fe, mut fed) = (0.0, 0.0);
-            for c in 0..w {
+            let (mut fe, mut fed) = (f[p * w] * ehi[0], f[p * w] * ehd[0]);
+            for c in 1..w {
                 fe += f[p * w + c] * ehi[c];
                 fed += f[p * w + c] * ehd[c];
             }
@@ -237,14 +236,14 @@ impl Law<'_> {
         );
         let ks = &self.k_s[i * self.k_s_stride..i * self.k_s_stride + d * d];
         for p in 0..d {
-            let mut ks_s = 0.0;
-            for c in 0..d {
+            let mut ks_s = ks[p * d] * rates.s[0];
+            for c in 1..d {
                 ks_s += ks[p * d + c] * rates.s[c];
             }
             rates.tau[p] = y_theta[p] - ks_s;
         }
         model.acceleration_with(terms, qi, qdi, &rates.tau[..d], &mut rates.qdd[..d]);
-        match self.k_theta_diag {
+        match self.neg_k_theta_diag {
             // Lambda_theta diagonal (the usual choice): r products instead of r^2.
             Some(diag) => {
                 let kd = if self.k_theta_start.is_empty() {
@@ -252,8 +251,8 @@ impl Law<'_> {
                 } else {
                     &diag[start..][..r]
                 };
-                for (o, k) in theta_dot.iter_mut().zip(kd) {
-                    *o *= -k;
+                for (o, neg_k) in theta_dot.iter_mut().zip(kd) {
+                    *o *= neg_k;
                 }
             }
             None => {
@@ -292,11 +291,12 @@ fn neighbour<D: Dim, W: Dim>(
     // x_p = pair_i[p] - pair_j[p], (g.q_ij, g.qd_ij) = sum_p g_p x_p, and
     // acc[p] += x_p - g_p (g.q_ij, g.qd_ij). No step mixes the lanes.
     let mut x = [[0.0; 2]; MAX_DIM];
-    let mut gx = [0.0; 2];
     for p in 0..d {
-        let xp = [pi[2 * p] - pj[2 * p], pi[2 * p + 1] - pj[2 * p + 1]];
-        gx = [gx[0] + g[p] * xp[0], gx[1] + g[p] * xp[1]];
-        x[p] = xp;
+        x[p] = [pi[2 * p] - pj[2 * p], pi[2 * p + 1] - pj[2 * p + 1]];
+    }
+    let mut gx = [g[0] * x[0][0], g[0] * x[0][1]];
+    for p in 1..d {
+        gx = [gx[0] + g[p] * x[p][0], gx[1] + g[p] * x[p][1]];
     }
     // P(g) v = v - g (g . v); P(g) = P(-g), so the stored orientation is irrelevant.
     for p in 0..d {
