@@ -360,8 +360,8 @@ impl ClosedLoop {
     }
 
     /// Writes the leaders' records of state `y` after the followers' in `agents` (packed
-    /// like [`law::Stage::agents`]): positions `q_l(0) + delta` and the common velocity
-    /// `F eta` interleaved, then `eta` itself, which is what a follower's observer compares
+    /// like [`law::Stage::agents`]): positions `q_l(0) + delta`, the common velocity
+    /// `F eta`, then `eta` itself, which is what a follower's observer compares
     /// with when its neighbour is a leader (a leader's "estimate" is exact).
     fn pack_leaders(&self, y: &[f64], agents: &mut [f64]) {
         let l = self.layout;
@@ -374,9 +374,9 @@ impl ClosedLoop {
         let records = agents[l.nf * stride..].chunks_exact_mut(stride);
         for (rec, q0) in records.zip(self.leader_pos0.chunks_exact(d)) {
             for p in 0..d {
-                rec[2 * p] = q0[p] + delta[p];
-                rec[2 * p + 1] = vc[p];
+                rec[p] = q0[p] + delta[p];
             }
+            rec[d..2 * d].copy_from_slice(&vc[..d]);
             rec[2 * d..].copy_from_slice(eta);
         }
     }

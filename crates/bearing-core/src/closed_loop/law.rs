@@ -45,10 +45,9 @@ impl Dim for Runtime {
 /// One (stage) state as the law reads it.
 #[derive(Clone, Copy)]
 pub(super) struct Stage<'a> {
-    /// One record per agent (stride `2 d + w`), followers first, then leaders: `q` and `qd`
-    /// interleaved (`q_1, qd_1, q_2, qd_2, ...`), then `eta_hat` (`eta` for a leader). What
-    /// a follower reads of a neighbour sits in one place, and the position and velocity
-    /// terms, which go through the same projection, pair up for two-wide SIMD.
+    /// One record per agent (stride `2 d + w`), followers first, then leaders: `q`, `qd`,
+    /// then `eta_hat` (`eta` for a leader). What a follower reads of a neighbour sits in one
+    /// place, each vector contiguous.
     pub agents: &'a [f64],
     /// `theta_hat_f` of the state being evaluated.
     pub theta_hat: &'a [f64],
@@ -60,10 +59,8 @@ pub(super) fn own<D: Dim>(dim: D, rec: &[f64]) -> ([f64; MAX_DIM], [f64; MAX_DIM
     let d = dim.get();
     let rec = &rec[..2 * d];
     let (mut q, mut qd) = ([0.0; MAX_DIM], [0.0; MAX_DIM]);
-    for p in 0..d {
-        q[p] = rec[2 * p];
-        qd[p] = rec[2 * p + 1];
-    }
+    q[..d].copy_from_slice(&rec[..d]);
+    qd[..d].copy_from_slice(&rec[d..]);
     (q, qd)
 }
 
@@ -101,10 +98,8 @@ pub(super) fn pack<D: Dim, W: Dim>(
         .zip(qd.chunks_exact(d))
         .zip(eta_hat.chunks_exact(w))
     {
-        for p in 0..d {
-            a[2 * p] = q[p];
-            a[2 * p + 1] = qd[p];
-        }
+        a[..d].copy_from_slice(q);
+        a[d..2 * d].copy_from_slice(qd);
         a[2 * d..].copy_from_slice(e);
     }
 }
@@ -168,10 +163,10 @@ impl Law<'_> {
         let (s_mat, injection, f) = (&self.s[..w * w], &self.injection[..w * w], &self.f[..d * w]);
         let me = &st.agents[i * stride..][..stride];
         let (pair_i, ehi) = (&me[..2 * d], &me[2 * d..]);
+        // pair_i: q_i then qd_i
         let (qi, qdi) = own(dim, me);
         let (qi, qdi) = (&qi[..d], &qdi[..d]);
-        // sum_j (eta_hat_i - eta_hat_j), and sum_j P(g_ij) q_ij, sum_j P(g_ij) qd_ij
-        // interleaved
+        // sum_j (eta_hat_i - eta_hat_j), and sum_j P(g_ij) q_ij, then sum_j P(g_ij) qd_ij
         let mut acc_e = [0.0; MAX_LEADER_STATE];
         let mut acc_p = [0.0; 2 * MAX_DIM];
         // neighbours and bearings zipped: one check per follower, not two per neighbour
@@ -215,8 +210,8 @@ impl Law<'_> {
                 fe += f[p * w + c] * ehi[c];
                 fed += f[p * w + c] * ehd[c];
             }
-            rates.zeta[p] = fe - acc_p[2 * p];
-            zeta_dot[p] = fed - acc_p[2 * p + 1];
+            rates.zeta[p] = fe - acc_p[p];
+            zeta_dot[p] = fed - acc_p[d + p];
             rates.s[p] = qdi[p] - rates.zeta[p];
         }
         // tau = Y theta_hat - Lambda_s s; theta_hat_dot = -Lambda_theta Y^T s.
@@ -271,7 +266,7 @@ impl Law<'_> {
 }
 
 /// Adds neighbour `j`'s terms: `eta_hat_i - eta_hat_j`, and `P(g_ij) q_ij`,
-/// `P(g_ij) qd_ij` on the interleaved position-velocity pairs.
+/// `P(g_ij) qd_ij` (`q` then `qd` in `pair_i`, `pair_j` and `acc_p`).
 #[inline(always)]
 fn neighbour<D: Dim, W: Dim>(
     dim: D,
@@ -286,23 +281,20 @@ fn neighbour<D: Dim, W: Dim>(
     for a in 0..w {
         acc_e[a] += ehi[a] - ehj[a];
     }
-    let (pi, pj, g) = (&pair_i[..2 * d], &pair_j[..2 * d], &g[..d]);
-    // Each step on a whole (position, velocity) pair, the two lanes of one SIMD register:
-    // x_p = pair_i[p] - pair_j[p], (g.q_ij, g.qd_ij) = sum_p g_p x_p, and
-    // acc[p] += x_p - g_p (g.q_ij, g.qd_ij). No step mixes the lanes.
-    let mut x = [[0.0; 2]; MAX_DIM];
-    for p in 0..d {
-        x[p] = [pi[2 * p] - pj[2 * p], pi[2 * p + 1] - pj[2 * p + 1]];
-    }
-    let mut gx = [g[0] * x[0][0], g[0] * x[0][1]];
-    for p in 1..d {
-        gx = [gx[0] + g[p] * x[p][0], gx[1] + g[p] * x[p][1]];
-    }
-    // P(g) v = v - g (g . v); P(g) = P(-g), so the stored orientation is irrelevant.
-    for p in 0..d {
-        let (a0, a1) = (acc_p[2 * p], acc_p[2 * p + 1]);
-        acc_p[2 * p] = a0 + (x[p][0] - g[p] * gx[0]);
-        acc_p[2 * p + 1] = a1 + (x[p][1] - g[p] * gx[1]);
+    let g = &g[..d];
+    // the position half, then the velocity half: x = v_i - v_j, acc += x - g (g . x)
+    for half in 0..2 {
+        let (vi, vj) = (&pair_i[half * d..][..d], &pair_j[half * d..][..d]);
+        let acc = &mut acc_p[half * d..][..d];
+        let mut x = [0.0; MAX_DIM];
+        for p in 0..d {
+            x[p] = vi[p] - vj[p];
+        }
+        let gx = (1..d).fold(g[0] * x[0], |s, p| s + g[p] * x[p]);
+        // P(g) v = v - g (g . v); P(g) = P(-g), so the stored orientation is irrelevant.
+        for p in 0..d {
+            acc[p] += x[p] - g[p] * gx;
+        }
     }
 }
 

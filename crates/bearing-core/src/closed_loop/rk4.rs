@@ -458,11 +458,10 @@ impl Sweep<'_> {
             match (out_records.as_mut(), out_theta.as_deref_mut()) {
                 (Some(recs), Some(out_theta)) => {
                     let rec = recs.next().expect("one record per follower");
-                    let (pairs, oe) = rec.split_at_mut(2 * d);
-                    for p in 0..d {
-                        pairs[2 * p] = c.one(yq[p], &mut aq[p], kq[p]);
-                        pairs[2 * p + 1] = c.one(yqd[p], &mut aqd[p], kqd[p]);
-                    }
+                    let (oq, rest) = rec.split_at_mut(d);
+                    let (oqd, oe) = rest.split_at_mut(d);
+                    c.apply_to(yq, aq, kq, oq);
+                    c.apply_to(yqd, aqd, kqd, oqd);
                     c.apply_to(ye, ae, ke, oe);
                     c.apply_to(
                         &self.y.theta_hat[gt..][..r],
