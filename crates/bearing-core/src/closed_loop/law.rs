@@ -166,7 +166,7 @@ impl Law<'_> {
         // pair_i: q_i then qd_i
         let (qi, qdi) = own(dim, me);
         let (qi, qdi) = (&qi[..d], &qdi[..d]);
-        // sum_j (eta_hat_i - eta_hat_j), and sum_j P(g_ij) q_ij, then sum_j P(g_ij) qd_ij
+        // sum_j eta_hat_j, and sum_j P(g_ij) q_ij, then sum_j P(g_ij) qd_ij
         let mut acc_e = [0.0; MAX_LEADER_STATE];
         let mut acc_p = [0.0; 2 * MAX_DIM];
         // neighbours and bearings zipped: one check per follower, not two per neighbour
@@ -179,11 +179,17 @@ impl Law<'_> {
             neighbour(
                 dim,
                 wdim,
-                (pair_i, ehi),
+                pair_i,
                 g,
                 (&other[..2 * d], &other[2 * d..]),
                 (&mut acc_e, &mut acc_p),
             );
+        }
+        // sum_j (eta_hat_i - eta_hat_j) = deg_i eta_hat_i - sum_j eta_hat_j: the neighbour
+        // loop reads nothing of eta_hat_i
+        let degree = (hi - lo) as f64;
+        for a in 0..w {
+            acc_e[a] = degree * ehi[a] - acc_e[a];
         }
         // Observer: eta_hat_dot_i = S eta_hat_i - mu P F^T sum_j (v_hat_i - v_hat_j), with
         // v_hat = F eta_hat, i.e. S eta_hat_i - (mu P F^T F) sum_j (eta_hat_i - eta_hat_j).
@@ -265,21 +271,21 @@ impl Law<'_> {
     }
 }
 
-/// Adds neighbour `j`'s terms: `eta_hat_i - eta_hat_j`, and `P(g_ij) q_ij`,
-/// `P(g_ij) qd_ij` (`q` then `qd` in `pair_i`, `pair_j` and `acc_p`).
+/// Adds neighbour `j`'s terms: `eta_hat_j`, and `P(g_ij) q_ij`, `P(g_ij) qd_ij` (`q` then
+/// `qd` in `pair_i`, `pair_j` and `acc_p`).
 #[inline(always)]
 fn neighbour<D: Dim, W: Dim>(
     dim: D,
     wdim: W,
-    (pair_i, ehi): (&[f64], &[f64]),
+    pair_i: &[f64],
     g: &[f64],
     (pair_j, ehj): (&[f64], &[f64]),
     (acc_e, acc_p): (&mut [f64; MAX_LEADER_STATE], &mut [f64; 2 * MAX_DIM]),
 ) {
     let (d, w) = (dim.get(), wdim.get());
-    let (ehi, ehj) = (&ehi[..w], &ehj[..w]);
+    let ehj = &ehj[..w];
     for a in 0..w {
-        acc_e[a] += ehi[a] - ehj[a];
+        acc_e[a] += ehj[a];
     }
     let g = &g[..d];
     // the position half, then the velocity half: x = v_i - v_j, acc += x - g (g . x)
