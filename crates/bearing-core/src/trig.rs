@@ -62,13 +62,23 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     let c = f[4] - z * c;
     let c = f[2] - z * c;
     let cos_r = 1.0 - z * c;
-    // the quadrant k mod 4 rotates (sin r, cos r)
-    match (k as i64) & 3 {
-        0 => (sin_r, cos_r),
-        1 => (cos_r, -sin_r),
-        2 => (-sin_r, -cos_r),
-        _ => (-cos_r, sin_r),
-    }
+    // The quadrant k mod 4 rotates (sin r, cos r): 0 -> (s, c), 1 -> (c, -s),
+    // 2 -> (-s, -c), 3 -> (-c, s). Done by a select and sign-bit flips, not a branch: across
+    // followers the quadrant is as good as random, and a mispredicted jump costs more than
+    // the whole series.
+    let quadrant = k as i64;
+    let (a, b) = if quadrant & 1 == 0 {
+        (sin_r, cos_r)
+    } else {
+        (cos_r, sin_r)
+    };
+    // bit 1 of the quadrant negates sin; bit 1 of quadrant + 1 negates cos
+    let sign_sin = ((quadrant & 2) as u64) << 62;
+    let sign_cos = (((quadrant + 1) & 2) as u64) << 62;
+    (
+        f64::from_bits(a.to_bits() ^ sign_sin),
+        f64::from_bits(b.to_bits() ^ sign_cos),
+    )
 }
 
 #[cfg(test)]
