@@ -278,7 +278,11 @@ impl ClosedLoop {
             })
             .then(|| {
                 if shared_k_theta {
-                    return sc.controller.k_theta()[0].diagonal().iter().map(|k| -k).collect();
+                    return sc.controller.k_theta()[0]
+                        .diagonal()
+                        .iter()
+                        .map(|k| -k)
+                        .collect();
                 }
                 (0..nf)
                     .flat_map(|i| {

@@ -182,7 +182,11 @@ impl ClosedLoop {
                 combine.apply(&y[..l.q], &mut acc[..l.q], &mut out[..l.q]);
                 // the next stage's leaders are known now; its followers, block by block
                 self.pack_leaders(out, packed);
-                Some(PartsMut::of(out, l, Some(&mut packed[..l.nf * (2 * l.d + l.w)])))
+                Some(PartsMut::of(
+                    out,
+                    l,
+                    Some(&mut packed[..l.nf * (2 * l.d + l.w)]),
+                ))
             }
             None => {
                 finite &= combine.apply_to_acc(&mut acc[..l.q], k);
