@@ -11,7 +11,7 @@ use bearing_core::target::{
 use bearing_core::Scenario;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 fn quick() -> bool {
     std::env::var_os("BEARINGRS_BENCH_QUICK").is_some()
@@ -58,10 +58,22 @@ fn rk4_step(c: &mut Criterion) {
             group.sample_size(10);
         }
         group.bench_function(BenchmarkId::new("followers", &name), |b| {
-            // a small step keeps the stiff planar model stable however long criterion runs
-            b.iter(|| {
-                sys.step_into(black_box(&y), &mut next, 1e-5);
-                std::mem::swap(&mut y, &mut next);
+            // The steps run on a pool thread, as `simulate` runs them: a split issued from
+            // outside the pool pays two thread wake-ups per stage. A small step keeps the
+            // stiff planar model stable however long criterion runs.
+            b.iter_custom(|iters| {
+                let mut elapsed = Duration::ZERO;
+                rayon::scope(|s| {
+                    s.spawn(|_| {
+                        let start = Instant::now();
+                        for _ in 0..iters {
+                            sys.step_into(black_box(&y), &mut next, 1e-5);
+                            std::mem::swap(&mut y, &mut next);
+                        }
+                        elapsed = start.elapsed();
+                    })
+                });
+                elapsed
             })
         });
     }

@@ -501,10 +501,12 @@ impl Visitor for Evaluate<'_, '_> {
                 Some(out) => &mut out.theta_dot[start..end],
                 None => &mut scratch[..end - start],
             };
-            let terms = law::terms_of(dim, wdim, model, i, &self.stage);
-            let rates = self
-                .law
-                .follower(dim, wdim, model, i, &self.stage, terms, th);
+            let me = &self.stage.agents[i * (2 * d + w)..][..2 * d + w];
+            let span = (self.law.neighbour_ptr[i], self.law.neighbour_ptr[i + 1]);
+            let terms = law::terms_of(dim, model, me);
+            let rates =
+                self.law
+                    .follower((dim, wdim), model, i, (me, span), &self.stage, terms, th);
             if let Some(out) = self.rates.as_mut() {
                 out.qdd[i * d..(i + 1) * d].copy_from_slice(&rates.qdd[..d]);
                 out.eta_hat_dot[i * w..(i + 1) * w].copy_from_slice(&rates.eta_hat_dot[..w]);

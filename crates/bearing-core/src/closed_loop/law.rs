@@ -64,19 +64,11 @@ pub(super) fn own<D: Dim>(dim: D, rec: &[f64]) -> ([f64; MAX_DIM], [f64; MAX_DIM
     (q, qd)
 }
 
-/// The configuration terms of follower `i` at stage `st`.
+/// The configuration terms of a follower with model `model` and record `rec`.
 #[inline(always)]
-pub(super) fn terms_of<D: Dim, W: Dim, M: ElModel>(
-    dim: D,
-    wdim: W,
-    model: &M,
-    i: usize,
-    st: &Stage<'_>,
-) -> [f64; 2] {
-    let (d, w) = (dim.get(), wdim.get());
-    let stride = 2 * d + w;
-    let (q, _) = own(dim, &st.agents[i * stride..][..stride]);
-    model.configuration_terms(&q[..d])
+pub(super) fn terms_of<D: Dim, M: ElModel>(dim: D, model: &M, rec: &[f64]) -> [f64; 2] {
+    let d = dim.get();
+    model.configuration_terms(&rec[..d])
 }
 
 /// Packs `q`, `qd`, `eta_hat` of the followers of one state into the records of
@@ -142,16 +134,18 @@ pub(super) struct FollowerRates {
 }
 
 impl Law<'_> {
-    /// The law of follower `i` with model `model` at stage `st`, given the model's
+    /// The law of follower `i` with model `model` at stage `st`, given its record `me` in
+    /// [`Stage::agents`], its neighbours' span `lo..hi` of `neighbour_idx` and the model's
     /// [`ElModel::configuration_terms`] of its position; `theta_dot` receives
-    /// `theta_hat_dot_i` (length `r_i`).
+    /// `theta_hat_dot_i` (length `r_i`). The callers walk records and spans alongside the
+    /// followers, so that no per-follower index is checked twice.
     #[inline(always)]
     pub(super) fn follower<D: Dim, W: Dim, M: ElModel>(
         &self,
-        dim: D,
-        wdim: W,
+        (dim, wdim): (D, W),
         model: &M,
         i: usize,
+        (me, (lo, hi)): (&[f64], (usize, usize)),
         st: &Stage<'_>,
         terms: [f64; 2],
         theta_dot: &mut [f64],
@@ -161,7 +155,7 @@ impl Law<'_> {
         // The matrices at their exact lengths: with compile-time `d` and `w` every index
         // below is then a constant within bounds, and no check is left in the code.
         let (s_mat, injection, f) = (&self.s[..w * w], &self.injection[..w * w], &self.f[..d * w]);
-        let me = &st.agents[i * stride..][..stride];
+        let me = &me[..stride];
         let (pair_i, ehi) = (&me[..2 * d], &me[2 * d..]);
         // pair_i: q_i then qd_i
         let (qi, qdi) = own(dim, me);
@@ -170,7 +164,6 @@ impl Law<'_> {
         let mut acc_e = [0.0; MAX_LEADER_STATE];
         let mut acc_p = [0.0; 2 * MAX_DIM];
         // neighbours and bearings zipped: one check per follower, not two per neighbour
-        let (lo, hi) = (self.neighbour_ptr[i], self.neighbour_ptr[i + 1]);
         let neighbours = self.neighbour_idx[lo..hi]
             .iter()
             .zip(self.neighbour_bearing[lo * d..hi * d].chunks_exact(d));

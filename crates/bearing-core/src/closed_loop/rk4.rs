@@ -415,17 +415,23 @@ impl Sweep<'_> {
         // block first: independent iterations that overlap or vectorise, where inside the
         // follower loop each would stall on its own dependency chain.
         let mut terms = [[0.0; 2]; BLOCK];
-        let n = range.end - range.start;
-        for (k, t) in terms.iter_mut().enumerate().take(n) {
-            *t = terms_of(dim, wdim, &models[first + k], first + k, &self.stage);
+        let block_models = &models[first..range.end];
+        let block_records = &self.stage.agents[first * stride..range.end * stride];
+        for ((t, model), rec) in terms
+            .iter_mut()
+            .zip(block_models)
+            .zip(block_records.chunks_exact(stride))
+        {
+            *t = terms_of(dim, model, rec);
         }
         // The parameter rates of one follower, combined from there: kept apart from the
         // three arrays they combine into, the combination vectorises.
         let mut theta_rates = [0.0; MAX_PARAMS];
         // Every per-follower part as a chunk iterator over the block, zipped: one bounds
         // check per part and block instead of two per part and follower.
-        let (lo, hi) = (first * stride, range.end * stride);
-        let records = self.stage.agents[lo..hi].chunks_exact(stride);
+        let records = block_records.chunks_exact(stride);
+        // each follower's span of the neighbour lists
+        let spans = self.law.neighbour_ptr[first..=range.end].windows(2);
         let (lo, hi) = (first * d, range.end * d);
         let ys = self.y.q[lo..hi]
             .chunks_exact(d)
@@ -444,15 +450,23 @@ impl Sweep<'_> {
             None => (None, None),
         };
         let mut out_theta = out_theta;
-        let followers = range.clone().zip(records).zip(ys).zip(accs);
-        for (((i, me), ((yq, yqd), ye)), ((aq, aqd), ae)) in followers {
+        let followers = range.clone().zip(block_models).zip(records.zip(spans));
+        for (((i, model), (me, span)), (((yq, yqd), ye), ((aq, aqd), ae))) in
+            followers.zip(ys.zip(accs))
+        {
             let li = i - first;
             let (gt, r) = params::<M>(ptr, i);
             let ts = gt - base;
             let theta_dot = &mut theta_rates[..r];
-            let rates =
-                self.law
-                    .follower(dim, wdim, &models[i], i, &self.stage, terms[li], theta_dot);
+            let rates = self.law.follower(
+                (dim, wdim),
+                model,
+                i,
+                (me, (span[0], span[1])),
+                &self.stage,
+                terms[li],
+                theta_dot,
+            );
             // k of the positions is the stage's velocity. A stage state's positions,
             // velocities and estimates are only ever read through its packed records, so
             // the middle stages write those alone; the last writes the new state.
