@@ -18,9 +18,12 @@ use super::law::{
 use super::{dispatch, ClosedLoop, Layout, Visitor, BLOCK};
 use crate::models::ElModel;
 
-/// Two stage states and their packed followers, sized by the first step. The running sum
+/// Two stage states and their packed agents, sized by the first step. The running sum
 /// lives in the caller's output buffer, which becomes the new state in place: one state
-/// vector fewer (120 MB at 10^6 followers).
+/// vector fewer (120 MB at 10^6 followers). A stage state is read only through its packed
+/// records but for the leader system's part and `theta_hat`, so `a` and `b` hold just those
+/// two (`eta`, `delta`, then `theta_hat_f`: [`StageState`]), 56 bytes per follower less
+/// each than a whole state in the benchmark.
 #[derive(Debug, Clone, Default)]
 pub(super) struct Buffers {
     a: Vec<f64>,
@@ -102,11 +105,13 @@ impl ClosedLoop {
         let len = self.layout.len;
         assert!(y.len() == len && next.len() == len, "state length");
         let mut buf = std::mem::take(&mut self.rk4);
-        if buf.a.len() != len {
+        let l = self.layout;
+        let compact = l.q + (l.len - l.theta_hat);
+        if buf.a.len() != compact || buf.agents_b.len() != self.agents_len() {
             let packed = self.agents_len();
             buf = Buffers {
-                a: vec![0.0; len],
-                b: vec![0.0; len],
+                a: vec![0.0; compact],
+                b: vec![0.0; compact],
                 agents_a: vec![0.0; packed],
                 agents_b: vec![0.0; packed],
             };
@@ -119,7 +124,6 @@ impl ClosedLoop {
             agents_b,
         } = &mut buf;
         let acc = next;
-        let l = self.layout;
         dispatch(
             &self.models,
             l.d,
@@ -136,19 +140,26 @@ impl ClosedLoop {
             weight: h6,
             next: h2,
         };
-        self.sweep_stage((y, agents_a), y, acc, Some((a, agents_b)), first);
+        let y_stage = StageState {
+            leader: &y[..l.q],
+            theta_hat: &y[l.theta_hat..],
+        };
+        self.sweep_stage((y_stage, agents_a), y, acc, Some((a, agents_b)), first);
         let second = Combine::Middle {
             weight: h3,
             next: h2,
         };
-        self.sweep_stage((a, agents_b), y, acc, Some((b, agents_a)), second);
+        let a_stage = StageState::of(a, l);
+        self.sweep_stage((a_stage, agents_b), y, acc, Some((b, agents_a)), second);
         let third = Combine::Middle {
             weight: h3,
             next: dt,
         };
-        self.sweep_stage((b, agents_a), y, acc, Some((a, agents_b)), third);
+        let b_stage = StageState::of(b, l);
+        self.sweep_stage((b_stage, agents_a), y, acc, Some((a, agents_b)), third);
         let last = Combine::Last { weight: h6 };
-        let finite = self.sweep_stage((a, agents_b), y, acc, None, last);
+        let a_stage = StageState::of(a, l);
+        let finite = self.sweep_stage((a_stage, agents_b), y, acc, None, last);
         self.rk4 = buf;
         finite
     }
@@ -164,7 +175,7 @@ impl ClosedLoop {
     /// follower.
     fn sweep_stage(
         &mut self,
-        (input, agents): (&[f64], &[f64]),
+        (input, agents): (StageState<'_>, &[f64]),
         y: &[f64],
         acc: &mut [f64],
         out: Option<(&mut [f64], &mut Vec<f64>)>,
@@ -174,7 +185,7 @@ impl ClosedLoop {
         // the leader system's rates (w + d values)
         let mut k = [0.0; MAX_LEADER_STATE + MAX_DIM];
         let k = &mut k[..l.q];
-        self.leader_rates(input, k);
+        self.leader_rates(input.leader, k);
         let mut finite = true;
         let out = match out {
             Some((out, packed)) => {
@@ -182,11 +193,10 @@ impl ClosedLoop {
                 combine.apply(&y[..l.q], &mut acc[..l.q], &mut out[..l.q]);
                 // the next stage's leaders are known now; its followers, block by block
                 self.pack_leaders(out, packed);
-                Some(PartsMut::of(
-                    out,
-                    l,
-                    Some(&mut packed[..l.nf * (2 * l.d + l.w)]),
-                ))
+                Some(StageOut {
+                    theta_hat: &mut out[l.q..],
+                    agents: &mut packed[..l.nf * (2 * l.d + l.w)],
+                })
             }
             None => {
                 finite &= combine.apply_to_acc(&mut acc[..l.q], k);
@@ -195,12 +205,15 @@ impl ClosedLoop {
         };
         let sweep = Sweep {
             law: self.law(),
-            stage: self.stage(input, agents),
+            stage: Stage {
+                agents,
+                theta_hat: input.theta_hat,
+            },
             y: Parts::of(y, l),
             combine,
             parallel: self.parallel(),
         };
-        let acc = PartsMut::of(acc, l, None);
+        let acc = PartsMut::of(acc, l);
         finite &= dispatch(&self.models, l.d, l.w, SweepAll { sweep, acc, out });
         finite
     }
@@ -225,18 +238,34 @@ impl<'a> Parts<'a> {
     }
 }
 
-/// The follower parts of a block of followers of one state vector, written by that block,
-/// with the same followers packed when the state is a stage's input.
+/// What a stage's evaluation reads of its state besides the packed records: the leader
+/// system's part (`eta`, `delta`) and `theta_hat_f`. The step's own state is a whole state
+/// vector; the stage buffers hold just these two parts, back to back.
+#[derive(Clone, Copy)]
+struct StageState<'a> {
+    leader: &'a [f64],
+    theta_hat: &'a [f64],
+}
+
+impl<'a> StageState<'a> {
+    /// A stage buffer of [`Buffers`].
+    fn of(buf: &'a [f64], l: Layout) -> Self {
+        let (leader, theta_hat) = buf.split_at(l.q);
+        StageState { leader, theta_hat }
+    }
+}
+
+/// The follower parts of a block of followers of one state vector (the running sum),
+/// written by that block.
 struct PartsMut<'a> {
     q: &'a mut [f64],
     qd: &'a mut [f64],
     eta_hat: &'a mut [f64],
     theta_hat: &'a mut [f64],
-    agents: Option<&'a mut [f64]>,
 }
 
 impl<'a> PartsMut<'a> {
-    fn of(y: &'a mut [f64], l: Layout, agents: Option<&'a mut [f64]>) -> Self {
+    fn of(y: &'a mut [f64], l: Layout) -> Self {
         let (head, theta_hat) = y.split_at_mut(l.theta_hat);
         let (head, eta_hat) = head.split_at_mut(l.eta_hat);
         let (head, qd) = head.split_at_mut(l.qd);
@@ -245,7 +274,6 @@ impl<'a> PartsMut<'a> {
             qd,
             eta_hat,
             theta_hat,
-            agents,
         }
     }
 
@@ -255,44 +283,52 @@ impl<'a> PartsMut<'a> {
         let (qd0, qd1) = self.qd.split_at_mut(m * d);
         let (e0, e1) = self.eta_hat.split_at_mut(m * w);
         let (t0, t1) = self.theta_hat.split_at_mut(r);
-        let (a0, a1) = match self.agents {
-            Some(a) => {
-                let (a0, a1) = a.split_at_mut(m * (2 * d + w));
-                (Some(a0), Some(a1))
-            }
-            None => (None, None),
-        };
         (
             PartsMut {
                 q: q0,
                 qd: qd0,
                 eta_hat: e0,
                 theta_hat: t0,
-                agents: a0,
             },
             PartsMut {
                 q: q1,
                 qd: qd1,
                 eta_hat: e1,
                 theta_hat: t1,
-                agents: a1,
             },
         )
     }
 }
 
-/// [`PartsMut::split`] of an optional next stage state.
+/// The next stage state of a block of followers, as the next stage reads it: the packed
+/// records and `theta_hat`.
+struct StageOut<'a> {
+    theta_hat: &'a mut [f64],
+    agents: &'a mut [f64],
+}
+
+/// Splits an optional next stage state after `m` followers holding `r` parameters.
 fn split_opt(
-    out: Option<PartsMut<'_>>,
+    out: Option<StageOut<'_>>,
     m: usize,
     d: usize,
     w: usize,
     r: usize,
-) -> (Option<PartsMut<'_>>, Option<PartsMut<'_>>) {
+) -> (Option<StageOut<'_>>, Option<StageOut<'_>>) {
     match out {
         Some(o) => {
-            let (o0, o1) = o.split(m, d, w, r);
-            (Some(o0), Some(o1))
+            let (t0, t1) = o.theta_hat.split_at_mut(r);
+            let (a0, a1) = o.agents.split_at_mut(m * (2 * d + w));
+            (
+                Some(StageOut {
+                    theta_hat: t0,
+                    agents: a0,
+                }),
+                Some(StageOut {
+                    theta_hat: t1,
+                    agents: a1,
+                }),
+            )
         }
         None => (None, None),
     }
@@ -341,7 +377,7 @@ struct SweepAll<'a, 'b> {
     sweep: Sweep<'a>,
     acc: PartsMut<'b>,
     /// The next stage state, or `None` for the last stage (the new state goes into `acc`).
-    out: Option<PartsMut<'b>>,
+    out: Option<StageOut<'b>>,
 }
 
 impl Visitor for SweepAll<'_, '_> {
@@ -363,7 +399,7 @@ impl Sweep<'_> {
         models: &[M],
         range: std::ops::Range<usize>,
         acc: PartsMut<'_>,
-        out: Option<PartsMut<'_>>,
+        out: Option<StageOut<'_>>,
     ) -> bool {
         let n = range.end - range.start;
         let ptr = self.law.theta_ptr;
@@ -403,7 +439,7 @@ impl Sweep<'_> {
         models: &[M],
         range: std::ops::Range<usize>,
         acc: PartsMut<'_>,
-        out: Option<PartsMut<'_>>,
+        out: Option<StageOut<'_>>,
     ) -> bool {
         let (d, w) = (dim.get(), wdim.get());
         let stride = 2 * d + w;
@@ -443,10 +479,10 @@ impl Sweep<'_> {
             .zip(acc.qd.chunks_exact_mut(d))
             .zip(acc.eta_hat.chunks_exact_mut(w));
         let (mut out_records, out_theta) = match out {
-            Some(out) => {
-                let agents = out.agents.expect("a stage state is packed");
-                (Some(agents.chunks_exact_mut(stride)), Some(out.theta_hat))
-            }
+            Some(out) => (
+                Some(out.agents.chunks_exact_mut(stride)),
+                Some(out.theta_hat),
+            ),
             None => (None, None),
         };
         let mut out_theta = out_theta;
