@@ -55,11 +55,25 @@ impl Combine {
         }
     }
 
-    /// [`Combine::apply`] with `k` given apart from `out`.
+    /// [`Combine::apply`] with `k` given apart from `out`. One loop per kind of stage, each
+    /// a plain stream of multiply-adds that the compiler packs.
     #[inline(always)]
     fn apply_to(self, y: &[f64], acc: &mut [f64], k: &[f64], out: &mut [f64]) {
-        for (((o, a), yv), kv) in out.iter_mut().zip(acc.iter_mut()).zip(y).zip(k) {
-            *o = self.one(*yv, a, *kv);
+        let entries = out.iter_mut().zip(acc.iter_mut()).zip(y).zip(k);
+        match self {
+            Combine::First { weight, next } => {
+                for (((o, a), yv), kv) in entries {
+                    *a = yv + weight * kv;
+                    *o = yv + next * kv;
+                }
+            }
+            Combine::Middle { weight, next } => {
+                for (((o, a), yv), kv) in entries {
+                    *a += weight * kv;
+                    *o = yv + next * kv;
+                }
+            }
+            Combine::Last { .. } => unreachable!("the last stage combines in place"),
         }
     }
 
