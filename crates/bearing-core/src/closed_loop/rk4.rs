@@ -57,24 +57,35 @@ impl Combine {
 
     /// [`Combine::apply`] with `k` given apart from `out`. One loop per kind of stage, each
     /// a plain stream of multiply-adds that the compiler packs.
+    ///
+    /// Every input is read into registers before anything is stored: the compiler cannot
+    /// tell that `acc` and `out` do not overlap, and with interleaved loads and stores it
+    /// keeps each entry scalar.
     #[inline(always)]
     fn apply_to(self, y: &[f64], acc: &mut [f64], k: &[f64], out: &mut [f64]) {
-        let entries = out.iter_mut().zip(acc.iter_mut()).zip(y).zip(k);
+        let n = out.len();
+        let (y, acc, k) = (&y[..n], &mut acc[..n], &k[..n]);
+        let mut a = [0.0; MAX_PARAMS];
+        let mut o = [0.0; MAX_PARAMS];
+        let (a, o) = (&mut a[..n], &mut o[..n]);
+        a.copy_from_slice(acc);
         match self {
             Combine::First { weight, next } => {
-                for (((o, a), yv), kv) in entries {
-                    *a = yv + weight * kv;
-                    *o = yv + next * kv;
+                for j in 0..n {
+                    a[j] = y[j] + weight * k[j];
+                    o[j] = y[j] + next * k[j];
                 }
             }
             Combine::Middle { weight, next } => {
-                for (((o, a), yv), kv) in entries {
-                    *a += weight * kv;
-                    *o = yv + next * kv;
+                for j in 0..n {
+                    a[j] += weight * k[j];
+                    o[j] = y[j] + next * k[j];
                 }
             }
             Combine::Last { .. } => unreachable!("the last stage combines in place"),
         }
+        acc.copy_from_slice(a);
+        out.copy_from_slice(o);
     }
 
     /// One entry of a first or middle stage: updates `acc` and returns the next stage's
