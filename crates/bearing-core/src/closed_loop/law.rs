@@ -53,17 +53,6 @@ pub(super) struct Stage<'a> {
     pub theta_hat: &'a [f64],
 }
 
-/// A follower's position and velocity from its record.
-#[inline(always)]
-pub(super) fn own<D: Dim>(dim: D, rec: &[f64]) -> ([f64; MAX_DIM], [f64; MAX_DIM]) {
-    let d = dim.get();
-    let rec = &rec[..2 * d];
-    let (mut q, mut qd) = ([0.0; MAX_DIM], [0.0; MAX_DIM]);
-    q[..d].copy_from_slice(&rec[..d]);
-    qd[..d].copy_from_slice(&rec[d..]);
-    (q, qd)
-}
-
 /// The configuration terms of a follower with model `model` and record `rec`.
 #[inline(always)]
 pub(super) fn terms_of<D: Dim, M: ElModel>(dim: D, model: &M, rec: &[f64]) -> [f64; 2] {
@@ -156,10 +145,9 @@ impl Law<'_> {
         // below is then a constant within bounds, and no check is left in the code.
         let (s_mat, injection, f) = (&self.s[..w * w], &self.injection[..w * w], &self.f[..d * w]);
         let me = &me[..stride];
-        let (pair_i, ehi) = (&me[..2 * d], &me[2 * d..]);
         // pair_i: q_i then qd_i
-        let (qi, qdi) = own(dim, me);
-        let (qi, qdi) = (&qi[..d], &qdi[..d]);
+        let (pair_i, ehi) = (&me[..2 * d], &me[2 * d..]);
+        let (qi, qdi) = (&pair_i[..d], &pair_i[d..]);
         // sum_j eta_hat_j, and sum_j P(g_ij) q_ij, then sum_j P(g_ij) qd_ij
         let mut acc_e = [0.0; MAX_LEADER_STATE];
         let mut acc_p = [0.0; 2 * MAX_DIM];

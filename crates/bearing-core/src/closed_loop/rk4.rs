@@ -12,9 +12,7 @@
 //! follower's arithmetic depends on how the blocks are spread over threads, for any thread
 //! count.
 
-use super::law::{
-    own, pack, params, terms_of, Dim, Law, Stage, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS,
-};
+use super::law::{pack, params, terms_of, Dim, Law, Stage, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS};
 use super::{dispatch, ClosedLoop, Layout, Visitor, BLOCK};
 use crate::models::ElModel;
 
@@ -46,17 +44,9 @@ enum Combine {
 }
 
 impl Combine {
-    /// A first or middle stage on one segment: updates `acc` and writes the next stage
-    /// state into `out`, which holds `k` on entry.
-    #[inline(always)]
-    fn apply(self, y: &[f64], acc: &mut [f64], out: &mut [f64]) {
-        for ((o, a), yv) in out.iter_mut().zip(acc.iter_mut()).zip(y) {
-            *o = self.one(*yv, a, *o);
-        }
-    }
-
-    /// [`Combine::apply`] with `k` given apart from `out`. One loop per kind of stage, each
-    /// a plain stream of multiply-adds that the compiler packs.
+    /// A first or middle stage on one segment: updates `acc` with the stage's derivative
+    /// `k` and writes the next stage state into `out`. One loop per kind of stage, each a
+    /// plain stream of multiply-adds that the compiler packs.
     ///
     /// Every input is read into registers before anything is stored: the compiler cannot
     /// tell that `acc` and `out` do not overlap, and with interleaved loads and stores it
@@ -86,23 +76,6 @@ impl Combine {
         }
         acc.copy_from_slice(a);
         out.copy_from_slice(o);
-    }
-
-    /// One entry of a first or middle stage: updates `acc` and returns the next stage's
-    /// value.
-    #[inline(always)]
-    fn one(self, y: f64, acc: &mut f64, k: f64) -> f64 {
-        match self {
-            Combine::First { weight, next } => {
-                *acc = y + weight * k;
-                y + next * k
-            }
-            Combine::Middle { weight, next } => {
-                *acc += weight * k;
-                y + next * k
-            }
-            Combine::Last { .. } => unreachable!("the last stage combines in place"),
-        }
     }
 
     /// The last stage in place: `acc = acc + weight k`, the new state. Returns whether every
@@ -214,8 +187,7 @@ impl ClosedLoop {
         let mut finite = true;
         let out = match out {
             Some((out, packed)) => {
-                out[..l.q].copy_from_slice(k);
-                combine.apply(&y[..l.q], &mut acc[..l.q], &mut out[..l.q]);
+                combine.apply_to(&y[..l.q], &mut acc[..l.q], k, &mut out[..l.q]);
                 // the next stage's leaders are known now; its followers, block by block
                 self.pack_leaders(out, packed);
                 Some(StageOut {
@@ -503,14 +475,7 @@ impl Sweep<'_> {
             .chunks_exact_mut(d)
             .zip(acc.qd.chunks_exact_mut(d))
             .zip(acc.eta_hat.chunks_exact_mut(w));
-        let (mut out_records, out_theta) = match out {
-            Some(out) => (
-                Some(out.agents.chunks_exact_mut(stride)),
-                Some(out.theta_hat),
-            ),
-            None => (None, None),
-        };
-        let mut out_theta = out_theta;
+        let mut out = out.map(|o| (o.agents.chunks_exact_mut(stride), o.theta_hat));
         let followers = range.clone().zip(block_models).zip(records.zip(spans));
         for (((i, model), (me, span)), (((yq, yqd), ye), ((aq, aqd), ae))) in
             followers.zip(ys.zip(accs))
@@ -531,11 +496,10 @@ impl Sweep<'_> {
             // k of the positions is the stage's velocity. A stage state's positions,
             // velocities and estimates are only ever read through its packed records, so
             // the middle stages write those alone; the last writes the new state.
-            let (_, kq) = own(dim, me);
             let c = self.combine;
-            let (kq, kqd, ke) = (&kq[..d], &rates.qdd[..d], &rates.eta_hat_dot[..w]);
-            match (out_records.as_mut(), out_theta.as_deref_mut()) {
-                (Some(recs), Some(out_theta)) => {
+            let (kq, kqd, ke) = (&me[d..2 * d], &rates.qdd[..d], &rates.eta_hat_dot[..w]);
+            match out.as_mut() {
+                Some((recs, out_theta)) => {
                     let rec = recs.next().expect("one record per follower");
                     let (oq, rest) = rec.split_at_mut(d);
                     let (oqd, oe) = rest.split_at_mut(d);
@@ -549,7 +513,7 @@ impl Sweep<'_> {
                         &mut out_theta[ts..][..r],
                     );
                 }
-                _ => {
+                None => {
                     finite &= c.apply_to_acc(aq, kq);
                     finite &= c.apply_to_acc(aqd, kqd);
                     finite &= c.apply_to_acc(ae, ke);
