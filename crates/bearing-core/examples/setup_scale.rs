@@ -14,17 +14,7 @@ use bearing_core::target::{
 };
 use std::time::Instant;
 
-/// `VmHWM` (peak resident memory) of this process so far, MB.
-fn peak_mb() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
-        })
-        .map_or(f64::NAN, |kb| kb / 1e3)
-}
+mod support;
 
 fn print_report(r: &SolverReport) {
     print!("  path: {:?}", r.path);
@@ -82,7 +72,7 @@ fn main() {
         "formation of {} agents: {:.2} s, peak {:.0} MB",
         f.n(),
         t.elapsed().as_secs_f64(),
-        peak_mb()
+        support::status_mb("VmHWM")
     );
     let leaders: Vec<f64> = f
         .leaders()
@@ -102,7 +92,7 @@ fn main() {
     println!(
         "target + lambda_min(B_ff) = {lambda:.9e}: {secs:.2} s (max |q* - nominal| = \
          {err:.2e}), peak {:.0} MB",
-        peak_mb()
+        support::status_mb("VmHWM")
     );
     print_report(&report);
     drop(target);
@@ -111,7 +101,7 @@ fn main() {
     println!(
         "lambda_min(L_ff) = {l:.9e}: {:.2} s, peak {:.0} MB",
         t.elapsed().as_secs_f64(),
-        peak_mb()
+        support::status_mb("VmHWM")
     );
     print_report(&report);
 }

@@ -66,6 +66,14 @@ fn chunks_of(vs: &mut [Vec<f64>]) -> Vec<Vec<&mut [f64]>> {
     out
 }
 
+/// The blocks' vectors one after the other, as the slices [`grams`] takes.
+fn stacked<const N: usize>(blocks: [&[Vec<f64>]; N]) -> Vec<&[f64]> {
+    blocks
+        .iter()
+        .flat_map(|b| b.iter().map(Vec::as_slice))
+        .collect()
+}
+
 /// `G = S^T (A S)` and `M = S^T S` (`k x k`, row-major) in one pass over the vectors, partial
 /// sums over fixed chunks added in order (independent of the thread count).
 fn grams(s: &[&[f64]], as_: &[&[f64]]) -> (Vec<f64>, Vec<f64>) {
@@ -238,18 +246,8 @@ pub fn lobpcg_smallest(h: &Hierarchy, opts: &LobpcgOptions, routine: &str) -> Re
             a.mul_vec(&w[j], &mut aw[j]);
         }
         let (c, _) = {
-            let s: Vec<&[f64]> = x
-                .iter()
-                .chain(&w)
-                .chain(&p[..np])
-                .map(|v| v.as_slice())
-                .collect();
-            let as_: Vec<&[f64]> = ax
-                .iter()
-                .chain(&aw)
-                .chain(&ap[..np])
-                .map(|v| v.as_slice())
-                .collect();
+            let s = stacked([&x, &w, &p[..np]]);
+            let as_ = stacked([&ax, &aw, &ap[..np]]);
             let (g, mm) = grams(&s, &as_);
             rayleigh_ritz(&g, &mm, s.len(), m)
         };
