@@ -17,12 +17,15 @@ fn main() {
     let mut sys = ClosedLoop::new(&sc, &flat);
     let mut y = sys.initial_state(&sc).expect("initial state");
     let mut next = vec![0.0; y.len()];
-    let start = Instant::now();
-    for _ in 0..steps {
-        sys.step_into(&y, &mut next, 1e-5);
-        std::mem::swap(&mut y, &mut next);
-    }
-    let per = start.elapsed().as_secs_f64() / steps as f64;
+    // on a pool thread, as `simulate` runs its time loop
+    let per = rayon::scope(|_| {
+        let start = Instant::now();
+        for _ in 0..steps {
+            sys.step_into(&y, &mut next, 1e-5);
+            std::mem::swap(&mut y, &mut next);
+        }
+        start.elapsed().as_secs_f64() / steps as f64
+    });
     let nf = sc.formation.n_followers();
     println!(
         "{nf} followers: {:.3} ms per RK4 step, {:.3e} follower-steps/s",
