@@ -68,16 +68,81 @@ pub struct Diagnostics {
 }
 
 /// The followers' models, by concrete type when every follower has the same kind, so that
-/// the hot loop is compiled for that model (its regressor inlined) rather than dispatching.
+/// the hot loop is compiled for that model (its regressor inlined) rather than dispatching;
+/// and stored once when every follower has the same model (the usual large formation: 72 MB
+/// less at 10^6 seed-model followers, and 72 bytes less to read per follower and stage).
 #[derive(Debug, Clone)]
-enum Followers {
+struct Followers {
+    kind: Kinds,
+    /// Whether the list holds one model shared by every follower.
+    shared: bool,
+    /// Number of followers.
+    n: usize,
+}
+
+/// The followers' model list, by type.
+#[derive(Debug, Clone)]
+enum Kinds {
     Seed(Vec<SeedPlanar>),
     Consistent(Vec<ConsistentPlanar>),
     PointMass(Vec<PointMass>),
     Mixed(Vec<Model>),
 }
 
+/// The models of every follower as the hot loop reads them: `get(i)` is follower `i`'s.
+struct Models<'a, M> {
+    list: &'a [M],
+    shared: bool,
+    n: usize,
+}
+
+// (derived, these would ask `M: Copy`)
+impl<M> Clone for Models<'_, M> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<M> Copy for Models<'_, M> {}
+
+impl<'a, M> Models<'a, M> {
+    /// Follower `i`'s model.
+    #[inline(always)]
+    fn get(&self, i: usize) -> &'a M {
+        if self.shared {
+            &self.list[0]
+        } else {
+            &self.list[i]
+        }
+    }
+
+    /// Number of followers.
+    fn len(&self) -> usize {
+        self.n
+    }
+}
+
 impl Followers {
+    fn new(models: &[Model]) -> Self {
+        let n = models.len();
+        let shared = models
+            .first()
+            .is_some_and(|m0| models.iter().all(|m| m == m0));
+        let models = if shared { &models[..1] } else { models };
+        let kind = Kinds::new(models);
+        Followers { kind, shared, n }
+    }
+
+    /// `list` (this one's list, by type) as the hot loop reads it.
+    fn view<'a, M>(&self, list: &'a [M]) -> Models<'a, M> {
+        Models {
+            list,
+            shared: self.shared,
+            n: self.n,
+        }
+    }
+}
+
+impl Kinds {
     fn new(models: &[Model]) -> Self {
         // every model of variant `$v`, or none
         macro_rules! all_of {
@@ -93,13 +158,13 @@ impl Followers {
             };
         }
         if let Some(v) = all_of!(Model::SeedPlanar) {
-            Followers::Seed(v)
+            Kinds::Seed(v)
         } else if let Some(v) = all_of!(Model::ConsistentPlanar) {
-            Followers::Consistent(v)
+            Kinds::Consistent(v)
         } else if let Some(v) = all_of!(Model::PointMass) {
-            Followers::PointMass(v)
+            Kinds::PointMass(v)
         } else {
-            Followers::Mixed(models.to_vec())
+            Kinds::Mixed(models.to_vec())
         }
     }
 }
@@ -107,7 +172,12 @@ impl Followers {
 /// Work over every follower, compiled for one dimension pair and one model type.
 trait Visitor {
     type Out;
-    fn run<D: Dim, W: Dim, M: ElModel + Sync>(self, dim: D, wdim: W, models: &[M]) -> Self::Out;
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(
+        self,
+        dim: D,
+        wdim: W,
+        models: Models<'_, M>,
+    ) -> Self::Out;
 }
 
 /// Calls `v` with `d` and `w` as compile-time constants where they are common (`d` in 2, 3;
@@ -132,12 +202,12 @@ fn dispatch<V: Visitor>(models: &Followers, d: usize, w: usize, v: V) -> V::Out 
             }
         };
     }
-    match models {
+    match &models.kind {
         // the planar models exist in d = 2 only (the scenario checks it)
-        Followers::Seed(m) => by_w!(Fixed::<2>, m),
-        Followers::Consistent(m) => by_w!(Fixed::<2>, m),
-        Followers::PointMass(m) => by_d!(m),
-        Followers::Mixed(m) => by_d!(m),
+        Kinds::Seed(m) => by_w!(Fixed::<2>, models.view(m)),
+        Kinds::Consistent(m) => by_w!(Fixed::<2>, models.view(m)),
+        Kinds::PointMass(m) => by_d!(models.view(m)),
+        Kinds::Mixed(m) => by_d!(models.view(m)),
     }
 }
 
@@ -464,11 +534,12 @@ impl ClosedLoop {
         };
         // Not on the hot path: run-time dimensions keep one compiled copy per model type
         // (the arithmetic, and so every bit of the result, is the same as the fixed ones').
-        match &self.models {
-            Followers::Seed(m) => v.run(Runtime(l.d), Runtime(l.w), m),
-            Followers::Consistent(m) => v.run(Runtime(l.d), Runtime(l.w), m),
-            Followers::PointMass(m) => v.run(Runtime(l.d), Runtime(l.w), m),
-            Followers::Mixed(m) => v.run(Runtime(l.d), Runtime(l.w), m),
+        let (d, w, f) = (Runtime(l.d), Runtime(l.w), &self.models);
+        match &f.kind {
+            Kinds::Seed(list) => v.run(d, w, f.view(list)),
+            Kinds::Consistent(list) => v.run(d, w, f.view(list)),
+            Kinds::PointMass(list) => v.run(d, w, f.view(list)),
+            Kinds::Mixed(list) => v.run(d, w, f.view(list)),
         }
         self.diag = diag;
         self.rk4.agents_a = agents;
@@ -492,10 +563,11 @@ struct Evaluate<'a, 'b> {
 
 impl Visitor for Evaluate<'_, '_> {
     type Out = ();
-    fn run<D: Dim, W: Dim, M: ElModel + Sync>(mut self, dim: D, wdim: W, models: &[M]) {
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(mut self, dim: D, wdim: W, models: Models<'_, M>) {
         let (d, w) = (dim.get(), wdim.get());
         let mut scratch = [0.0; law::MAX_PARAMS];
-        for (i, model) in models.iter().enumerate() {
+        for i in 0..models.len() {
+            let model = models.get(i);
             let (start, end) = (self.law.theta_ptr[i], self.law.theta_ptr[i + 1]);
             let th = match self.rates.as_mut() {
                 Some(out) => &mut out.theta_dot[start..end],

@@ -13,7 +13,7 @@
 //! count.
 
 use super::law::{pack, params, terms_of, Dim, Law, Stage, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS};
-use super::{dispatch, ClosedLoop, Layout, Visitor, BLOCK};
+use super::{dispatch, ClosedLoop, Layout, Models, Visitor, BLOCK};
 use crate::models::ElModel;
 
 /// Two stage states and their packed agents, sized by the first step. The running sum
@@ -341,7 +341,7 @@ struct PackAll<'a> {
 
 impl Visitor for PackAll<'_> {
     type Out = ();
-    fn run<D: Dim, W: Dim, M: ElModel + Sync>(self, dim: D, wdim: W, _models: &[M]) {
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(self, dim: D, wdim: W, _models: Models<'_, M>) {
         let p = Parts::of(self.y, self.layout);
         let (d, w) = (dim.get(), wdim.get());
         let stride = 2 * d + w;
@@ -379,7 +379,12 @@ struct SweepAll<'a, 'b> {
 
 impl Visitor for SweepAll<'_, '_> {
     type Out = bool;
-    fn run<D: Dim, W: Dim, M: ElModel + Sync>(self, dim: D, wdim: W, models: &[M]) -> bool {
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(
+        self,
+        dim: D,
+        wdim: W,
+        models: Models<'_, M>,
+    ) -> bool {
         let nf = models.len();
         self.sweep
             .blocks(dim, wdim, models, 0..nf, self.acc, self.out)
@@ -393,7 +398,7 @@ impl Sweep<'_> {
         &self,
         dim: D,
         wdim: W,
-        models: &[M],
+        models: Models<'_, M>,
         range: std::ops::Range<usize>,
         acc: PartsMut<'_>,
         out: Option<StageOut<'_>>,
@@ -433,7 +438,7 @@ impl Sweep<'_> {
         &self,
         dim: D,
         wdim: W,
-        models: &[M],
+        models: Models<'_, M>,
         range: std::ops::Range<usize>,
         acc: PartsMut<'_>,
         out: Option<StageOut<'_>>,
@@ -448,14 +453,13 @@ impl Sweep<'_> {
         // block first: independent iterations that overlap or vectorise, where inside the
         // follower loop each would stall on its own dependency chain.
         let mut terms = [[0.0; 2]; BLOCK];
-        let block_models = &models[first..range.end];
         let block_records = &self.stage.agents[first * stride..range.end * stride];
-        for ((t, model), rec) in terms
+        for ((t, i), rec) in terms
             .iter_mut()
-            .zip(block_models)
+            .zip(range.clone())
             .zip(block_records.chunks_exact(stride))
         {
-            *t = terms_of(dim, model, rec);
+            *t = terms_of(dim, models.get(i), rec);
         }
         // The parameter rates of one follower, combined from there: kept apart from the
         // three arrays they combine into, the combination vectorises.
@@ -476,10 +480,9 @@ impl Sweep<'_> {
             .zip(acc.qd.chunks_exact_mut(d))
             .zip(acc.eta_hat.chunks_exact_mut(w));
         let mut out = out.map(|o| (o.agents.chunks_exact_mut(stride), o.theta_hat));
-        let followers = range.clone().zip(block_models).zip(records.zip(spans));
-        for (((i, model), (me, span)), (((yq, yqd), ye), ((aq, aqd), ae))) in
-            followers.zip(ys.zip(accs))
-        {
+        let followers = range.clone().zip(records.zip(spans));
+        for ((i, (me, span)), (((yq, yqd), ye), ((aq, aqd), ae))) in followers.zip(ys.zip(accs)) {
+            let model = models.get(i);
             let li = i - first;
             let (gt, r) = params::<M>(ptr, i);
             let ts = gt - base;

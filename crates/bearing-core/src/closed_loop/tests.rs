@@ -60,6 +60,40 @@ fn parallel_fused_step_is_the_classical_rk4_bit_for_bit() {
 }
 
 #[test]
+fn one_shared_model_steps_like_one_per_follower() {
+    // the benchmark lattice gives every follower the same model, which is stored once; a
+    // copy per follower must step to the same bits (serial and on the parallel path)
+    let sc = planar_lattice(30, 30, 2).unwrap();
+    let (shared, y) = compiled(&sc);
+    assert!(shared.models.shared);
+    let mut each = shared.clone();
+    let Kinds::Seed(list) = &shared.models.kind else {
+        panic!("seed models")
+    };
+    each.models = Followers {
+        kind: Kinds::Seed(vec![list[0].clone(); sc.formation.n_followers()]),
+        shared: false,
+        n: sc.formation.n_followers(),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    for sys in [shared, each] {
+        let mut sys = sys;
+        let mut next = vec![0.0; y.len()];
+        assert!(sys.step_into(&y, &mut next, 1e-4));
+        let mut par = vec![0.0; y.len()];
+        pool.install(|| assert!(sys.step_into(&y, &mut par, 1e-4)));
+        assert_eq!(bits(&next), bits(&par));
+        let mut rk = Rk4::new(y.len());
+        let mut generic = y.clone();
+        rk.step(&mut sys, &mut generic, 1e-4);
+        assert_eq!(bits(&next), bits(&generic));
+    }
+}
+
+#[test]
 fn non_finite_step_is_reported_and_input_kept() {
     let sc = seed_example().unwrap();
     let (mut sys, y) = compiled(&sc);
