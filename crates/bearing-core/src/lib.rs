@@ -14,6 +14,7 @@ pub mod energy;
 pub mod error;
 pub mod formation;
 pub mod generators;
+pub mod heap;
 pub mod integrate;
 pub mod laplacian;
 pub mod leader;

@@ -229,6 +229,10 @@ pub fn simulate(
     let riccati = sc.leader.riccati()?;
     let p = riccati.p.clone();
     let target0 = target_followers(fm, &sc.initial.leader_positions)?;
+    if fm.n_followers() >= crate::heap::TRIM_FOLLOWERS {
+        // the target solve's freed work vectors, before the run's buffers come on top
+        crate::heap::return_freed_memory();
+    }
     let p_flat: Vec<f64> = (0..w * w).map(|i| p[(i / w, i % w)]).collect();
     let mut sys = ClosedLoop::new(sc, &p_flat);
     let mut y = sys.initial_state(sc)?;
