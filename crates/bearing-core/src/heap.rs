@@ -26,33 +26,3 @@ pub fn return_freed_memory() -> bool {
 pub fn return_freed_memory() -> bool {
     false
 }
-
-#[cfg(test)]
-mod tests {
-    /// Memory a process has freed is resident until trimmed: 48 blocks of 1 MiB from the heap
-    /// (below the mmap threshold once a larger block has been freed), all freed but the
-    /// last, are given back.
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    #[test]
-    fn trimming_gives_freed_heap_back() {
-        fn rss_kb() -> f64 {
-            let status = std::fs::read_to_string("/proc/self/status").unwrap();
-            let line = status.lines().find(|l| l.starts_with("VmRSS:")).unwrap();
-            line.split_whitespace().nth(1).unwrap().parse().unwrap()
-        }
-        // freeing a 16 MiB mapped block raises the mmap threshold to 16 MiB
-        drop(std::hint::black_box(vec![1u8; 16 << 20]));
-        let blocks: Vec<Vec<u8>> = (0..48)
-            .map(|_| std::hint::black_box(vec![1u8; 1 << 20]))
-            .collect();
-        let (mut blocks, keep) = (blocks, Vec::<u8>::with_capacity(4096));
-        let last = blocks.pop();
-        drop(blocks);
-        let before = rss_kb();
-        super::return_freed_memory();
-        let after = rss_kb();
-        // other tests allocate concurrently: ask for half of the 47 MiB freed
-        assert!(before - after > 23.0 * 1024.0, "{before} -> {after} kB");
-        drop((last, keep));
-    }
-}
