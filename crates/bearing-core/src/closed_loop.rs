@@ -70,12 +70,13 @@ pub struct Diagnostics {
 /// The followers' models, by concrete type when every follower has the same kind, so that
 /// the hot loop is compiled for that model (its regressor inlined) rather than dispatching;
 /// and stored once when every follower has the same model (the usual large formation: 72 MB
-/// less at 10^6 seed-model followers, and 72 bytes less to read per follower and stage).
+/// less at 10^6 seed-model followers, and 72 bytes less to read per follower and stage),
+/// with stride 0 like a shared `Lambda_s`.
 #[derive(Debug, Clone)]
 struct Followers {
     kind: Kinds,
-    /// Whether the list holds one model shared by every follower.
-    shared: bool,
+    /// Follower `i`'s model is the list's entry `i * stride`: 0 when one model is shared.
+    stride: usize,
     /// Number of followers.
     n: usize,
 }
@@ -92,7 +93,7 @@ enum Kinds {
 /// The models of every follower as the hot loop reads them: `get(i)` is follower `i`'s.
 struct Models<'a, M> {
     list: &'a [M],
-    shared: bool,
+    stride: usize,
     n: usize,
 }
 
@@ -108,11 +109,7 @@ impl<'a, M> Models<'a, M> {
     /// Follower `i`'s model.
     #[inline(always)]
     fn get(&self, i: usize) -> &'a M {
-        if self.shared {
-            &self.list[0]
-        } else {
-            &self.list[i]
-        }
+        &self.list[i * self.stride]
     }
 
     /// Number of followers.
@@ -129,14 +126,21 @@ impl Followers {
             .is_some_and(|m0| models.iter().all(|m| m == m0));
         let models = if shared { &models[..1] } else { models };
         let kind = Kinds::new(models);
-        Followers { kind, shared, n }
+        let stride = usize::from(!shared);
+        Followers { kind, stride, n }
+    }
+
+    /// Whether one model is stored for every follower.
+    #[cfg(test)]
+    fn is_shared(&self) -> bool {
+        self.stride == 0
     }
 
     /// `list` (this one's list, by type) as the hot loop reads it.
     fn view<'a, M>(&self, list: &'a [M]) -> Models<'a, M> {
         Models {
             list,
-            shared: self.shared,
+            stride: self.stride,
             n: self.n,
         }
     }

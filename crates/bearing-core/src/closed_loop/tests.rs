@@ -65,14 +65,14 @@ fn one_shared_model_steps_like_one_per_follower() {
     // copy per follower must step to the same bits (serial and on the parallel path)
     let sc = planar_lattice(30, 30, 2).unwrap();
     let (shared, y) = compiled(&sc);
-    assert!(shared.models.shared);
+    assert!(shared.models.is_shared());
     let mut each = shared.clone();
     let Kinds::Seed(list) = &shared.models.kind else {
         panic!("seed models")
     };
     each.models = Followers {
         kind: Kinds::Seed(vec![list[0].clone(); sc.formation.n_followers()]),
-        shared: false,
+        stride: 1,
         n: sc.formation.n_followers(),
     };
     let pool = rayon::ThreadPoolBuilder::new()
