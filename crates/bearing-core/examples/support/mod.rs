@@ -1,4 +1,5 @@
-//! What the scaling examples share: this process's memory as Linux reports it.
+//! What the scaling examples and the heap-trim test share: this process's memory as Linux
+//! reports it.
 
 /// A field of `/proc/self/status` given in kB (`"VmRSS"`, `"VmHWM"`, ...), in MB; NaN where
 /// there is no such file (not Linux) or field.
