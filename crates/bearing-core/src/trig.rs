@@ -33,13 +33,19 @@ const INV_FACTORIAL: [f64; 17] = {
 /// `|x| <= REDUCED_LIMIT` (tested against the platform's functions).
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    if !x.is_finite() || x.abs() > REDUCED_LIMIT {
+    // one comparison, false for NaN as for infinities and large angles (the negated form
+    // is the point: `x.abs() > REDUCED_LIMIT` would let NaN through)
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    if !(x.abs() <= REDUCED_LIMIT) {
         return x.sin_cos();
     }
     // k = nearest integer to x 2/pi by the 1.5 2^52 shift (no rounding instruction needed
-    // on baseline x86-64; exact for |x 2/pi| < 2^51)
+    // on baseline x86-64; exact for |x 2/pi| < 2^51). The shifted value lies in
+    // [2^52, 2^53), where the unit in the last place is 1: its low mantissa bits are
+    // 2^51 + k, so they hold k mod 4 without a conversion to an integer.
     const SHIFT: f64 = 6_755_399_441_055_744.0;
-    let k = (x * std::f64::consts::FRAC_2_PI + SHIFT) - SHIFT;
+    let shifted = x * std::f64::consts::FRAC_2_PI + SHIFT;
+    let k = shifted - SHIFT;
     let r = ((x - k * C1) - k * C2) - k * C3;
     let z = r * r;
     let f = &INV_FACTORIAL;
@@ -66,15 +72,15 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     // 2 -> (-s, -c), 3 -> (-c, s). Done by a select and sign-bit flips, not a branch: across
     // followers the quadrant is as good as random, and a mispredicted jump costs more than
     // the whole series.
-    let quadrant = k as i64;
+    let quadrant = shifted.to_bits();
     let (a, b) = if quadrant & 1 == 0 {
         (sin_r, cos_r)
     } else {
         (cos_r, sin_r)
     };
     // bit 1 of the quadrant negates sin; bit 1 of quadrant + 1 negates cos
-    let sign_sin = ((quadrant & 2) as u64) << 62;
-    let sign_cos = (((quadrant + 1) & 2) as u64) << 62;
+    let sign_sin = (quadrant & 2) << 62;
+    let sign_cos = (quadrant.wrapping_add(1) & 2) << 62;
     (
         f64::from_bits(a.to_bits() ^ sign_sin),
         f64::from_bits(b.to_bits() ^ sign_cos),
