@@ -229,9 +229,10 @@ pub struct ClosedLoop {
     observer_injection: Vec<f64>,
     /// Leaders' initial positions, row-major `n_l x d`.
     leader_pos0: Vec<f64>,
-    /// Each follower's neighbours (CSR over followers) and their bearings. A neighbour is a
-    /// record slot of [`law::Stage::agents`]: a follower's own slot, or `n_f + k` for leader
-    /// `k`, so that the inner loop never asks which kind of agent it reads.
+    /// Each follower's neighbours (CSR over followers) and their bearings. A neighbour is the
+    /// offset of its record in [`law::Stage::agents`]: `2 d + w` times a follower's own
+    /// slot, or times `n_f + k` for leader `k`, so that the inner loop never asks which kind
+    /// of agent it reads.
     neighbour_ptr: Vec<usize>,
     neighbour_idx: Vec<u32>,
     neighbour_bearing: Vec<f64>,
@@ -295,8 +296,10 @@ impl ClosedLoop {
                     (0..d).map(|b| pft[a * d + b] * f[b * w + c]).sum::<f64>();
             }
         }
-        // Agent counts fit in u32 (the scenario checks it): half the index traffic of usize.
-        let slot = |k: usize| u32::try_from(k).expect("agent slots fit in u32");
+        // Record offsets fit in u32 (the scenario checks it): half the index traffic of
+        // usize, and the neighbour loop reads a record without multiplying.
+        let record = 2 * d + w;
+        let slot = |k: usize| u32::try_from(k * record).expect("record offsets fit in u32");
         let adjacency = fm.adjacency();
         let mut neighbour_ptr = Vec::with_capacity(nf + 1);
         neighbour_ptr.push(0);

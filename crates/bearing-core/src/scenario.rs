@@ -112,13 +112,17 @@ impl Scenario {
                 ),
             ));
         }
-        if nf + nl > u32::MAX as usize {
+        // The engine addresses a neighbour by the offset of its record (`2 d + w` values)
+        // in a u32: half the index traffic of usize.
+        let record = 2 * d + w;
+        let max_agents = u32::MAX as usize / record;
+        if nf + nl > max_agents {
             return Err(CoreError::invalid(
                 "formation",
                 format!(
-                    "{} agents exceed the supported maximum {}",
+                    "{} agents exceed the supported maximum {max_agents} in dimension {d} \
+                     with a leader system of dimension {w}",
                     nf + nl,
-                    u32::MAX
                 ),
             ));
         }

@@ -91,7 +91,7 @@ pub(super) struct Law<'a> {
     pub s: &'a [f64],
     pub f: &'a [f64],
     pub injection: &'a [f64],
-    /// Neighbours of each follower (CSR over followers; record slots of [`Stage::agents`])
+    /// Neighbours of each follower (CSR over followers; record offsets in [`Stage::agents`])
     /// with their bearings (`d` values per entry).
     pub neighbour_ptr: &'a [usize],
     pub neighbour_idx: &'a [u32],
@@ -156,7 +156,7 @@ impl Law<'_> {
             .iter()
             .zip(self.neighbour_bearing[lo * d..hi * d].chunks_exact(d));
         for (&j, g) in neighbours {
-            let other = &st.agents[j as usize * stride..][..stride];
+            let other = &st.agents[j as usize..][..stride];
             neighbour(
                 dim,
                 wdim,
