@@ -22,6 +22,7 @@ pub mod lp;
 pub mod lyapunov;
 pub mod models;
 pub mod observer_bounds;
+pub mod pair;
 pub mod problems;
 pub mod realisability;
 pub mod riccati;

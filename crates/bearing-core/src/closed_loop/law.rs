@@ -7,6 +7,7 @@
 //! follower has the same kind, so its regressor inlines with its structural zeros).
 
 use crate::models::ElModel;
+use crate::pair::Pair;
 
 /// Largest space dimension the fixed-size stack buffers of the right-hand side hold.
 pub const MAX_DIM: usize = 16;
@@ -19,6 +20,8 @@ pub const MAX_REGRESSOR: usize = 64;
 
 /// A dimension, either fixed at compile time or read at run time.
 pub(super) trait Dim: Copy + Send + Sync {
+    /// The value when known at compile time.
+    const FIXED: Option<usize>;
     fn get(self) -> usize;
 }
 
@@ -26,6 +29,7 @@ pub(super) trait Dim: Copy + Send + Sync {
 #[derive(Clone, Copy)]
 pub(super) struct Fixed<const N: usize>;
 impl<const N: usize> Dim for Fixed<N> {
+    const FIXED: Option<usize> = Some(N);
     #[inline(always)]
     fn get(self) -> usize {
         N
@@ -36,6 +40,7 @@ impl<const N: usize> Dim for Fixed<N> {
 #[derive(Clone, Copy)]
 pub(super) struct Runtime(pub usize);
 impl Dim for Runtime {
+    const FIXED: Option<usize> = None;
     #[inline(always)]
     fn get(self) -> usize {
         self.0
@@ -155,16 +160,26 @@ impl Law<'_> {
         let neighbours = self.neighbour_idx[lo..hi]
             .iter()
             .zip(self.neighbour_bearing[lo * d..hi * d].chunks_exact(d));
-        for (&j, g) in neighbours {
-            let other = &st.agents[j as usize..][..stride];
-            neighbour(
-                dim,
+        if D::FIXED == Some(2) {
+            planar_neighbours(
                 wdim,
                 pair_i,
-                g,
-                (&other[..2 * d], &other[2 * d..]),
+                neighbours,
+                st.agents,
                 (&mut acc_e, &mut acc_p),
             );
+        } else {
+            for (&j, g) in neighbours {
+                let other = &st.agents[j as usize..][..stride];
+                neighbour(
+                    dim,
+                    wdim,
+                    pair_i,
+                    g,
+                    (&other[..2 * d], &other[2 * d..]),
+                    (&mut acc_e, &mut acc_p),
+                );
+            }
         }
         // sum_j (eta_hat_i - eta_hat_j) = deg_i eta_hat_i - sum_j eta_hat_j: the neighbour
         // loop reads nothing of eta_hat_i
@@ -283,6 +298,37 @@ fn neighbour<D: Dim, W: Dim>(
             acc[p] += x[p] - g[p] * gx;
         }
     }
+}
+
+/// The neighbour loop of [`neighbour`] in the plane (`d = 2`), with the projected sums held
+/// as [`Pair`]s: the same operations in the same order, so the same bits.
+#[inline(always)]
+fn planar_neighbours<'a, W: Dim>(
+    wdim: W,
+    pair_i: &[f64],
+    neighbours: impl Iterator<Item = (&'a u32, &'a [f64])>,
+    agents: &[f64],
+    (acc_e, acc_p): (&mut [f64; MAX_LEADER_STATE], &mut [f64; 2 * MAX_DIM]),
+) {
+    let w = wdim.get();
+    let stride = 4 + w;
+    let (qi, qdi) = (Pair::load(&pair_i[..2]), Pair::load(&pair_i[2..4]));
+    let (mut sum_q, mut sum_qd) = (Pair::splat(0.0), Pair::splat(0.0));
+    for (&j, g) in neighbours {
+        let other = &agents[j as usize..][..stride];
+        let ehj = &other[4..];
+        for a in 0..w {
+            acc_e[a] += ehj[a];
+        }
+        let g = Pair::load(g);
+        // x = v_i - v_j, acc += x - g (g . x), for the positions and the velocities
+        let xq = qi - Pair::load(&other[..2]);
+        let xqd = qdi - Pair::load(&other[2..4]);
+        sum_q = sum_q + (xq - g * (g * xq).sum_in_both());
+        sum_qd = sum_qd + (xqd - g * (g * xqd).sum_in_both());
+    }
+    sum_q.store(&mut acc_p[..2]);
+    sum_qd.store(&mut acc_p[2..4]);
 }
 
 /// Where follower `i`'s parameters start in `theta_hat_f`, and how many there are: at a compile-time stride when the

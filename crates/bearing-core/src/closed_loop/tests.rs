@@ -133,3 +133,70 @@ fn observer_injection_is_mu_p_ft_f() {
         }
     }
 }
+
+#[test]
+fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
+    // The law with d = 2 known at compile time takes the `Pair` loop; with d read at run
+    // time, the generic one. Same state, every follower: the same bits.
+    let sc = planar_lattice(9, 7, 5).unwrap();
+    let (sys, y) = compiled(&sc);
+    let l = sys.layout;
+    let mut agents = vec![0.0; sys.agents_len()];
+    law::pack(
+        Runtime(l.d),
+        Runtime(l.w),
+        &y[l.q..l.qd],
+        &y[l.qd..l.eta_hat],
+        &y[l.eta_hat..l.theta_hat],
+        &mut agents,
+    );
+    sys.pack_leaders(&y, &mut agents);
+    let stage = sys.stage(&y, &agents);
+    let law = sys.law();
+    let Kinds::Seed(list) = &sys.models.kind else {
+        panic!("the lattice's followers have the seed model");
+    };
+    let models = sys.models.view(list);
+    let stride = 2 * l.d + l.w;
+    let mut planar_count = 0;
+    for i in 0..l.nf {
+        let model = models.get(i);
+        let me = &agents[i * stride..][..stride];
+        let span = (law.neighbour_ptr[i], law.neighbour_ptr[i + 1]);
+        let terms = law::terms_of(Runtime(2), model, me);
+        let (mut fixed_dot, mut runtime_dot) = ([0.0; 8], [0.0; 8]);
+        let fixed = law.follower(
+            (law::Fixed::<2>, law::Fixed::<3>),
+            model,
+            i,
+            (me, span),
+            &stage,
+            terms,
+            &mut fixed_dot,
+        );
+        let runtime = law.follower(
+            (Runtime(2), Runtime(3)),
+            model,
+            i,
+            (me, span),
+            &stage,
+            terms,
+            &mut runtime_dot,
+        );
+        planar_count += usize::from(span.1 > span.0);
+        assert_eq!(
+            bits(&fixed.qdd[..2]),
+            bits(&runtime.qdd[..2]),
+            "follower {i}"
+        );
+        assert_eq!(bits(&fixed.zeta[..2]), bits(&runtime.zeta[..2]));
+        assert_eq!(bits(&fixed.s[..2]), bits(&runtime.s[..2]));
+        assert_eq!(
+            bits(&fixed.eta_hat_dot[..3]),
+            bits(&runtime.eta_hat_dot[..3])
+        );
+        assert_eq!(bits(&fixed_dot), bits(&runtime_dot));
+        assert!(fixed.zeta[..2].iter().all(|z| z.is_finite() && *z != 0.0));
+    }
+    assert_eq!(planar_count, l.nf);
+}
