@@ -170,7 +170,9 @@ impl Law<'_> {
             );
         } else {
             for (&j, g) in neighbours {
-                let other = &st.agents[j as usize..][..stride];
+                // one check: an offset from a u32 plus the stride cannot overflow
+                let j = j as usize;
+                let other = &st.agents[j..j + stride];
                 neighbour(
                     dim,
                     wdim,
@@ -315,7 +317,9 @@ fn planar_neighbours<'a, W: Dim>(
     let (qi, qdi) = (Pair::load(&pair_i[..2]), Pair::load(&pair_i[2..4]));
     let (mut sum_q, mut sum_qd) = (Pair::splat(0.0), Pair::splat(0.0));
     for (&j, g) in neighbours {
-        let other = &agents[j as usize..][..stride];
+        // one check: an offset from a u32 plus the stride cannot overflow
+        let j = j as usize;
+        let other = &agents[j..j + stride];
         let ehj = &other[4..];
         for a in 0..w {
             acc_e[a] += ehj[a];
