@@ -78,19 +78,21 @@ impl Combine {
         out.copy_from_slice(o);
     }
 
-    /// The last stage in place: `acc = acc + weight k`, the new state. Returns whether every
-    /// entry is finite.
+    /// The last stage in place: `acc = acc + weight k`, the new state. Returns a probe that
+    /// is zero when every new entry is finite and NaN otherwise: the sum of the entries
+    /// times zero (`x * 0` is NaN exactly for infinite and NaN `x`). Two packed operations
+    /// per pair of entries, where `is_finite` took four scalar ones per entry.
     #[inline(always)]
-    fn apply_to_acc(self, acc: &mut [f64], k: &[f64]) -> bool {
+    fn apply_to_acc(self, acc: &mut [f64], k: &[f64]) -> f64 {
         let Combine::Last { weight } = self else {
             unreachable!("only the last stage combines in place")
         };
-        let mut finite = true;
+        let mut probe = 0.0;
         for (a, kv) in acc.iter_mut().zip(k) {
             *a += weight * kv;
-            finite &= a.is_finite();
+            probe += *a * 0.0;
         }
-        finite
+        probe
     }
 }
 
@@ -196,7 +198,7 @@ impl ClosedLoop {
                 })
             }
             None => {
-                finite &= combine.apply_to_acc(&mut acc[..l.q], k);
+                finite &= combine.apply_to_acc(&mut acc[..l.q], k) == 0.0;
                 None
             }
         };
@@ -480,10 +482,11 @@ impl Sweep<'_> {
             .zip(acc.qd.chunks_exact_mut(d))
             .zip(acc.eta_hat.chunks_exact_mut(w));
         let mut out = out.map(|o| (o.agents.chunks_exact_mut(stride), o.theta_hat));
-        let followers = range.clone().zip(records.zip(spans));
-        for ((i, (me, span)), (((yq, yqd), ye), ((aq, aqd), ae))) in followers.zip(ys.zip(accs)) {
+        let followers = range.clone().zip(records.zip(spans).zip(&terms));
+        for ((i, ((me, span), &terms)), (((yq, yqd), ye), ((aq, aqd), ae))) in
+            followers.zip(ys.zip(accs))
+        {
             let model = models.get(i);
-            let li = i - first;
             let (gt, r) = params::<M>(ptr, i);
             let ts = gt - base;
             let theta_dot = &mut theta_rates[..r];
@@ -493,7 +496,7 @@ impl Sweep<'_> {
                 i,
                 (me, (span[0], span[1])),
                 &self.stage,
-                terms[li],
+                terms,
                 theta_dot,
             );
             // k of the positions is the stage's velocity. A stage state's positions,
@@ -517,10 +520,10 @@ impl Sweep<'_> {
                     );
                 }
                 None => {
-                    finite &= c.apply_to_acc(aq, kq);
-                    finite &= c.apply_to_acc(aqd, kqd);
-                    finite &= c.apply_to_acc(ae, ke);
-                    finite &= c.apply_to_acc(&mut acc.theta_hat[ts..][..r], &theta_rates[..r]);
+                    let probe = (c.apply_to_acc(aq, kq) + c.apply_to_acc(aqd, kqd))
+                        + (c.apply_to_acc(ae, ke)
+                            + c.apply_to_acc(&mut acc.theta_hat[ts..][..r], &theta_rates[..r]));
+                    finite &= probe == 0.0;
                 }
             }
         }

@@ -200,3 +200,41 @@ fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
     }
     assert_eq!(planar_count, l.nf);
 }
+
+#[test]
+fn step_reports_whether_every_new_entry_is_finite() {
+    // The flag is the divergence test of the time loop: it must be false exactly when some
+    // entry of the new state is infinite or NaN, whichever part it sits in, and true for
+    // large finite values (whose product with zero, the probe's, is still zero).
+    let sc = planar_lattice(30, 30, 2).unwrap();
+    assert!(sc.formation.n_followers() >= PARALLEL_FOLLOWERS);
+    let (mut sys, y) = compiled(&sc);
+    let l = sys.layout;
+    let mut next = vec![0.0; y.len()];
+    let cases = [
+        (None, 0.0),
+        (Some(l.q + 7), f64::NAN),
+        (Some(l.qd + 300), f64::INFINITY),
+        (Some(l.eta_hat + 11), f64::NEG_INFINITY),
+        (Some(l.theta_hat + 8 * 400 + 3), f64::NAN),
+        (Some(l.len - 1), f64::INFINITY),
+        (Some(l.theta_hat + 5), 1e300),
+        (Some(l.q + 2), 1e150),
+        (Some(l.eta), f64::NAN),
+    ];
+    let mut seen = [false; 2];
+    for (at, value) in cases {
+        let mut z = y.clone();
+        if let Some(k) = at {
+            z[k] = value;
+        }
+        let finite = sys.step_into(&z, &mut next, 1e-4);
+        assert_eq!(
+            finite,
+            next.iter().all(|x| x.is_finite()),
+            "entry {at:?} = {value}"
+        );
+        seen[usize::from(finite)] = true;
+    }
+    assert_eq!(seen, [true, true], "both outcomes occur");
+}
