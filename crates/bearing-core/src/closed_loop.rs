@@ -489,6 +489,21 @@ impl ClosedLoop {
         }
     }
 
+    /// Packs every agent of state `y` into `agents` (of [`ClosedLoop::agents_len`]), on
+    /// one thread: the followers' records, then the leaders'.
+    fn pack_all(&self, y: &[f64], agents: &mut [f64]) {
+        let l = self.layout;
+        law::pack(
+            Runtime(l.d),
+            Runtime(l.w),
+            &y[l.q..l.qd],
+            &y[l.qd..l.eta_hat],
+            &y[l.eta_hat..l.theta_hat],
+            agents,
+        );
+        self.pack_leaders(y, agents);
+    }
+
     /// Length of the packed agents of one state ([`Stage::agents`]): followers, then
     /// leaders.
     fn agents_len(&self) -> usize {
@@ -512,15 +527,7 @@ impl ClosedLoop {
         let mut diag = std::mem::take(&mut self.diag);
         let mut agents = std::mem::take(&mut self.rk4.agents_a);
         agents.resize(self.agents_len(), 0.0);
-        law::pack(
-            Runtime(l.d),
-            Runtime(l.w),
-            &y[l.q..l.qd],
-            &y[l.qd..l.eta_hat],
-            &y[l.eta_hat..l.theta_hat],
-            &mut agents,
-        );
-        self.pack_leaders(y, &mut agents);
+        self.pack_all(y, &mut agents);
         let rates = dy.map(|dy| {
             self.leader_rates(y, dy);
             let (head, theta_dot) = dy.split_at_mut(l.theta_hat);

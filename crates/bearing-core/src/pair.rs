@@ -53,32 +53,20 @@ mod sse2 {
         }
     }
 
-    #[allow(unsafe_code)]
-    impl std::ops::Add for Pair {
-        type Output = Pair;
-        #[inline(always)]
-        fn add(self, o: Pair) -> Pair {
-            Pair(unsafe { _mm_add_pd(self.0, o.0) })
-        }
+    /// Lane-wise `+`, `-`, `*` by the SSE2 instruction of each.
+    macro_rules! lanewise {
+        ($($trait:ident $method:ident $instruction:ident),*) => {$(
+            #[allow(unsafe_code)]
+            impl std::ops::$trait for Pair {
+                type Output = Pair;
+                #[inline(always)]
+                fn $method(self, o: Pair) -> Pair {
+                    Pair(unsafe { $instruction(self.0, o.0) })
+                }
+            }
+        )*};
     }
-
-    #[allow(unsafe_code)]
-    impl std::ops::Sub for Pair {
-        type Output = Pair;
-        #[inline(always)]
-        fn sub(self, o: Pair) -> Pair {
-            Pair(unsafe { _mm_sub_pd(self.0, o.0) })
-        }
-    }
-
-    #[allow(unsafe_code)]
-    impl std::ops::Mul for Pair {
-        type Output = Pair;
-        #[inline(always)]
-        fn mul(self, o: Pair) -> Pair {
-            Pair(unsafe { _mm_mul_pd(self.0, o.0) })
-        }
-    }
+    lanewise!(Add add _mm_add_pd, Sub sub _mm_sub_pd, Mul mul _mm_mul_pd);
 }
 
 // Compiled for the tests everywhere, so that it is checked against the SSE2 one.
@@ -111,29 +99,19 @@ mod portable {
         }
     }
 
-    impl std::ops::Add for Pair {
-        type Output = Pair;
-        #[inline(always)]
-        fn add(self, o: Pair) -> Pair {
-            Pair([self.0[0] + o.0[0], self.0[1] + o.0[1]])
-        }
+    /// Lane-wise `+`, `-`, `*`.
+    macro_rules! lanewise {
+        ($($trait:ident $method:ident $op:tt),*) => {$(
+            impl std::ops::$trait for Pair {
+                type Output = Pair;
+                #[inline(always)]
+                fn $method(self, o: Pair) -> Pair {
+                    Pair([self.0[0] $op o.0[0], self.0[1] $op o.0[1]])
+                }
+            }
+        )*};
     }
-
-    impl std::ops::Sub for Pair {
-        type Output = Pair;
-        #[inline(always)]
-        fn sub(self, o: Pair) -> Pair {
-            Pair([self.0[0] - o.0[0], self.0[1] - o.0[1]])
-        }
-    }
-
-    impl std::ops::Mul for Pair {
-        type Output = Pair;
-        #[inline(always)]
-        fn mul(self, o: Pair) -> Pair {
-            Pair([self.0[0] * o.0[0], self.0[1] * o.0[1]])
-        }
-    }
+    lanewise!(Add add +, Sub sub -, Mul mul *);
 }
 
 #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]

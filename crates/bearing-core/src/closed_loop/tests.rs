@@ -142,15 +142,7 @@ fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
     let (sys, y) = compiled(&sc);
     let l = sys.layout;
     let mut agents = vec![0.0; sys.agents_len()];
-    law::pack(
-        Runtime(l.d),
-        Runtime(l.w),
-        &y[l.q..l.qd],
-        &y[l.qd..l.eta_hat],
-        &y[l.eta_hat..l.theta_hat],
-        &mut agents,
-    );
-    sys.pack_leaders(&y, &mut agents);
+    sys.pack_all(&y, &mut agents);
     let stage = sys.stage(&y, &agents);
     let law = sys.law();
     let Kinds::Seed(list) = &sys.models.kind else {
