@@ -11,6 +11,7 @@
 
 mod law;
 mod rk4;
+pub(crate) use law::record_len;
 
 pub use law::{MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS, MAX_REGRESSOR};
 
@@ -230,9 +231,9 @@ pub struct ClosedLoop {
     /// Leaders' initial positions, row-major `n_l x d`.
     leader_pos0: Vec<f64>,
     /// Each follower's neighbours (CSR over followers) and their bearings. A neighbour is the
-    /// offset of its record in [`law::Stage::agents`]: `2 d + w` times a follower's own
-    /// slot, or times `n_f + k` for leader `k`, so that the inner loop never asks which kind
-    /// of agent it reads.
+    /// offset of its record in [`law::Stage::agents`]: [`law::record_len`] times a
+    /// follower's own slot, or times `n_f + k` for leader `k`, so that the inner loop never
+    /// asks which kind of agent it reads.
     neighbour_ptr: Vec<usize>,
     neighbour_idx: Vec<u32>,
     neighbour_bearing: Vec<f64>,
@@ -298,7 +299,7 @@ impl ClosedLoop {
         }
         // Record offsets fit in u32 (the scenario checks it): half the index traffic of
         // usize, and the neighbour loop reads a record without multiplying.
-        let record = 2 * d + w;
+        let record = law::record_len(d, w);
         let slot = |k: usize| u32::try_from(k * record).expect("record offsets fit in u32");
         let adjacency = fm.adjacency();
         let mut neighbour_ptr = Vec::with_capacity(nf + 1);
@@ -447,7 +448,7 @@ impl ClosedLoop {
     fn pack_leaders(&self, y: &[f64], agents: &mut [f64]) {
         let l = self.layout;
         let (d, w) = (l.d, l.w);
-        let stride = 2 * d + w;
+        let stride = law::record_len(d, w);
         let eta = &y[l.eta..l.eta + w];
         let mut vc = [0.0; MAX_DIM];
         matvec(&self.f, eta, &mut vc[..d]);
@@ -508,7 +509,7 @@ impl ClosedLoop {
     /// leaders.
     fn agents_len(&self) -> usize {
         let l = self.layout;
-        (l.nf + self.nl) * (2 * l.d + l.w)
+        (l.nf + self.nl) * law::record_len(l.d, l.w)
     }
 
     /// State `y` as the law reads it: its agents packed in `agents`, its estimates.
@@ -587,7 +588,8 @@ impl Visitor for Evaluate<'_, '_> {
                 Some(out) => &mut out.theta_dot[start..end],
                 None => &mut scratch[..end - start],
             };
-            let me = &self.stage.agents[i * (2 * d + w)..][..2 * d + w];
+            let record = law::record_len(d, w);
+            let me = &self.stage.agents[i * record..][..record];
             let span = (self.law.neighbour_ptr[i], self.law.neighbour_ptr[i + 1]);
             let terms = law::terms_of(dim, model, me);
             let rates =

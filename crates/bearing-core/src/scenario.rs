@@ -112,9 +112,9 @@ impl Scenario {
                 ),
             ));
         }
-        // The engine addresses a neighbour by the offset of its record (`2 d + w` values)
-        // in a u32: half the index traffic of usize.
-        let record = 2 * d + w;
+        // The engine addresses a neighbour by the offset of its record in a u32: half the
+        // index traffic of usize.
+        let record = crate::closed_loop::record_len(d, w);
         let max_agents = u32::MAX as usize / record;
         if nf + nl > max_agents {
             return Err(CoreError::invalid(

@@ -47,10 +47,18 @@ impl Dim for Runtime {
     }
 }
 
+/// Values in one record of [`Stage::agents`] in dimensions `d` and `w`: `q`, `qd`, then
+/// `eta_hat`. The one definition of the layout's stride, which the scenario's size limit
+/// also reads (record offsets are u32).
+#[inline(always)]
+pub(crate) const fn record_len(d: usize, w: usize) -> usize {
+    2 * d + w
+}
+
 /// One (stage) state as the law reads it.
 #[derive(Clone, Copy)]
 pub(super) struct Stage<'a> {
-    /// One record per agent (stride `2 d + w`), followers first, then leaders: `q`, `qd`,
+    /// One record per agent ([`record_len`] values), followers first, then leaders: `q`, `qd`,
     /// then `eta_hat` (`eta` for a leader). What a follower reads of a neighbour sits in one
     /// place, each vector contiguous.
     pub agents: &'a [f64],
@@ -77,7 +85,7 @@ pub(super) fn pack<D: Dim, W: Dim>(
     agents: &mut [f64],
 ) {
     let (d, w) = (dim.get(), wdim.get());
-    let stride = 2 * d + w;
+    let stride = record_len(d, w);
     for (((a, q), qd), e) in agents
         .chunks_exact_mut(stride)
         .zip(q.chunks_exact(d))
@@ -145,7 +153,7 @@ impl Law<'_> {
         theta_dot: &mut [f64],
     ) -> FollowerRates {
         let (d, w) = (dim.get(), wdim.get());
-        let stride = 2 * d + w;
+        let stride = record_len(d, w);
         // The matrices at their exact lengths: with compile-time `d` and `w` every index
         // below is then a constant within bounds, and no check is left in the code.
         let (s_mat, injection, f) = (&self.s[..w * w], &self.injection[..w * w], &self.f[..d * w]);
@@ -313,7 +321,7 @@ fn planar_neighbours<'a, W: Dim>(
     (acc_e, acc_p): (&mut [f64; MAX_LEADER_STATE], &mut [f64; 2 * MAX_DIM]),
 ) {
     let w = wdim.get();
-    let stride = 4 + w;
+    let stride = record_len(2, w);
     let (qi, qdi) = (Pair::load(&pair_i[..2]), Pair::load(&pair_i[2..4]));
     let (mut sum_q, mut sum_qd) = (Pair::splat(0.0), Pair::splat(0.0));
     for (&j, g) in neighbours {

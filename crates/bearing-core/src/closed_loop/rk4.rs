@@ -12,7 +12,9 @@
 //! follower's arithmetic depends on how the blocks are spread over threads, for any thread
 //! count.
 
-use super::law::{pack, params, terms_of, Dim, Law, Stage, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS};
+use super::law::{
+    pack, params, record_len, terms_of, Dim, Law, Stage, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS,
+};
 use super::{dispatch, ClosedLoop, Layout, Models, Visitor, BLOCK};
 use crate::models::ElModel;
 
@@ -131,7 +133,7 @@ impl ClosedLoop {
             PackAll {
                 y,
                 layout: l,
-                agents: &mut agents_a[..l.nf * (2 * l.d + l.w)],
+                agents: &mut agents_a[..l.nf * record_len(l.d, l.w)],
                 parallel: self.parallel(),
             },
         );
@@ -194,7 +196,7 @@ impl ClosedLoop {
                 self.pack_leaders(out, packed);
                 Some(StageOut {
                     theta_hat: &mut out[l.q..],
-                    agents: &mut packed[..l.nf * (2 * l.d + l.w)],
+                    agents: &mut packed[..l.nf * record_len(l.d, l.w)],
                 })
             }
             None => {
@@ -317,7 +319,7 @@ fn split_opt(
     match out {
         Some(o) => {
             let (t0, t1) = o.theta_hat.split_at_mut(r);
-            let (a0, a1) = o.agents.split_at_mut(m * (2 * d + w));
+            let (a0, a1) = o.agents.split_at_mut(m * record_len(d, w));
             (
                 Some(StageOut {
                     theta_hat: t0,
@@ -346,7 +348,7 @@ impl Visitor for PackAll<'_> {
     fn run<D: Dim, W: Dim, M: ElModel + Sync>(self, dim: D, wdim: W, _models: Models<'_, M>) {
         let p = Parts::of(self.y, self.layout);
         let (d, w) = (dim.get(), wdim.get());
-        let stride = 2 * d + w;
+        let stride = record_len(d, w);
         if !self.parallel {
             pack(dim, wdim, p.q, p.qd, p.eta_hat, self.agents);
             return;
@@ -446,7 +448,7 @@ impl Sweep<'_> {
         out: Option<StageOut<'_>>,
     ) -> bool {
         let (d, w) = (dim.get(), wdim.get());
-        let stride = 2 * d + w;
+        let stride = record_len(d, w);
         let ptr = self.law.theta_ptr;
         let base = params::<M>(ptr, range.start).0;
         let first = range.start;

@@ -149,7 +149,7 @@ fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
         panic!("the lattice's followers have the seed model");
     };
     let models = sys.models.view(list);
-    let stride = 2 * l.d + l.w;
+    let stride = law::record_len(l.d, l.w);
     let mut planar_count = 0;
     for i in 0..l.nf {
         let model = models.get(i);
