@@ -117,6 +117,12 @@ impl<'a, M> Models<'a, M> {
     fn len(&self) -> usize {
         self.n
     }
+
+    /// Every follower's model (the list), or `None` when one model is shared.
+    #[inline(always)]
+    fn each(&self) -> Option<&'a [M]> {
+        (self.stride != 0).then_some(self.list)
+    }
 }
 
 impl Followers {
@@ -230,13 +236,14 @@ pub struct ClosedLoop {
     observer_injection: Vec<f64>,
     /// Leaders' initial positions, row-major `n_l x d`.
     leader_pos0: Vec<f64>,
-    /// Each follower's neighbours (CSR over followers) and their bearings. A neighbour is the
+    /// Each follower's neighbours (CSR over followers) and the axes of their projections
+    /// ([`law::Law::neighbour_axis`]). A neighbour is the
     /// offset of its record in [`law::Stage::agents`]: [`law::record_len`] times a
     /// follower's own slot, or times `n_f + k` for leader `k`, so that the inner loop never
     /// asks which kind of agent it reads.
     neighbour_ptr: Vec<usize>,
     neighbour_idx: Vec<u32>,
-    neighbour_bearing: Vec<f64>,
+    neighbour_axis: Vec<f64>,
     models: Followers,
     /// `Lambda_s`, row-major `d x d`: one shared (`k_s_stride = 0`) or one per follower.
     k_s: Vec<f64>,
@@ -304,7 +311,7 @@ impl ClosedLoop {
         let adjacency = fm.adjacency();
         let mut neighbour_ptr = Vec::with_capacity(nf + 1);
         neighbour_ptr.push(0);
-        let (mut neighbour_idx, mut neighbour_bearing) = (Vec::new(), Vec::new());
+        let (mut neighbour_idx, mut neighbour_axis) = (Vec::new(), Vec::new());
         for &agent in fm.followers() {
             for &(j, k) in &adjacency[agent] {
                 // P(g) = P(-g): the orientation of the stored bearing does not matter.
@@ -313,7 +320,13 @@ impl ClosedLoop {
                     None => nf + fm.leader_slot(j).expect("agent is a leader"),
                 };
                 neighbour_idx.push(slot(record));
-                neighbour_bearing.extend_from_slice(fm.bearing(k));
+                let g = fm.bearing(k);
+                if d == 2 {
+                    // the normal, P(g) = n n^T ([`law::Law::neighbour_axis`])
+                    neighbour_axis.extend_from_slice(&[-g[1], g[0]]);
+                } else {
+                    neighbour_axis.extend_from_slice(g);
+                }
             }
             neighbour_ptr.push(neighbour_idx.len());
         }
@@ -382,7 +395,7 @@ impl ClosedLoop {
             leader_pos0: sc.initial.leader_positions.clone(),
             neighbour_ptr,
             neighbour_idx,
-            neighbour_bearing,
+            neighbour_axis,
             models: Followers::new(&sc.models),
             k_s,
             k_s_stride,
@@ -480,7 +493,7 @@ impl ClosedLoop {
             injection: &self.observer_injection,
             neighbour_ptr: &self.neighbour_ptr,
             neighbour_idx: &self.neighbour_idx,
-            neighbour_bearing: &self.neighbour_bearing,
+            neighbour_axis: &self.neighbour_axis,
             k_s: &self.k_s,
             k_s_stride: self.k_s_stride,
             k_theta: &self.k_theta,
@@ -590,11 +603,17 @@ impl Visitor for Evaluate<'_, '_> {
             };
             let record = law::record_len(d, w);
             let me = &self.stage.agents[i * record..][..record];
-            let span = (self.law.neighbour_ptr[i], self.law.neighbour_ptr[i + 1]);
+            let (lo, hi) = (self.law.neighbour_ptr[i], self.law.neighbour_ptr[i + 1]);
+            let own = law::Own {
+                record: me,
+                neighbours: &self.law.neighbour_idx[lo..hi],
+                axes: &self.law.neighbour_axis[lo * d..hi * d],
+                theta_hat: &self.stage.theta_hat[start..end],
+            };
             let terms = law::terms_of(dim, model, me);
-            let rates =
-                self.law
-                    .follower((dim, wdim), model, i, (me, span), &self.stage, terms, th);
+            let rates = self
+                .law
+                .follower((dim, wdim), model, i, own, self.stage.agents, terms, th);
             if let Some(out) = self.rates.as_mut() {
                 out.qdd[i * d..(i + 1) * d].copy_from_slice(&rates.qdd[..d]);
                 out.eta_hat_dot[i * w..(i + 1) * w].copy_from_slice(&rates.eta_hat_dot[..w]);

@@ -15,8 +15,8 @@
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 mod sse2 {
     use std::arch::x86_64::{
-        __m128d, _mm_add_pd, _mm_loadu_pd, _mm_mul_pd, _mm_set1_pd, _mm_shuffle_pd, _mm_storeu_pd,
-        _mm_sub_pd,
+        __m128d, _mm_add_pd, _mm_loadu_pd, _mm_mul_pd, _mm_set1_pd, _mm_storeu_pd, _mm_sub_pd,
+        _mm_unpackhi_pd, _mm_unpacklo_pd,
     };
 
     /// Two lanes, `[lo, hi]`.
@@ -46,10 +46,16 @@ mod sse2 {
             let out = &mut out[..2];
             unsafe { _mm_storeu_pd(out.as_mut_ptr(), self.0) }
         }
-        /// `lo + hi` in both lanes (`hi + lo` in the upper one: the same number).
+        /// `([a.lo, b.lo], [a.hi, b.hi])`: the lanes of two pairs regrouped (a 2 x 2
+        /// transpose).
         #[inline(always)]
-        pub fn sum_in_both(self) -> Self {
-            Pair(unsafe { _mm_add_pd(self.0, _mm_shuffle_pd::<1>(self.0, self.0)) })
+        pub fn interleave(a: Self, b: Self) -> (Self, Self) {
+            unsafe {
+                (
+                    Pair(_mm_unpacklo_pd(a.0, b.0)),
+                    Pair(_mm_unpackhi_pd(a.0, b.0)),
+                )
+            }
         }
     }
 
@@ -92,10 +98,11 @@ mod portable {
         pub fn store(self, out: &mut [f64]) {
             out[..2].copy_from_slice(&self.0);
         }
-        /// `lo + hi` in both lanes (`hi + lo` in the upper one: the same number).
+        /// `([a.lo, b.lo], [a.hi, b.hi])`: the lanes of two pairs regrouped (a 2 x 2
+        /// transpose).
         #[inline(always)]
-        pub fn sum_in_both(self) -> Self {
-            Pair([self.0[0] + self.0[1], self.0[1] + self.0[0]])
+        pub fn interleave(a: Self, b: Self) -> (Self, Self) {
+            (Pair([a.0[0], b.0[0]]), Pair([a.0[1], b.0[1]]))
         }
     }
 
@@ -140,8 +147,11 @@ mod tests {
                 assert_eq!(bits(out), bits([a[0] - b[0], a[1] - b[1]]));
                 (pa * pb).store(&mut out);
                 assert_eq!(bits(out), bits([a[0] * b[0], a[1] * b[1]]));
-                pa.sum_in_both().store(&mut out);
-                assert_eq!(bits(out), bits([a[0] + a[1]; 2]));
+                let (lo, hi) = <$pair>::interleave(pa, pb);
+                lo.store(&mut out);
+                assert_eq!(bits(out), bits([a[0], b[0]]));
+                hi.store(&mut out);
+                assert_eq!(bits(out), bits([a[1], b[1]]));
                 <$pair>::splat(b[1]).store(&mut out);
                 assert_eq!(out, [b[1]; 2]);
             }

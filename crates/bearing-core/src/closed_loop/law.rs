@@ -66,6 +66,19 @@ pub(super) struct Stage<'a> {
     pub theta_hat: &'a [f64],
 }
 
+/// What the law reads of its own follower at one stage.
+#[derive(Clone, Copy)]
+pub(super) struct Own<'a> {
+    /// Its record in [`Stage::agents`].
+    pub record: &'a [f64],
+    /// Its part of [`Law::neighbour_idx`], and of [`Law::neighbour_axis`] (`d` values per
+    /// neighbour).
+    pub neighbours: &'a [u32],
+    pub axes: &'a [f64],
+    /// `theta_hat_i`.
+    pub theta_hat: &'a [f64],
+}
+
 /// The configuration terms of a follower with model `model` and record `rec`.
 #[inline(always)]
 pub(super) fn terms_of<D: Dim, M: ElModel>(dim: D, model: &M, rec: &[f64]) -> [f64; 2] {
@@ -105,10 +118,12 @@ pub(super) struct Law<'a> {
     pub f: &'a [f64],
     pub injection: &'a [f64],
     /// Neighbours of each follower (CSR over followers; record offsets in [`Stage::agents`])
-    /// with their bearings (`d` values per entry).
+    /// with the axis of each edge's projection (`d` values per entry): the bearing `g`
+    /// (`P(g) = I - g g^T`), but in the plane its normal `n = (-g_1, g_0)`, for which
+    /// `P(g) = n n^T` and the projection is one product fewer.
     pub neighbour_ptr: &'a [usize],
     pub neighbour_idx: &'a [u32],
-    pub neighbour_bearing: &'a [f64],
+    pub neighbour_axis: &'a [f64],
     /// `Lambda_s` (`d x d`): one shared (stride 0) or one per follower.
     pub k_s: &'a [f64],
     pub k_s_stride: usize,
@@ -136,19 +151,19 @@ pub(super) struct FollowerRates {
 }
 
 impl Law<'_> {
-    /// The law of follower `i` with model `model` at stage `st`, given its record `me` in
-    /// [`Stage::agents`], its neighbours' span `lo..hi` of `neighbour_idx` and the model's
+    /// The law of follower `i` with model `model` and what it reads of one stage (`own`: its
+    /// record, neighbours and `theta_hat_i`; `agents`: every record), given the model's
     /// [`ElModel::configuration_terms`] of its position; `theta_dot` receives
-    /// `theta_hat_dot_i` (length `r_i`). The callers walk records and spans alongside the
-    /// followers, so that no per-follower index is checked twice.
+    /// `theta_hat_dot_i` (length `r_i`). The callers walk records, neighbour lists and
+    /// parameters alongside the followers, so that no per-follower index is checked twice.
     #[inline(always)]
     pub(super) fn follower<D: Dim, W: Dim, M: ElModel>(
         &self,
         (dim, wdim): (D, W),
         model: &M,
         i: usize,
-        (me, (lo, hi)): (&[f64], (usize, usize)),
-        st: &Stage<'_>,
+        own: Own<'_>,
+        agents: &[f64],
         terms: [f64; 2],
         theta_dot: &mut [f64],
     ) -> FollowerRates {
@@ -157,30 +172,26 @@ impl Law<'_> {
         // The matrices at their exact lengths: with compile-time `d` and `w` every index
         // below is then a constant within bounds, and no check is left in the code.
         let (s_mat, injection, f) = (&self.s[..w * w], &self.injection[..w * w], &self.f[..d * w]);
-        let me = &me[..stride];
+        let me = &own.record[..stride];
         // pair_i: q_i then qd_i
         let (pair_i, ehi) = (&me[..2 * d], &me[2 * d..]);
         let (qi, qdi) = (&pair_i[..d], &pair_i[d..]);
         // sum_j eta_hat_j, and sum_j P(g_ij) q_ij, then sum_j P(g_ij) qd_ij
         let mut acc_e = [0.0; MAX_LEADER_STATE];
         let mut acc_p = [0.0; 2 * MAX_DIM];
-        // neighbours and bearings zipped: one check per follower, not two per neighbour
-        let neighbours = self.neighbour_idx[lo..hi]
+        let degree = own.neighbours.len();
+        // neighbours and axes zipped: one check per follower, not two per neighbour
+        let neighbours = own
+            .neighbours
             .iter()
-            .zip(self.neighbour_bearing[lo * d..hi * d].chunks_exact(d));
+            .zip(own.axes[..degree * d].chunks_exact(d));
         if D::FIXED == Some(2) {
-            planar_neighbours(
-                wdim,
-                pair_i,
-                neighbours,
-                st.agents,
-                (&mut acc_e, &mut acc_p),
-            );
+            planar_neighbours(wdim, pair_i, neighbours, agents, (&mut acc_e, &mut acc_p));
         } else {
             for (&j, g) in neighbours {
                 // one check: an offset from a u32 plus the stride cannot overflow
                 let j = j as usize;
-                let other = &st.agents[j..j + stride];
+                let other = &agents[j..j + stride];
                 neighbour(
                     dim,
                     wdim,
@@ -193,7 +204,8 @@ impl Law<'_> {
         }
         // sum_j (eta_hat_i - eta_hat_j) = deg_i eta_hat_i - sum_j eta_hat_j: the neighbour
         // loop reads nothing of eta_hat_i
-        let degree = (hi - lo) as f64;
+        // through i64, which converts in one instruction (from u64 it takes five)
+        let degree = degree as i64 as f64;
         for a in 0..w {
             acc_e[a] = degree * ehi[a] - acc_e[a];
         }
@@ -228,7 +240,7 @@ impl Law<'_> {
         }
         // tau = Y theta_hat - Lambda_s s; theta_hat_dot = -Lambda_theta Y^T s.
         let (start, r) = params::<M>(self.theta_ptr, i);
-        let th = &st.theta_hat[start..][..r];
+        let th = &own.theta_hat[..r];
         let mut y_theta = [0.0; MAX_DIM];
         model.regressor_products(
             terms,
@@ -278,13 +290,14 @@ impl Law<'_> {
 }
 
 /// Adds neighbour `j`'s terms: `eta_hat_j`, and `P(g_ij) q_ij`, `P(g_ij) qd_ij` (`q` then
-/// `qd` in `pair_i`, `pair_j` and `acc_p`).
+/// `qd` in `pair_i`, `pair_j` and `acc_p`). `axis` is the edge's [`Law::neighbour_axis`]:
+/// the bearing `g`, or in the plane its normal `n` (`P(g) = n n^T`).
 #[inline(always)]
 fn neighbour<D: Dim, W: Dim>(
     dim: D,
     wdim: W,
     pair_i: &[f64],
-    g: &[f64],
+    axis: &[f64],
     (pair_j, ehj): (&[f64], &[f64]),
     (acc_e, acc_p): (&mut [f64; MAX_LEADER_STATE], &mut [f64; 2 * MAX_DIM]),
 ) {
@@ -293,8 +306,10 @@ fn neighbour<D: Dim, W: Dim>(
     for a in 0..w {
         acc_e[a] += ehj[a];
     }
-    let g = &g[..d];
-    // the position half, then the velocity half: x = v_i - v_j, acc += x - g (g . x)
+    let g = &axis[..d];
+    let normal = d == 2;
+    // the position half, then the velocity half: x = v_i - v_j, and
+    // acc += x - g (g . x), or n (n . x) in the plane
     for half in 0..2 {
         let (vi, vj) = (&pair_i[half * d..][..d], &pair_j[half * d..][..d]);
         let acc = &mut acc_p[half * d..][..d];
@@ -305,13 +320,16 @@ fn neighbour<D: Dim, W: Dim>(
         let gx = (1..d).fold(g[0] * x[0], |s, p| s + g[p] * x[p]);
         // P(g) v = v - g (g . v); P(g) = P(-g), so the stored orientation is irrelevant.
         for p in 0..d {
-            acc[p] += x[p] - g[p] * gx;
+            acc[p] += if normal { g[p] * gx } else { x[p] - g[p] * gx };
         }
     }
 }
 
 /// The neighbour loop of [`neighbour`] in the plane (`d = 2`), with the projected sums held
-/// as [`Pair`]s: the same operations in the same order, so the same bits.
+/// as [`Pair`]s: the same operations in the same order, so the same bits. The two dot
+/// products `n . x` of a neighbour (positions, velocities) come from one transpose and one
+/// addition, and with the normal `n` no subtraction `x - ...` is left: 20 instructions
+/// instead of 26 per neighbour, before the observer's sum and the loop.
 #[inline(always)]
 fn planar_neighbours<'a, W: Dim>(
     wdim: W,
@@ -324,7 +342,7 @@ fn planar_neighbours<'a, W: Dim>(
     let stride = record_len(2, w);
     let (qi, qdi) = (Pair::load(&pair_i[..2]), Pair::load(&pair_i[2..4]));
     let (mut sum_q, mut sum_qd) = (Pair::splat(0.0), Pair::splat(0.0));
-    for (&j, g) in neighbours {
+    for (&j, n) in neighbours {
         // one check: an offset from a u32 plus the stride cannot overflow
         let j = j as usize;
         let other = &agents[j..j + stride];
@@ -332,12 +350,16 @@ fn planar_neighbours<'a, W: Dim>(
         for a in 0..w {
             acc_e[a] += ehj[a];
         }
-        let g = Pair::load(g);
-        // x = v_i - v_j, acc += x - g (g . x), for the positions and the velocities
+        let n = Pair::load(n);
+        // x = v_i - v_j, acc += n (n . x), for the positions and the velocities
         let xq = qi - Pair::load(&other[..2]);
         let xqd = qdi - Pair::load(&other[2..4]);
-        sum_q = sum_q + (xq - g * (g * xq).sum_in_both());
-        sum_qd = sum_qd + (xqd - g * (g * xqd).sum_in_both());
+        // [n0 xq0, n0 xqd0] + [n1 xq1, n1 xqd1] = [n . xq, n . xqd]
+        let (first, second) = Pair::interleave(n * xq, n * xqd);
+        let dots = first + second;
+        let (dot_q, dot_qd) = Pair::interleave(dots, dots);
+        sum_q = sum_q + n * dot_q;
+        sum_qd = sum_qd + n * dot_qd;
     }
     sum_q.store(&mut acc_p[..2]);
     sum_qd.store(&mut acc_p[2..4]);

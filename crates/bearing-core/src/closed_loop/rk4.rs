@@ -13,7 +13,7 @@
 //! count.
 
 use super::law::{
-    pack, params, record_len, terms_of, Dim, Law, Stage, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS,
+    pack, params, record_len, terms_of, Dim, Law, Own, Stage, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS,
 };
 use super::{dispatch, ClosedLoop, Layout, Models, Visitor, BLOCK};
 use crate::models::ElModel;
@@ -447,6 +447,28 @@ impl Sweep<'_> {
         acc: PartsMut<'_>,
         out: Option<StageOut<'_>>,
     ) -> bool {
+        // Compiled apart for a shared model, which is then read without an index (no
+        // multiplication by the stride and no bounds check per follower).
+        match models.each() {
+            None => {
+                let shared = models.get(0);
+                self.block_of(dim, wdim, |_| shared, range, acc, out)
+            }
+            Some(list) => self.block_of(dim, wdim, |i| &list[i], range, acc, out),
+        }
+    }
+
+    /// [`Sweep::block`] with follower `i`'s model `model(i)`.
+    #[inline(always)]
+    fn block_of<'m, D: Dim, W: Dim, M: ElModel + Sync + 'm>(
+        &self,
+        dim: D,
+        wdim: W,
+        model: impl Fn(usize) -> &'m M,
+        range: std::ops::Range<usize>,
+        acc: PartsMut<'_>,
+        out: Option<StageOut<'_>>,
+    ) -> bool {
         let (d, w) = (dim.get(), wdim.get());
         let stride = record_len(d, w);
         let ptr = self.law.theta_ptr;
@@ -463,7 +485,7 @@ impl Sweep<'_> {
             .zip(range.clone())
             .zip(block_records.chunks_exact(stride))
         {
-            *t = terms_of(dim, models.get(i), rec);
+            *t = terms_of(dim, model(i), rec);
         }
         // The parameter rates of one follower, combined from there: kept apart from the
         // three arrays they combine into, the combination vectorises.
@@ -488,16 +510,23 @@ impl Sweep<'_> {
         for ((i, ((me, span), &terms)), (((yq, yqd), ye), ((aq, aqd), ae))) in
             followers.zip(ys.zip(accs))
         {
-            let model = models.get(i);
+            let model = model(i);
             let (gt, r) = params::<M>(ptr, i);
             let ts = gt - base;
             let theta_dot = &mut theta_rates[..r];
+            let (lo, hi) = (span[0], span[1]);
+            let own = Own {
+                record: me,
+                neighbours: &self.law.neighbour_idx[lo..hi],
+                axes: &self.law.neighbour_axis[lo * d..hi * d],
+                theta_hat: &self.stage.theta_hat[gt..][..r],
+            };
             let rates = self.law.follower(
                 (dim, wdim),
                 model,
                 i,
-                (me, (span[0], span[1])),
-                &self.stage,
+                own,
+                self.stage.agents,
                 terms,
                 theta_dot,
             );

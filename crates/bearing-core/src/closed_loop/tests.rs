@@ -135,9 +135,34 @@ fn observer_injection_is_mu_p_ft_f() {
 }
 
 #[test]
+fn planar_axes_are_normals_whose_outer_product_is_the_projection() {
+    // In the plane the neighbour lists keep n = (-g_1, g_0), for which n n^T = I - g g^T
+    // when |g| = 1: every edge's against its bearing, within rounding.
+    let sc = planar_lattice(6, 5, 1).unwrap();
+    let (sys, _) = compiled(&sc);
+    let fm = &sc.formation;
+    let adjacency = fm.adjacency();
+    let mut edge = 0;
+    for &agent in fm.followers() {
+        for &(_, k) in &adjacency[agent] {
+            let (g, n) = (fm.bearing(k), &sys.neighbour_axis[2 * edge..2 * edge + 2]);
+            for a in 0..2 {
+                for b in 0..2 {
+                    let projection = f64::from(u8::from(a == b)) - g[a] * g[b];
+                    assert!((n[a] * n[b] - projection).abs() <= 4.0 * f64::EPSILON);
+                }
+            }
+            edge += 1;
+        }
+    }
+    assert_eq!(edge, sys.neighbour_idx.len());
+}
+
+#[test]
 fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
     // The law with d = 2 known at compile time takes the `Pair` loop; with d read at run
-    // time, the generic one. Same state, every follower: the same bits.
+    // time, the generic one, which in the plane projects on the stored normal as well.
+    // Same state, every follower: the same bits.
     let sc = planar_lattice(9, 7, 5).unwrap();
     let (sys, y) = compiled(&sc);
     let l = sys.layout;
@@ -155,14 +180,20 @@ fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
         let model = models.get(i);
         let me = &agents[i * stride..][..stride];
         let span = (law.neighbour_ptr[i], law.neighbour_ptr[i + 1]);
+        let own = law::Own {
+            record: me,
+            neighbours: &law.neighbour_idx[span.0..span.1],
+            axes: &law.neighbour_axis[2 * span.0..2 * span.1],
+            theta_hat: &stage.theta_hat[law.theta_ptr[i]..law.theta_ptr[i + 1]],
+        };
         let terms = law::terms_of(Runtime(2), model, me);
         let (mut fixed_dot, mut runtime_dot) = ([0.0; 8], [0.0; 8]);
         let fixed = law.follower(
             (law::Fixed::<2>, law::Fixed::<3>),
             model,
             i,
-            (me, span),
-            &stage,
+            own,
+            stage.agents,
             terms,
             &mut fixed_dot,
         );
@@ -170,8 +201,8 @@ fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
             (Runtime(2), Runtime(3)),
             model,
             i,
-            (me, span),
-            &stage,
+            own,
+            stage.agents,
             terms,
             &mut runtime_dot,
         );
