@@ -69,22 +69,19 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     let c = f[2] - z * c;
     let cos_r = 1.0 - z * c;
     // The quadrant k mod 4 rotates (sin r, cos r): 0 -> (s, c), 1 -> (c, -s),
-    // 2 -> (-s, -c), 3 -> (-c, s). Done by a select and sign-bit flips, not a branch: across
-    // followers the quadrant is as good as random, and a mispredicted jump costs more than
-    // the whole series.
-    let quadrant = shifted.to_bits();
-    let (a, b) = if quadrant & 1 == 0 {
-        (sin_r, cos_r)
-    } else {
-        (cos_r, sin_r)
-    };
-    // bit 1 of the quadrant negates sin; bit 1 of quadrant + 1 negates cos
-    let sign_sin = (quadrant & 2) << 62;
-    let sign_cos = (quadrant.wrapping_add(1) & 2) << 62;
-    (
-        f64::from_bits(a.to_bits() ^ sign_sin),
-        f64::from_bits(b.to_bits() ^ sign_cos),
-    )
+    // 2 -> (-s, -c), 3 -> (-c, s), i.e. (sin x, cos x) = (s, c) A + (c, s) B lane by lane,
+    // with A and B from the quadrant's row of 0s and 1s: every product and sum is exact. A
+    // table and four packed operations, not a branch (across followers the quadrant is as
+    // good as random, and a mispredicted jump costs more than the whole series) nor a
+    // select and sign flips (twice the instructions).
+    const ROTATION: [[f64; 4]; 4] = [
+        [1.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, -1.0],
+        [-1.0, -1.0, 0.0, 0.0],
+        [0.0, 0.0, -1.0, 1.0],
+    ];
+    let t = &ROTATION[(shifted.to_bits() & 3) as usize];
+    (sin_r * t[0] + cos_r * t[2], cos_r * t[1] + sin_r * t[3])
 }
 
 #[cfg(test)]
