@@ -611,9 +611,15 @@ impl Visitor for Evaluate<'_, '_> {
                 theta_hat: &self.stage.theta_hat[start..end],
             };
             let terms = law::terms_of(dim, model, me);
-            let rates = self
-                .law
-                .follower((dim, wdim), model, i, own, self.stage.agents, terms, th);
+            let gains = self.law.gains(d, i, (start, end - start));
+            let rates = self.law.follower(
+                (dim, wdim),
+                (model, gains),
+                own,
+                self.stage.agents,
+                terms,
+                th,
+            );
             if let Some(out) = self.rates.as_mut() {
                 out.qdd[i * d..(i + 1) * d].copy_from_slice(&rates.qdd[..d]);
                 out.eta_hat_dot[i * w..(i + 1) * w].copy_from_slice(&rates.eta_hat_dot[..w]);

@@ -79,6 +79,24 @@ pub(super) struct Own<'a> {
     pub theta_hat: &'a [f64],
 }
 
+/// A follower's gains as the law applies them.
+#[derive(Clone, Copy)]
+pub(super) struct Gains<'a> {
+    /// `Lambda_s`, row-major `d x d`.
+    pub k_s: &'a [f64],
+    pub k_theta: ThetaGain<'a>,
+}
+
+/// `Lambda_theta` of one follower.
+#[derive(Clone, Copy)]
+pub(super) enum ThetaGain<'a> {
+    /// Diagonal (the usual choice): the negated diagonal, `r` values; `r` products instead
+    /// of `r^2`.
+    NegDiagonal(&'a [f64]),
+    /// Row-major `r x r`.
+    Full(&'a [f64]),
+}
+
 /// The configuration terms of a follower with model `model` and record `rec`.
 #[inline(always)]
 pub(super) fn terms_of<D: Dim, M: ElModel>(dim: D, model: &M, rec: &[f64]) -> [f64; 2] {
@@ -151,6 +169,35 @@ pub(super) struct FollowerRates {
 }
 
 impl Law<'_> {
+    /// Follower `i`'s gains, its parameters starting at `start` in `theta_hat_f` (`r` of
+    /// them).
+    #[inline(always)]
+    pub(super) fn gains(&self, d: usize, i: usize, (start, r): (usize, usize)) -> Gains<'_> {
+        let k_s = &self.k_s[i * self.k_s_stride..][..d * d];
+        let shared = self.k_theta_start.is_empty();
+        let k_theta = match self.neg_k_theta_diag {
+            Some(diag) if shared => ThetaGain::NegDiagonal(&diag[..r]),
+            Some(diag) => ThetaGain::NegDiagonal(&diag[start..][..r]),
+            None => {
+                let at = self.k_theta_start.get(i).copied().unwrap_or(0);
+                ThetaGain::Full(&self.k_theta[at..][..r * r])
+            }
+        };
+        Gains { k_s, k_theta }
+    }
+
+    /// The gains of every follower when they share one `Lambda_s` and one diagonal
+    /// `Lambda_theta`, the usual large formation; then nothing of them is indexed per follower.
+    pub(super) fn shared_gains(&self, d: usize) -> Option<Gains<'_>> {
+        match self.neg_k_theta_diag {
+            Some(diag) if self.k_s_stride == 0 && self.k_theta_start.is_empty() => Some(Gains {
+                k_s: &self.k_s[..d * d],
+                k_theta: ThetaGain::NegDiagonal(diag),
+            }),
+            _ => None,
+        }
+    }
+
     /// The law of follower `i` with model `model` and what it reads of one stage (`own`: its
     /// record, neighbours and `theta_hat_i`; `agents`: every record), given the model's
     /// [`ElModel::configuration_terms`] of its position; `theta_dot` receives
@@ -160,8 +207,7 @@ impl Law<'_> {
     pub(super) fn follower<D: Dim, W: Dim, M: ElModel>(
         &self,
         (dim, wdim): (D, W),
-        model: &M,
-        i: usize,
+        (model, gains): (&M, Gains<'_>),
         own: Own<'_>,
         agents: &[f64],
         terms: [f64; 2],
@@ -239,8 +285,7 @@ impl Law<'_> {
             rates.s[p] = qdi[p] - rates.zeta[p];
         }
         // tau = Y theta_hat - Lambda_s s; theta_hat_dot = -Lambda_theta Y^T s.
-        let (start, r) = params::<M>(self.theta_ptr, i);
-        let th = &own.theta_hat[..r];
+        let th = own.theta_hat;
         let mut y_theta = [0.0; MAX_DIM];
         model.regressor_products(
             terms,
@@ -253,7 +298,7 @@ impl Law<'_> {
             &mut y_theta[..d],
             theta_dot,
         );
-        let ks = &self.k_s[i * self.k_s_stride..i * self.k_s_stride + d * d];
+        let ks = &gains.k_s[..d * d];
         for p in 0..d {
             let mut ks_s = ks[p * d] * rates.s[0];
             for c in 1..d {
@@ -262,25 +307,17 @@ impl Law<'_> {
             rates.tau[p] = y_theta[p] - ks_s;
         }
         model.acceleration_with(terms, qi, qdi, &rates.tau[..d], &mut rates.qdd[..d]);
-        match self.neg_k_theta_diag {
-            // Lambda_theta diagonal (the usual choice): r products instead of r^2.
-            Some(diag) => {
-                let kd = if self.k_theta_start.is_empty() {
-                    &diag[..r]
-                } else {
-                    &diag[start..][..r]
-                };
-                for (o, neg_k) in theta_dot.iter_mut().zip(kd) {
+        let r = theta_dot.len();
+        match gains.k_theta {
+            ThetaGain::NegDiagonal(diag) => {
+                for (o, neg_k) in theta_dot.iter_mut().zip(&diag[..r]) {
                     *o *= neg_k;
                 }
             }
-            None => {
-                let r = theta_dot.len();
+            ThetaGain::Full(kt) => {
                 let mut yts = [0.0; MAX_PARAMS];
                 yts[..r].copy_from_slice(theta_dot);
-                let start = self.k_theta_start.get(i).copied().unwrap_or(0);
-                let kt = &self.k_theta[start..start + r * r];
-                for (o, row) in theta_dot.iter_mut().zip(kt.chunks_exact(r)) {
+                for (o, row) in theta_dot.iter_mut().zip(kt[..r * r].chunks_exact(r)) {
                     *o = -row.iter().zip(&yts[..r]).map(|(a, b)| a * b).sum::<f64>();
                 }
             }

@@ -13,7 +13,8 @@
 //! count.
 
 use super::law::{
-    pack, params, record_len, terms_of, Dim, Law, Own, Stage, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS,
+    pack, params, record_len, terms_of, Dim, Gains, Law, Own, Stage, MAX_DIM, MAX_LEADER_STATE,
+    MAX_PARAMS,
 };
 use super::{dispatch, ClosedLoop, Layout, Models, Visitor, BLOCK};
 use crate::models::ElModel;
@@ -447,24 +448,35 @@ impl Sweep<'_> {
         acc: PartsMut<'_>,
         out: Option<StageOut<'_>>,
     ) -> bool {
-        // Compiled apart for a shared model, which is then read without an index (no
-        // multiplication by the stride and no bounds check per follower).
-        match models.each() {
-            None => {
+        // Compiled apart for the usual large formation, one model and one pair of gains
+        // shared by every follower: then nothing of them is indexed (no multiplication by a
+        // stride and no bounds check per follower).
+        let d = dim.get();
+        match (models.each(), self.law.shared_gains(d)) {
+            (None, Some(gains)) => {
                 let shared = models.get(0);
-                self.block_of(dim, wdim, |_| shared, range, acc, out)
+                self.block_of(dim, wdim, |_| (shared, gains), range, acc, out)
             }
-            Some(list) => self.block_of(dim, wdim, |i| &list[i], range, acc, out),
+            _ => {
+                let law = &self.law;
+                let each = |i| {
+                    (
+                        models.get(i),
+                        law.gains(d, i, params::<M>(law.theta_ptr, i)),
+                    )
+                };
+                self.block_of(dim, wdim, each, range, acc, out)
+            }
         }
     }
 
-    /// [`Sweep::block`] with follower `i`'s model `model(i)`.
+    /// [`Sweep::block`] with follower `i`'s model and gains `of(i)`.
     #[inline(always)]
     fn block_of<'m, D: Dim, W: Dim, M: ElModel + Sync + 'm>(
         &self,
         dim: D,
         wdim: W,
-        model: impl Fn(usize) -> &'m M,
+        of: impl Fn(usize) -> (&'m M, Gains<'m>),
         range: std::ops::Range<usize>,
         acc: PartsMut<'_>,
         out: Option<StageOut<'_>>,
@@ -485,7 +497,7 @@ impl Sweep<'_> {
             .zip(range.clone())
             .zip(block_records.chunks_exact(stride))
         {
-            *t = terms_of(dim, model(i), rec);
+            *t = terms_of(dim, of(i).0, rec);
         }
         // The parameter rates of one follower, combined from there: kept apart from the
         // three arrays they combine into, the combination vectorises.
@@ -510,7 +522,7 @@ impl Sweep<'_> {
         for ((i, ((me, span), &terms)), (((yq, yqd), ye), ((aq, aqd), ae))) in
             followers.zip(ys.zip(accs))
         {
-            let model = model(i);
+            let (model, gains) = of(i);
             let (gt, r) = params::<M>(ptr, i);
             let ts = gt - base;
             let theta_dot = &mut theta_rates[..r];
@@ -523,8 +535,7 @@ impl Sweep<'_> {
             };
             let rates = self.law.follower(
                 (dim, wdim),
-                model,
-                i,
+                (model, gains),
                 own,
                 self.stage.agents,
                 terms,

@@ -188,10 +188,10 @@ fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
         };
         let terms = law::terms_of(Runtime(2), model, me);
         let (mut fixed_dot, mut runtime_dot) = ([0.0; 8], [0.0; 8]);
+        let gains = law.gains(2, i, (law.theta_ptr[i], 8));
         let fixed = law.follower(
             (law::Fixed::<2>, law::Fixed::<3>),
-            model,
-            i,
+            (model, gains),
             own,
             stage.agents,
             terms,
@@ -199,8 +199,7 @@ fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
         );
         let runtime = law.follower(
             (Runtime(2), Runtime(3)),
-            model,
-            i,
+            (model, gains),
             own,
             stage.agents,
             terms,
