@@ -232,8 +232,9 @@ pub struct ClosedLoop {
     s: Vec<f64>,
     /// `F`, row-major `d x w`.
     f: Vec<f64>,
-    /// `mu P F^T F`, row-major `w x w`.
-    observer_injection: Vec<f64>,
+    /// `S`, `F` and the observer's injection `mu P F^T F` (`w x w`) column by column, as
+    /// the law reads them.
+    law_matrices: LawMatrices,
     /// Leaders' initial positions, row-major `n_l x d`.
     leader_pos0: Vec<f64>,
     /// Each follower's neighbours (CSR over followers) and the axes of their projections
@@ -386,12 +387,17 @@ impl ClosedLoop {
                     })
                     .collect()
             });
+        let law_matrices = LawMatrices {
+            s: by_columns(&s, w),
+            f: by_columns(&f, w),
+            injection: by_columns(&observer_injection, w),
+        };
         ClosedLoop {
             layout,
             nl,
             s,
             f,
-            observer_injection,
+            law_matrices,
             leader_pos0: sc.initial.leader_positions.clone(),
             neighbour_ptr,
             neighbour_idx,
@@ -488,9 +494,9 @@ impl ClosedLoop {
     /// What the law reads, borrowed from the compiled loop.
     fn law(&self) -> Law<'_> {
         Law {
-            s: &self.s,
-            f: &self.f,
-            injection: &self.observer_injection,
+            s: &self.law_matrices.s,
+            f: &self.law_matrices.f,
+            injection: &self.law_matrices.injection,
             neighbour_ptr: &self.neighbour_ptr,
             neighbour_idx: &self.neighbour_idx,
             neighbour_axis: &self.neighbour_axis,
@@ -640,6 +646,22 @@ impl OdeSystem for ClosedLoop {
     fn rhs(&mut self, y: &[f64], dy: &mut [f64]) {
         self.evaluate(y, Some(dy), false);
     }
+}
+
+/// `S`, `F` and `mu P F^T F` column by column ([`law::Law::s`]).
+#[derive(Debug, Clone)]
+struct LawMatrices {
+    s: Vec<f64>,
+    f: Vec<f64>,
+    injection: Vec<f64>,
+}
+
+/// The row-major matrix `m` with `cols` columns, column by column.
+fn by_columns(m: &[f64], cols: usize) -> Vec<f64> {
+    let rows = m.len() / cols;
+    (0..m.len())
+        .map(|k| m[(k % rows) * cols + k / rows])
+        .collect()
 }
 
 #[inline]

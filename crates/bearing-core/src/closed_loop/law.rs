@@ -131,7 +131,8 @@ pub(super) fn pack<D: Dim, W: Dim>(
 
 /// Everything the law reads that does not change during a run, shared by all threads.
 pub(super) struct Law<'a> {
-    /// `S` (`w x w`), `F` (`d x w`) and `mu P F^T F` (`w x w`), row-major.
+    /// `S` (`w x w`), `F` (`d x w`) and `mu P F^T F` (`w x w`), column by column: in the
+    /// plane two rows' entries of a column are one [`Pair`].
     pub s: &'a [f64],
     pub f: &'a [f64],
     pub injection: &'a [f64],
@@ -264,25 +265,35 @@ impl Law<'_> {
             s: [0.0; MAX_DIM],
             tau: [0.0; MAX_DIM],
         };
-        let ehd = &mut rates.eta_hat_dot;
         // (every sum below starts from its first term: `0.0 + x` is not folded away, since
         // it would turn -0.0 into 0.0)
-        for a in 0..w {
-            let term = |c: usize| s_mat[a * w + c] * ehi[c] - injection[a * w + c] * acc_e[c];
-            ehd[a] = (1..w).fold(term(0), |v, c| v + term(c));
-        }
-        // zeta_i = F eta_hat_i - sum P q_ij, zeta_dot_i = F eta_hat_dot_i - sum P qd_ij,
-        // s_i = qd_i - zeta_i.
         let mut zeta_dot = [0.0; MAX_DIM];
-        for p in 0..d {
-            let (mut fe, mut fed) = (f[p * w] * ehi[0], f[p * w] * ehd[0]);
-            for c in 1..w {
-                fe += f[p * w + c] * ehi[c];
-                fed += f[p * w + c] * ehd[c];
+        if D::FIXED == Some(2) {
+            planar_local(
+                wdim,
+                (s_mat, injection, f),
+                (ehi, &acc_e, qdi, &acc_p),
+                &mut rates,
+                &mut zeta_dot,
+            );
+        } else {
+            let ehd = &mut rates.eta_hat_dot;
+            for a in 0..w {
+                let term = |c: usize| s_mat[c * w + a] * ehi[c] - injection[c * w + a] * acc_e[c];
+                ehd[a] = (1..w).fold(term(0), |v, c| v + term(c));
             }
-            rates.zeta[p] = fe - acc_p[p];
-            zeta_dot[p] = fed - acc_p[d + p];
-            rates.s[p] = qdi[p] - rates.zeta[p];
+            // zeta_i = F eta_hat_i - sum P q_ij, zeta_dot_i = F eta_hat_dot_i - sum P qd_ij,
+            // s_i = qd_i - zeta_i.
+            for p in 0..d {
+                let (mut fe, mut fed) = (f[p] * ehi[0], f[p] * ehd[0]);
+                for c in 1..w {
+                    fe += f[c * d + p] * ehi[c];
+                    fed += f[c * d + p] * ehd[c];
+                }
+                rates.zeta[p] = fe - acc_p[p];
+                zeta_dot[p] = fed - acc_p[d + p];
+                rates.s[p] = qdi[p] - rates.zeta[p];
+            }
         }
         // tau = Y theta_hat - Lambda_s s; theta_hat_dot = -Lambda_theta Y^T s.
         let th = own.theta_hat;
@@ -400,6 +411,54 @@ fn planar_neighbours<'a, W: Dim>(
     }
     sum_q.store(&mut acc_p[..2]);
     sum_qd.store(&mut acc_p[2..4]);
+}
+
+/// The observer's rate, `zeta`, `zeta_dot` and `s` of [`Law::follower`] in the plane, two
+/// rows at a time in [`Pair`]s (the matrices are stored by columns, so a column's two rows
+/// are one load): the same operations in the same order as the generic code, so the same
+/// bits. `e` is `sum_j (eta_hat_i - eta_hat_j)`, `acc_p` the projected sums.
+#[inline(always)]
+fn planar_local<W: Dim>(
+    wdim: W,
+    (s_mat, injection, f): (&[f64], &[f64], &[f64]),
+    (ehi, e, qdi, acc_p): (&[f64], &[f64], &[f64], &[f64]),
+    rates: &mut FollowerRates,
+    zeta_dot: &mut [f64],
+) {
+    let w = wdim.get();
+    let (ehi, e) = (&ehi[..w], &e[..w]);
+    let ehd = &mut rates.eta_hat_dot;
+    // rows a and a + 1 of S eta_hat_i - (mu P F^T F) e
+    let mut a = 0;
+    while a + 1 < w {
+        let term = |c: usize| {
+            Pair::load(&s_mat[c * w + a..]) * Pair::splat(ehi[c])
+                - Pair::load(&injection[c * w + a..]) * Pair::splat(e[c])
+        };
+        (1..w)
+            .fold(term(0), |v, c| v + term(c))
+            .store(&mut ehd[a..]);
+        a += 2;
+    }
+    if a < w {
+        let term = |c: usize| s_mat[c * w + a] * ehi[c] - injection[c * w + a] * e[c];
+        ehd[a] = (1..w).fold(term(0), |v, c| v + term(c));
+    }
+    // zeta_i = F eta_hat_i - sum P q_ij, zeta_dot_i = F eta_hat_dot_i - sum P qd_ij,
+    // s_i = qd_i - zeta_i, both rows of F at once
+    let column = |c: usize| Pair::load(&f[2 * c..]);
+    let (mut fe, mut fed) = (
+        column(0) * Pair::splat(ehi[0]),
+        column(0) * Pair::splat(ehd[0]),
+    );
+    for c in 1..w {
+        fe = fe + column(c) * Pair::splat(ehi[c]);
+        fed = fed + column(c) * Pair::splat(ehd[c]);
+    }
+    let zeta = fe - Pair::load(&acc_p[..2]);
+    (fed - Pair::load(&acc_p[2..4])).store(zeta_dot);
+    (Pair::load(qdi) - zeta).store(&mut rates.s);
+    zeta.store(&mut rates.zeta);
 }
 
 /// Where follower `i`'s parameters start in `theta_hat_f`, and how many there are: at a compile-time stride when the

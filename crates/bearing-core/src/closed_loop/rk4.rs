@@ -454,29 +454,24 @@ impl Sweep<'_> {
         let d = dim.get();
         match (models.each(), self.law.shared_gains(d)) {
             (None, Some(gains)) => {
-                let shared = models.get(0);
-                self.block_of(dim, wdim, |_| (shared, gains), range, acc, out)
+                let model = models.get(0);
+                self.block_of(dim, wdim, (|_| model, |_| gains), range, acc, out)
             }
             _ => {
                 let law = &self.law;
-                let each = |i| {
-                    (
-                        models.get(i),
-                        law.gains(d, i, params::<M>(law.theta_ptr, i)),
-                    )
-                };
-                self.block_of(dim, wdim, each, range, acc, out)
+                let gains = |i| law.gains(d, i, params::<M>(law.theta_ptr, i));
+                self.block_of(dim, wdim, (|i| models.get(i), gains), range, acc, out)
             }
         }
     }
 
-    /// [`Sweep::block`] with follower `i`'s model and gains `of(i)`.
+    /// [`Sweep::block`] with follower `i`'s model `model(i)` and gains `gains(i)`.
     #[inline(always)]
     fn block_of<'m, D: Dim, W: Dim, M: ElModel + Sync + 'm>(
         &self,
         dim: D,
         wdim: W,
-        of: impl Fn(usize) -> (&'m M, Gains<'m>),
+        (model, gains): (impl Fn(usize) -> &'m M, impl Fn(usize) -> Gains<'m>),
         range: std::ops::Range<usize>,
         acc: PartsMut<'_>,
         out: Option<StageOut<'_>>,
@@ -497,7 +492,7 @@ impl Sweep<'_> {
             .zip(range.clone())
             .zip(block_records.chunks_exact(stride))
         {
-            *t = terms_of(dim, of(i).0, rec);
+            *t = terms_of(dim, model(i), rec);
         }
         // The parameter rates of one follower, combined from there: kept apart from the
         // three arrays they combine into, the combination vectorises.
@@ -522,7 +517,6 @@ impl Sweep<'_> {
         for ((i, ((me, span), &terms)), (((yq, yqd), ye), ((aq, aqd), ae))) in
             followers.zip(ys.zip(accs))
         {
-            let (model, gains) = of(i);
             let (gt, r) = params::<M>(ptr, i);
             let ts = gt - base;
             let theta_dot = &mut theta_rates[..r];
@@ -535,7 +529,7 @@ impl Sweep<'_> {
             };
             let rates = self.law.follower(
                 (dim, wdim),
-                (model, gains),
+                (model(i), gains(i)),
                 own,
                 self.stage.agents,
                 terms,

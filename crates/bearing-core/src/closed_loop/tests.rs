@@ -116,20 +116,31 @@ fn non_finite_step_is_reported_and_input_kept() {
 }
 
 #[test]
-fn observer_injection_is_mu_p_ft_f() {
+fn law_matrices_are_s_f_and_mu_p_ft_f_by_columns() {
     // the law uses mu P F^T F on sum (eta_hat_i - eta_hat_j) for mu P F^T on
-    // sum (F eta_hat_i - F eta_hat_j): check the product against nalgebra
-    let sc = lattice_3d(2, 2, 2, 1).unwrap();
-    let p = sc.leader.riccati().unwrap().p;
-    let w = p.nrows();
-    let flat: Vec<f64> = (0..w * w).map(|k| p[(k / w, k % w)]).collect();
-    let sys = ClosedLoop::new(&sc, &flat);
-    let f = sc.leader.f();
-    let want = &p * f.transpose() * f * sc.controller.observer_gain();
-    for a in 0..w {
+    // sum (F eta_hat_i - F eta_hat_j): check the product against nalgebra, and that each
+    // matrix is stored column by column (3-D: w = 4, d = 3; the plane: w = 3, d = 2)
+    for sc in [
+        lattice_3d(2, 2, 2, 1).unwrap(),
+        planar_lattice(4, 3, 1).unwrap(),
+    ] {
+        let p = sc.leader.riccati().unwrap().p;
+        let w = p.nrows();
+        let flat: Vec<f64> = (0..w * w).map(|k| p[(k / w, k % w)]).collect();
+        let sys = ClosedLoop::new(&sc, &flat);
+        let (s, f) = (sc.leader.s(), sc.leader.f());
+        let d = f.nrows();
+        let want = &p * f.transpose() * f * sc.controller.observer_gain();
+        let m = &sys.law_matrices;
         for c in 0..w {
-            let got = sys.observer_injection[a * w + c];
-            assert!((got - want[(a, c)]).abs() <= 1e-14 * (1.0 + want[(a, c)].abs()));
+            for a in 0..w {
+                let got = m.injection[c * w + a];
+                assert!((got - want[(a, c)]).abs() <= 1e-14 * (1.0 + want[(a, c)].abs()));
+                assert_eq!(m.s[c * w + a], s[(a, c)]);
+            }
+            for row in 0..d {
+                assert_eq!(m.f[c * d + row], f[(row, c)]);
+            }
         }
     }
 }
