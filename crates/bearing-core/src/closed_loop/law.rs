@@ -199,9 +199,9 @@ impl Law<'_> {
         }
     }
 
-    /// The law of follower `i` with model `model` and what it reads of one stage (`own`: its
-    /// record, neighbours and `theta_hat_i`; `agents`: every record), given the model's
-    /// [`ElModel::configuration_terms`] of its position; `theta_dot` receives
+    /// The law of one follower with its model and gains, from what it reads of one stage
+    /// (`own`: its record, neighbours and `theta_hat_i`; `agents`: every record), given the
+    /// model's [`ElModel::configuration_terms`] of its position; `theta_dot` receives
     /// `theta_hat_dot_i` (length `r_i`). The callers walk records, neighbour lists and
     /// parameters alongside the followers, so that no per-follower index is checked twice.
     #[inline(always)]
@@ -376,8 +376,8 @@ fn neighbour<D: Dim, W: Dim>(
 /// The neighbour loop of [`neighbour`] in the plane (`d = 2`), with the projected sums held
 /// as [`Pair`]s: the same operations in the same order, so the same bits. The two dot
 /// products `n . x` of a neighbour (positions, velocities) come from one transpose and one
-/// addition, and with the normal `n` no subtraction `x - ...` is left: 20 instructions
-/// instead of 26 per neighbour, before the observer's sum and the loop.
+/// addition, and with the normal `n` no subtraction `x - ...` is left: 31 instructions per
+/// neighbour instead of 34 with `x - g (g . x)`, the loop's own included (callgrind).
 #[inline(always)]
 fn planar_neighbours<'a, W: Dim>(
     wdim: W,
