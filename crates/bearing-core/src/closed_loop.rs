@@ -228,13 +228,11 @@ fn dispatch<V: Visitor>(models: &Followers, d: usize, w: usize, v: V) -> V::Out 
 pub struct ClosedLoop {
     layout: Layout,
     nl: usize,
-    /// `S`, row-major `w x w`.
+    /// `S` (`w x w`), `F` (`d x w`) and the observer's injection `mu P F^T F` (`w x w`),
+    /// column by column (as nalgebra stores them, and as the law reads them).
     s: Vec<f64>,
-    /// `F`, row-major `d x w`.
     f: Vec<f64>,
-    /// `S`, `F` and the observer's injection `mu P F^T F` (`w x w`) column by column, as
-    /// the law reads them.
-    law_matrices: LawMatrices,
+    observer_injection: Vec<f64>,
     /// Leaders' initial positions, row-major `n_l x d`.
     leader_pos0: Vec<f64>,
     /// Each follower's neighbours (CSR over followers) and the axes of their projections
@@ -288,21 +286,21 @@ impl ClosedLoop {
             theta_hat,
             len: theta_hat + r_total,
         };
-        let s: Vec<f64> = (0..w * w).map(|k| sc.leader.s()[(k / w, k % w)]).collect();
-        let f: Vec<f64> = (0..d * w).map(|k| sc.leader.f()[(k / w, k % w)]).collect();
+        let s = sc.leader.s().as_slice().to_vec();
+        let f = sc.leader.f().as_slice().to_vec();
         let mu = sc.controller.observer_gain();
         // mu P F^T F (w x w), formed once here rather than every evaluation.
         let mut pft = vec![0.0; w * d];
         for a in 0..w {
             for b in 0..d {
-                pft[a * d + b] = mu * (0..w).map(|c| p[a * w + c] * f[b * w + c]).sum::<f64>();
+                pft[a * d + b] = mu * (0..w).map(|c| p[a * w + c] * f[c * d + b]).sum::<f64>();
             }
         }
         let mut observer_injection = vec![0.0; w * w];
         for a in 0..w {
             for c in 0..w {
-                observer_injection[a * w + c] =
-                    (0..d).map(|b| pft[a * d + b] * f[b * w + c]).sum::<f64>();
+                observer_injection[c * w + a] =
+                    (0..d).map(|b| pft[a * d + b] * f[c * d + b]).sum::<f64>();
             }
         }
         // Record offsets fit in u32 (the scenario checks it): half the index traffic of
@@ -387,17 +385,12 @@ impl ClosedLoop {
                     })
                     .collect()
             });
-        let law_matrices = LawMatrices {
-            s: by_columns(&s, w),
-            f: by_columns(&f, w),
-            injection: by_columns(&observer_injection, w),
-        };
         ClosedLoop {
             layout,
             nl,
             s,
             f,
-            law_matrices,
+            observer_injection,
             leader_pos0: sc.initial.leader_positions.clone(),
             neighbour_ptr,
             neighbour_idx,
@@ -494,9 +487,9 @@ impl ClosedLoop {
     /// What the law reads, borrowed from the compiled loop.
     fn law(&self) -> Law<'_> {
         Law {
-            s: &self.law_matrices.s,
-            f: &self.law_matrices.f,
-            injection: &self.law_matrices.injection,
+            s: &self.s,
+            f: &self.f,
+            injection: &self.observer_injection,
             neighbour_ptr: &self.neighbour_ptr,
             neighbour_idx: &self.neighbour_idx,
             neighbour_axis: &self.neighbour_axis,
@@ -610,12 +603,9 @@ impl Visitor for Evaluate<'_, '_> {
             let record = law::record_len(d, w);
             let me = &self.stage.agents[i * record..][..record];
             let (lo, hi) = (self.law.neighbour_ptr[i], self.law.neighbour_ptr[i + 1]);
-            let own = law::Own {
-                record: me,
-                neighbours: &self.law.neighbour_idx[lo..hi],
-                axes: &self.law.neighbour_axis[lo * d..hi * d],
-                theta_hat: &self.stage.theta_hat[start..end],
-            };
+            let own = self
+                .law
+                .own(d, me, (lo, hi), &self.stage.theta_hat[start..end]);
             let terms = law::terms_of(dim, model, me);
             let gains = self.law.gains(d, i, (start, end - start));
             let rates = self.law.follower(
@@ -648,29 +638,14 @@ impl OdeSystem for ClosedLoop {
     }
 }
 
-/// `S`, `F` and `mu P F^T F` column by column ([`law::Law::s`]).
-#[derive(Debug, Clone)]
-struct LawMatrices {
-    s: Vec<f64>,
-    f: Vec<f64>,
-    injection: Vec<f64>,
-}
-
-/// The row-major matrix `m` with `cols` columns, column by column.
-fn by_columns(m: &[f64], cols: usize) -> Vec<f64> {
-    let rows = m.len() / cols;
-    (0..m.len())
-        .map(|k| m[(k % rows) * cols + k / rows])
-        .collect()
-}
-
+/// `out = m x` for `m` stored column by column.
 #[inline]
 fn matvec(m: &[f64], x: &[f64], out: &mut [f64]) {
-    let cols = x.len();
+    let rows = out.len();
     for (r, o) in out.iter_mut().enumerate() {
         let mut v = 0.0;
-        for c in 0..cols {
-            v += m[r * cols + c] * x[c];
+        for (c, xc) in x.iter().enumerate() {
+            v += m[c * rows + r] * xc;
         }
         *o = v;
     }

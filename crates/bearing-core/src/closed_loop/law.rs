@@ -169,6 +169,26 @@ pub(super) struct FollowerRates {
     pub tau: [f64; MAX_DIM],
 }
 
+impl<'a> Law<'a> {
+    /// What a follower reads of its own at one stage: its `record`, its neighbours (its
+    /// span `lo..hi` of the lists) and its `theta_hat`.
+    #[inline(always)]
+    pub(super) fn own(
+        &self,
+        d: usize,
+        record: &'a [f64],
+        (lo, hi): (usize, usize),
+        theta_hat: &'a [f64],
+    ) -> Own<'a> {
+        Own {
+            record,
+            neighbours: &self.neighbour_idx[lo..hi],
+            axes: &self.neighbour_axis[lo * d..hi * d],
+            theta_hat,
+        }
+    }
+}
+
 impl Law<'_> {
     /// Follower `i`'s gains, its parameters starting at `start` in `theta_hat_f` (`r` of
     /// them).

@@ -13,7 +13,7 @@
 //! count.
 
 use super::law::{
-    pack, params, record_len, terms_of, Dim, Gains, Law, Own, Stage, MAX_DIM, MAX_LEADER_STATE,
+    pack, params, record_len, terms_of, Dim, Gains, Law, Stage, MAX_DIM, MAX_LEADER_STATE,
     MAX_PARAMS,
 };
 use super::{dispatch, ClosedLoop, Layout, Models, Visitor, BLOCK};
@@ -520,13 +520,8 @@ impl Sweep<'_> {
             let (gt, r) = params::<M>(ptr, i);
             let ts = gt - base;
             let theta_dot = &mut theta_rates[..r];
-            let (lo, hi) = (span[0], span[1]);
-            let own = Own {
-                record: me,
-                neighbours: &self.law.neighbour_idx[lo..hi],
-                axes: &self.law.neighbour_axis[lo * d..hi * d],
-                theta_hat: &self.stage.theta_hat[gt..][..r],
-            };
+            let theta_hat = &self.stage.theta_hat[gt..][..r];
+            let own = self.law.own(d, me, (span[0], span[1]), theta_hat);
             let rates = self.law.follower(
                 (dim, wdim),
                 (model(i), gains(i)),

@@ -131,15 +131,14 @@ fn law_matrices_are_s_f_and_mu_p_ft_f_by_columns() {
         let (s, f) = (sc.leader.s(), sc.leader.f());
         let d = f.nrows();
         let want = &p * f.transpose() * f * sc.controller.observer_gain();
-        let m = &sys.law_matrices;
         for c in 0..w {
             for a in 0..w {
-                let got = m.injection[c * w + a];
+                let got = sys.observer_injection[c * w + a];
                 assert!((got - want[(a, c)]).abs() <= 1e-14 * (1.0 + want[(a, c)].abs()));
-                assert_eq!(m.s[c * w + a], s[(a, c)]);
+                assert_eq!(sys.s[c * w + a], s[(a, c)]);
             }
             for row in 0..d {
-                assert_eq!(m.f[c * d + row], f[(row, c)]);
+                assert_eq!(sys.f[c * d + row], f[(row, c)]);
             }
         }
     }
@@ -191,12 +190,8 @@ fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
         let model = models.get(i);
         let me = &agents[i * stride..][..stride];
         let span = (law.neighbour_ptr[i], law.neighbour_ptr[i + 1]);
-        let own = law::Own {
-            record: me,
-            neighbours: &law.neighbour_idx[span.0..span.1],
-            axes: &law.neighbour_axis[2 * span.0..2 * span.1],
-            theta_hat: &stage.theta_hat[law.theta_ptr[i]..law.theta_ptr[i + 1]],
-        };
+        let theta_hat = &stage.theta_hat[law.theta_ptr[i]..law.theta_ptr[i + 1]];
+        let own = law.own(2, me, span, theta_hat);
         let terms = law::terms_of(Runtime(2), model, me);
         let (mut fixed_dot, mut runtime_dot) = ([0.0; 8], [0.0; 8]);
         let gains = law.gains(2, i, (law.theta_ptr[i], 8));
