@@ -59,7 +59,7 @@ fn rk4_step(c: &mut Criterion) {
         }
         group.bench_function(BenchmarkId::new("followers", &name), |b| {
             // The steps run on a pool thread, as `simulate` runs them: a split issued from
-            // outside the pool pays two thread wake-ups per stage. A small step keeps the
+            // outside the pool pays two thread wake-ups per step. A small step keeps the
             // stiff planar model stable however long criterion runs.
             b.iter_custom(|iters| {
                 let mut elapsed = Duration::ZERO;

@@ -11,6 +11,7 @@
 
 mod law;
 mod rk4;
+mod team;
 pub(crate) use law::record_len;
 
 pub use law::{MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS, MAX_REGRESSOR};
@@ -21,7 +22,7 @@ use crate::models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlanar};
 use crate::scenario::{InitialVelocity, Scenario};
 use law::{Dim, Fixed, Law, Runtime, Stage};
 
-/// Followers per parallel task: large enough that scheduling costs are negligible.
+/// Followers per block: the unit of a stage's work, one thread's at a time.
 const BLOCK: usize = 256;
 /// Below this many followers one thread is faster than splitting the work.
 pub const PARALLEL_FOLLOWERS: usize = 512;
@@ -453,11 +454,12 @@ impl ClosedLoop {
         &self.diag
     }
 
-    /// Writes the leaders' records of state `y` after the followers' in `agents` (packed
-    /// like [`law::Stage::agents`]): positions `q_l(0) + delta`, the common velocity
-    /// `F eta`, then `eta` itself, which is what a follower's observer compares
-    /// with when its neighbour is a leader (a leader's "estimate" is exact).
-    fn pack_leaders(&self, y: &[f64], agents: &mut [f64]) {
+    /// Writes the leaders' records of state `y` into `records`, the leaders' part of the
+    /// packed agents (after the followers', as in [`law::Stage::agents`]): positions
+    /// `q_l(0) + delta`, the common velocity `F eta`, then `eta` itself, which is what a
+    /// follower's observer compares with when its neighbour is a leader (a leader's
+    /// "estimate" is exact).
+    fn pack_leaders(&self, y: &[f64], records: &mut [f64]) {
         let l = self.layout;
         let (d, w) = (l.d, l.w);
         let stride = law::record_len(d, w);
@@ -465,7 +467,7 @@ impl ClosedLoop {
         let mut vc = [0.0; MAX_DIM];
         matvec(&self.f, eta, &mut vc[..d]);
         let delta = &y[l.delta..l.delta + d];
-        let records = agents[l.nf * stride..].chunks_exact_mut(stride);
+        let records = records.chunks_exact_mut(stride);
         for (rec, q0) in records.zip(self.leader_pos0.chunks_exact(d)) {
             for p in 0..d {
                 rec[p] = q0[p] + delta[p];
@@ -514,7 +516,8 @@ impl ClosedLoop {
             &y[l.eta_hat..l.theta_hat],
             agents,
         );
-        self.pack_leaders(y, agents);
+        let stride = law::record_len(l.d, l.w);
+        self.pack_leaders(y, &mut agents[l.nf * stride..]);
     }
 
     /// Length of the packed agents of one state ([`Stage::agents`]): followers, then

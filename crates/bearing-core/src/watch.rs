@@ -1,13 +1,14 @@
 //! A simulation run on the thread pool while the calling thread watches it.
 //!
-//! A stage of a large formation is split over the rayon pool by `rayon::join`. Called from
-//! a thread outside the pool, every such join is handed to the pool and the caller sleeps
-//! until it is done: two thread wake-ups per stage, eight per RK4 step, which at 10^3
-//! followers cost more than the second core gains. Called from a worker, the join keeps one
-//! half on that worker and the other is taken by a worker that is still spinning. So the
-//! time loop of a parallel run goes to the pool as one job, and the calling thread, which
-//! may be the one a host program needs for its own work (Python's main thread, the only one
-//! that sees Ctrl-C), wakes at a fixed interval to report progress and ask whether to stop.
+//! An RK4 step of a large formation is shared by the threads of the rayon pool, which join
+//! it through a scope. Called from a thread outside the pool, every such scope is handed to
+//! the pool and the caller sleeps until it is done: two thread wake-ups per step, each of
+//! the order of 10 us on a virtual machine, where a step of 10^3 followers takes 100 us.
+//! Called from a worker, the scope starts at once and its helper is taken by a worker that
+//! is still spinning. So the time loop of a parallel run goes to the pool as one job, and
+//! the calling thread, which may be the one a host program needs for its own work (Python's
+//! main thread, the only one that sees Ctrl-C), wakes at a fixed interval to report
+//! progress and ask whether to stop.
 
 use crate::closed_loop::splits_over_threads;
 use crate::error::Result;

@@ -130,6 +130,7 @@ pub(super) fn pack<D: Dim, W: Dim>(
 }
 
 /// Everything the law reads that does not change during a run, shared by all threads.
+#[derive(Clone, Copy)]
 pub(super) struct Law<'a> {
     /// `S` (`w x w`), `F` (`d x w`) and `mu P F^T F` (`w x w`), column by column: in the
     /// plane two rows' entries of a column are one [`Pair`].

@@ -16,8 +16,10 @@ use super::law::{
     pack, params, record_len, terms_of, Dim, Gains, Law, Stage, MAX_DIM, MAX_LEADER_STATE,
     MAX_PARAMS,
 };
+use super::team::{self, Shared};
 use super::{dispatch, ClosedLoop, Layout, Models, Visitor, BLOCK};
 use crate::models::ElModel;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Two stage states and their packed agents, sized by the first step. The running sum
 /// lives in the caller's output buffer, which becomes the new state in place: one state
@@ -102,8 +104,9 @@ impl Combine {
 impl ClosedLoop {
     /// Writes one RK4 step of size `dt` from `y` into `next` (`y` is not touched; `next`
     /// holds the running sum during the step) and tells whether every entry of `next` is
-    /// finite, so that a diverging run keeps its last finite state. Followers are spread over the rayon pool in blocks when there are at
-    /// least [`super::PARALLEL_FOLLOWERS`] of them; the result does not depend on the pool size.
+    /// finite, so that a diverging run keeps its last finite state. With at least
+    /// [`super::PARALLEL_FOLLOWERS`] followers the threads of the rayon pool share the step,
+    /// block by block ([`team`]); the result does not depend on the pool size.
     pub fn step_into(&mut self, y: &[f64], next: &mut [f64], dt: f64) -> bool {
         let len = self.layout.len;
         assert!(y.len() == len && next.len() == len, "state length");
@@ -127,6 +130,33 @@ impl ClosedLoop {
             agents_b,
         } = &mut buf;
         let acc = next;
+        let first = Combine::First {
+            weight: h6,
+            next: h2,
+        };
+        let second = Combine::Middle {
+            weight: h3,
+            next: h2,
+        };
+        let third = Combine::Middle {
+            weight: h3,
+            next: dt,
+        };
+        let last = Combine::Last { weight: h6 };
+        if self.parallel() {
+            let team = TeamStep {
+                lp: self,
+                y,
+                acc: Shared::new(acc),
+                stage_states: [Shared::new(a), Shared::new(b)],
+                agents: [Shared::new(agents_a), Shared::new(agents_b)],
+                combines: [first, second, third, last],
+            };
+            let finite = dispatch(&self.models, l.d, l.w, team);
+            self.rk4 = buf;
+            return finite;
+        }
+        let stride = record_len(l.d, l.w);
         dispatch(
             &self.models,
             l.d,
@@ -134,33 +164,19 @@ impl ClosedLoop {
             PackAll {
                 y,
                 layout: l,
-                agents: &mut agents_a[..l.nf * record_len(l.d, l.w)],
-                parallel: self.parallel(),
+                agents: &mut agents_a[..l.nf * stride],
             },
         );
-        self.pack_leaders(y, agents_a);
-        let first = Combine::First {
-            weight: h6,
-            next: h2,
-        };
+        self.pack_leaders(y, &mut agents_a[l.nf * stride..]);
         let y_stage = StageState {
             leader: &y[..l.q],
             theta_hat: &y[l.theta_hat..],
         };
         self.sweep_stage((y_stage, agents_a), y, acc, Some((a, agents_b)), first);
-        let second = Combine::Middle {
-            weight: h3,
-            next: h2,
-        };
         let a_stage = StageState::of(a, l);
         self.sweep_stage((a_stage, agents_b), y, acc, Some((b, agents_a)), second);
-        let third = Combine::Middle {
-            weight: h3,
-            next: dt,
-        };
         let b_stage = StageState::of(b, l);
         self.sweep_stage((b_stage, agents_a), y, acc, Some((a, agents_b)), third);
-        let last = Combine::Last { weight: h6 };
         let a_stage = StageState::of(a, l);
         let finite = self.sweep_stage((a_stage, agents_b), y, acc, None, last);
         self.rk4 = buf;
@@ -172,10 +188,36 @@ impl ClosedLoop {
         super::splits_over_threads(self.layout.nf)
     }
 
+    /// The leader system's part of a stage: its rates at the stage state's `leader` part,
+    /// combined into `acc` (the leader part of the running sum) and, but for the last stage,
+    /// into the next stage state's leader part and records (`out`). Tells, for the last
+    /// stage, whether the new entries are finite.
+    fn leader_stage(
+        &self,
+        (leader, y): (&[f64], &[f64]),
+        acc: &mut [f64],
+        out: Option<(&mut [f64], &mut [f64])>,
+        combine: Combine,
+    ) -> bool {
+        let l = self.layout;
+        // the leader system's rates (w + d values)
+        let mut k = [0.0; MAX_LEADER_STATE + MAX_DIM];
+        let k = &mut k[..l.q];
+        self.leader_rates(leader, k);
+        match out {
+            Some((out, records)) => {
+                combine.apply_to(&y[..l.q], &mut acc[..l.q], k, &mut out[..l.q]);
+                self.pack_leaders(out, records);
+                true
+            }
+            None => combine.apply_to_acc(&mut acc[..l.q], k) == 0.0,
+        }
+    }
+
     /// Evaluates the stage at `input` (with its packed followers) and combines, writing the
     /// next stage state and its packed followers, or, for the last stage (`out` `None`), the
-    /// new state into `acc` in place: the leader system first (a few numbers), then every
-    /// follower.
+    /// new state into `acc` in place, on this thread: the leader system first (a few
+    /// numbers), then every follower.
     fn sweep_stage(
         &mut self,
         (input, agents): (StageState<'_>, &[f64]),
@@ -185,26 +227,20 @@ impl ClosedLoop {
         combine: Combine,
     ) -> bool {
         let l = self.layout;
-        // the leader system's rates (w + d values)
-        let mut k = [0.0; MAX_LEADER_STATE + MAX_DIM];
-        let k = &mut k[..l.q];
-        self.leader_rates(input.leader, k);
-        let mut finite = true;
-        let out = match out {
+        let split = l.nf * record_len(l.d, l.w);
+        let (leader_out, out) = match out {
             Some((out, packed)) => {
-                combine.apply_to(&y[..l.q], &mut acc[..l.q], k, &mut out[..l.q]);
-                // the next stage's leaders are known now; its followers, block by block
-                self.pack_leaders(out, packed);
-                Some(StageOut {
-                    theta_hat: &mut out[l.q..],
-                    agents: &mut packed[..l.nf * record_len(l.d, l.w)],
-                })
+                let (followers, leaders) = packed.split_at_mut(split);
+                let (head, theta_hat) = out.split_at_mut(l.q);
+                let out = StageOut {
+                    theta_hat,
+                    agents: followers,
+                };
+                (Some((head, leaders)), Some(out))
             }
-            None => {
-                finite &= combine.apply_to_acc(&mut acc[..l.q], k) == 0.0;
-                None
-            }
+            None => (None, None),
         };
+        let mut finite = self.leader_stage((input.leader, y), acc, leader_out, combine);
         let sweep = Sweep {
             law: self.law(),
             stage: Stage {
@@ -213,7 +249,6 @@ impl ClosedLoop {
             },
             y: Parts::of(y, l),
             combine,
-            parallel: self.parallel(),
         };
         let acc = PartsMut::of(acc, l);
         finite &= dispatch(&self.models, l.d, l.w, SweepAll { sweep, acc, out });
@@ -341,26 +376,13 @@ struct PackAll<'a> {
     y: &'a [f64],
     layout: Layout,
     agents: &'a mut [f64],
-    parallel: bool,
 }
 
 impl Visitor for PackAll<'_> {
     type Out = ();
     fn run<D: Dim, W: Dim, M: ElModel + Sync>(self, dim: D, wdim: W, _models: Models<'_, M>) {
         let p = Parts::of(self.y, self.layout);
-        let (d, w) = (dim.get(), wdim.get());
-        let stride = record_len(d, w);
-        if !self.parallel {
-            pack(dim, wdim, p.q, p.qd, p.eta_hat, self.agents);
-            return;
-        }
-        use rayon::prelude::*;
-        self.agents
-            .par_chunks_mut(BLOCK * stride)
-            .zip(p.q.par_chunks(BLOCK * d))
-            .zip(p.qd.par_chunks(BLOCK * d))
-            .zip(p.eta_hat.par_chunks(BLOCK * w))
-            .for_each(|(((a, q), qd), e)| pack(dim, wdim, q, qd, e, a));
+        pack(dim, wdim, p.q, p.qd, p.eta_hat, self.agents);
     }
 }
 
@@ -370,7 +392,6 @@ struct Sweep<'a> {
     stage: Stage<'a>,
     y: Parts<'a>,
     combine: Combine,
-    parallel: bool,
 }
 
 /// The stage over all followers: [`Visitor`] so that it runs compiled for the scenario's
@@ -396,9 +417,139 @@ impl Visitor for SweepAll<'_, '_> {
     }
 }
 
+/// One RK4 step on the threads of the pool ([`team::run`]): phase 0 packs the followers of
+/// `y` into `agents[0]`, phase `1 + s` is stage `s`. Stage `s` reads the packed records
+/// `agents[s % 2]` and `theta_hat` of its stage state (`y`, then `stage_states[0]`, `[1]`,
+/// `[0]`), adds into `acc` and writes the next stage state into `stage_states[s % 2]` and
+/// `agents[(s + 1) % 2]`, the last stage the new state into `acc` alone: the buffers and
+/// combinations of the one-thread path, stage by stage.
+struct TeamStep<'a> {
+    lp: &'a ClosedLoop,
+    y: &'a [f64],
+    acc: Shared<'a>,
+    stage_states: [Shared<'a>; 2],
+    agents: [Shared<'a>; 2],
+    combines: [Combine; 4],
+}
+
+impl TeamStep<'_> {
+    /// The `leader` and `theta_hat` parts of stage `s`'s state.
+    ///
+    /// # Safety
+    /// During phase `1 + s` only, when the buffer is not written.
+    #[allow(unsafe_code)]
+    unsafe fn input(&self, s: usize) -> StageState<'_> {
+        let l = self.lp.layout;
+        if s == 0 {
+            return StageState {
+                leader: &self.y[..l.q],
+                theta_hat: &self.y[l.theta_hat..],
+            };
+        }
+        // SAFETY: the previous phase wrote it; this one writes the other stage buffer.
+        StageState::of(unsafe { self.stage_states[(s - 1) % 2].whole() }, l)
+    }
+}
+
+#[allow(unsafe_code)]
+impl Visitor for TeamStep<'_> {
+    type Out = bool;
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(
+        self,
+        dim: D,
+        wdim: W,
+        models: Models<'_, M>,
+    ) -> bool {
+        let lp = self.lp;
+        let l = lp.layout;
+        let (d, w) = (dim.get(), wdim.get());
+        let stride = record_len(d, w);
+        let (nf, y) = (l.nf, self.y);
+        let blocks = nf.div_ceil(BLOCK);
+        let law = lp.law();
+        let ptr = law.theta_ptr;
+        let leaders = nf * stride..self.agents[0].len();
+        let finite = AtomicBool::new(true);
+        let this = &self;
+        // Every `part` below is a range that no other call of the same phase touches: the
+        // leader parts (`..l.q` of the state buffers, `leaders` of the records) belong to
+        // `leader`, a block's followers' entries to that block. Every `whole` or `input` is
+        // a buffer the phase does not write.
+        let leader = |phase: usize| {
+            let (acc, agents) = (&this.acc, &this.agents);
+            // SAFETY: as above.
+            unsafe {
+                if phase == 0 {
+                    lp.pack_leaders(y, agents[0].part(leaders.clone()));
+                    return;
+                }
+                let s = phase - 1;
+                let input = this.input(s).leader;
+                let out = (s < 3).then(|| {
+                    (
+                        this.stage_states[s % 2].part(0..l.q),
+                        agents[(s + 1) % 2].part(leaders.clone()),
+                    )
+                });
+                let ok = lp.leader_stage((input, y), acc.part(0..l.q), out, this.combines[s]);
+                if !ok {
+                    finite.store(false, Ordering::Relaxed);
+                }
+            }
+        };
+        let block = |phase: usize, b: usize| {
+            let (start, end) = (b * BLOCK, ((b + 1) * BLOCK).min(nf));
+            let (acc, agents) = (&this.acc, &this.agents);
+            // SAFETY: as above.
+            unsafe {
+                if phase == 0 {
+                    let p = Parts::of(y, l);
+                    let (q, qd) = (&p.q[start * d..end * d], &p.qd[start * d..end * d]);
+                    let e = &p.eta_hat[start * w..end * w];
+                    pack(
+                        dim,
+                        wdim,
+                        q,
+                        qd,
+                        e,
+                        agents[0].part(start * stride..end * stride),
+                    );
+                    return;
+                }
+                let s = phase - 1;
+                let input = this.input(s);
+                let sweep = Sweep {
+                    law,
+                    stage: Stage {
+                        agents: agents[s % 2].whole(),
+                        theta_hat: input.theta_hat,
+                    },
+                    y: Parts::of(y, l),
+                    combine: this.combines[s],
+                };
+                let (t0, t1) = (ptr[start], ptr[end]);
+                let acc = PartsMut {
+                    q: acc.part(l.q + start * d..l.q + end * d),
+                    qd: acc.part(l.qd + start * d..l.qd + end * d),
+                    eta_hat: acc.part(l.eta_hat + start * w..l.eta_hat + end * w),
+                    theta_hat: acc.part(l.theta_hat + t0..l.theta_hat + t1),
+                };
+                let out = (s < 3).then(|| StageOut {
+                    theta_hat: this.stage_states[s % 2].part(l.q + t0..l.q + t1),
+                    agents: agents[(s + 1) % 2].part(start * stride..end * stride),
+                });
+                if !sweep.block(dim, wdim, models, start..end, acc, out) {
+                    finite.store(false, Ordering::Relaxed);
+                }
+            }
+        };
+        team::run(rayon::current_num_threads(), (5, blocks), leader, block);
+        finite.into_inner()
+    }
+}
+
 impl Sweep<'_> {
-    /// Halves the range on block boundaries and runs the halves with `rayon::join` until
-    /// one block is left (or everything, on one thread).
+    /// The followers of `range`, one block after the other, on this thread.
     fn blocks<D: Dim, W: Dim, M: ElModel + Sync>(
         &self,
         dim: D,
@@ -408,32 +559,19 @@ impl Sweep<'_> {
         acc: PartsMut<'_>,
         out: Option<StageOut<'_>>,
     ) -> bool {
-        let n = range.end - range.start;
         let ptr = self.law.theta_ptr;
         let (d, w) = (dim.get(), wdim.get());
-        if !self.parallel || n <= BLOCK {
-            // one block after the other
-            let (mut acc, mut out, mut start) = (acc, out, range.start);
-            let mut finite = true;
-            while start < range.end {
-                let end = (start + BLOCK).min(range.end);
-                let (m, r) = (end - start, ptr[end] - ptr[start]);
-                let (acc0, acc1) = acc.split(m, d, w, r);
-                let (out0, out1) = split_opt(out, m, d, w, r);
-                finite &= self.block(dim, wdim, models, start..end, acc0, out0);
-                (acc, out, start) = (acc1, out1, end);
-            }
-            return finite;
+        let (mut acc, mut out, mut start) = (acc, out, range.start);
+        let mut finite = true;
+        while start < range.end {
+            let end = (start + BLOCK).min(range.end);
+            let (m, r) = (end - start, ptr[end] - ptr[start]);
+            let (acc0, acc1) = acc.split(m, d, w, r);
+            let (out0, out1) = split_opt(out, m, d, w, r);
+            finite &= self.block(dim, wdim, models, start..end, acc0, out0);
+            (acc, out, start) = (acc1, out1, end);
         }
-        let mid = range.start + (n / BLOCK).div_ceil(2) * BLOCK;
-        let (m, r) = (mid - range.start, ptr[mid] - ptr[range.start]);
-        let (acc0, acc1) = acc.split(m, d, w, r);
-        let (out0, out1) = split_opt(out, m, d, w, r);
-        let (f0, f1) = rayon::join(
-            || self.blocks(dim, wdim, models, range.start..mid, acc0, out0),
-            || self.blocks(dim, wdim, models, mid..range.end, acc1, out1),
-        );
-        f0 && f1
+        finite
     }
 
     /// The followers of `range` (at most [`BLOCK`]), in order; `acc` and `out` start at its
