@@ -2,12 +2,14 @@
 //!
 //! A step is five phases (packing the state, then four stages), each a set of independent
 //! blocks of followers, and a phase reads what the one before it wrote. Forking and joining
-//! every phase through rayon costs a wake-up of a sleeping thread per join, which on a
-//! virtual machine takes about as long as a stage of 10^3 followers on one core. Here the
-//! threads of the pool join the step once; every thread claims the blocks of the open phase
-//! from a counter, and the thread that started the step, once every block of a phase is
-//! done, opens the next one. No thread waits to be woken, and a thread the host takes away
-//! for a while only leaves more blocks to the others.
+//! every phase through rayon on fixed halves leaves each stage waiting for its slower half,
+//! and a thread that the host takes away for a while holds up the other. Here the threads
+//! of the pool join the step once. Each claims the blocks of its own contiguous share of the
+//! open phase (the same share in every phase, so that it mostly works on what it wrote the
+//! phase before, in its own caches), then what is left of the others' shares; the thread
+//! that started the step opens the next phase once every block of this one is done, and the
+//! others spin until it does. No thread waits to be woken, and a thread the host takes away
+//! only leaves more blocks to the others.
 //!
 //! Nothing waits for a helper to arrive: the starting thread claims blocks like the others,
 //! so a step whose helpers never get a thread (the pool busy elsewhere) runs on the
