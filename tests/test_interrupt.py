@@ -9,8 +9,11 @@ import time
 
 import pytest
 
+# A shell that starts the test suite as a background job leaves SIGINT ignored in every
+# child, and Python then installs no handler of its own: the child restores Python's.
 SCRIPT = r"""
-import sys, time
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import bearingrs as br
 sc = eval(sys.argv[1])
 print("ready", flush=True)
@@ -37,11 +40,17 @@ def test_sigint_interrupts_a_long_run(scenario):
     p = subprocess.Popen(
         [sys.executable, "-c", SCRIPT, scenario], stdout=subprocess.PIPE, text=True
     )
-    assert p.stdout.readline().strip() == "ready"
-    time.sleep(1.0)
-    sent = time.monotonic()
-    p.send_signal(signal.SIGINT)
-    out, _ = p.communicate(timeout=30)
+    try:
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(1.0)
+        sent = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=30)
+    finally:
+        # a run that ignored the signal would go on for hours
+        if p.poll() is None:
+            p.kill()
+        p.communicate()
     latency = time.monotonic() - sent
     assert p.returncode == 0, out
     words = out.split()

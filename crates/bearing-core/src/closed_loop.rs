@@ -27,8 +27,8 @@ const BLOCK: usize = 256;
 /// Below this many followers one thread is faster than splitting the work.
 pub const PARALLEL_FOLLOWERS: usize = 512;
 
-/// Whether a stage over `n_followers` followers is split over the rayon pool: the one rule
-/// the sweep and [`crate::watch::simulate_watched`] share.
+/// Whether the threads of the rayon pool share an RK4 step of `n_followers` followers: the
+/// one rule the step and [`crate::watch::simulate_watched`] share.
 pub fn splits_over_threads(n_followers: usize) -> bool {
     n_followers >= PARALLEL_FOLLOWERS && rayon::current_num_threads() > 1
 }

@@ -109,3 +109,11 @@ pub fn max_rel_diff(x: &[f64], y: &[f64]) -> f64 {
         .fold(0.0, f64::max)
         / scale
 }
+
+/// A rayon pool of `threads` threads, for tests that pin the thread count.
+pub fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a rayon pool")
+}

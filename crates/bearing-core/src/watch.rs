@@ -87,13 +87,7 @@ pub fn simulate_watched(
 mod tests {
     use super::*;
     use crate::problems::planar_lattice;
-
-    fn pool(threads: usize) -> rayon::ThreadPool {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("pool")
-    }
+    use crate::testing::pool;
 
     #[test]
     fn the_watched_run_equals_the_plain_one_bit_for_bit() {

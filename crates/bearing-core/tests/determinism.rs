@@ -83,11 +83,8 @@ fn lattice(nx: usize, ny: usize, mixed: bool) -> Scenario {
 }
 
 fn run_with(threads: usize, sc: &Scenario) -> Trajectory {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| simulate(sc, &SimOptions::new(0.02, 1e-3, 5), &mut |_| true).unwrap())
+    bearing_core::testing::pool(threads)
+        .install(|| simulate(sc, &SimOptions::new(0.02, 1e-3, 5), &mut |_| true).unwrap())
 }
 
 #[test]

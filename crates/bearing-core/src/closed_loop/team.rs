@@ -203,13 +203,7 @@ pub(super) fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn pool(threads: usize) -> rayon::ThreadPool {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("pool")
-    }
+    use crate::testing::pool;
 
     /// Phase `p` sets entry `b` to the sum of the previous phase's entries plus `b`: any
     /// block that ran before the previous phase was complete, or twice, or not at all, shows
@@ -276,10 +270,10 @@ mod tests {
     fn a_step_on_a_pool_busy_elsewhere_runs_on_the_calling_thread() {
         // both threads of the pool start a team at once: neither helper finds a free
         // thread until a team is finished, and both teams still finish, right
-        let pool = pool(2);
+        let two = pool(2);
         for _ in 0..20 {
-            let (x, y) = pool
-                .install(|| rayon::join(|| prefix_phases(2, 5, 16), || prefix_phases(2, 5, 16)));
+            let (x, y) =
+                two.install(|| rayon::join(|| prefix_phases(2, 5, 16), || prefix_phases(2, 5, 16)));
             assert_eq!((x, y), (expected(5, 16), expected(5, 16)));
         }
     }

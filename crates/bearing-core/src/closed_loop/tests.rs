@@ -1,6 +1,7 @@
 use super::*;
 use crate::integrate::Rk4;
 use crate::problems::{heterogeneous_planar, lattice_3d, planar_lattice, seed_example};
+use crate::testing::pool;
 
 fn compiled(sc: &Scenario) -> (ClosedLoop, Vec<f64>) {
     let p = sc.leader.riccati().expect("detectable").p;
@@ -51,11 +52,8 @@ fn fused_step_is_the_classical_rk4_bit_for_bit() {
 fn parallel_fused_step_is_the_classical_rk4_bit_for_bit() {
     let sc = planar_lattice(60, 50, 3).unwrap();
     assert!(sc.formation.n_followers() >= PARALLEL_FOLLOWERS);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(3)
-        .build()
-        .unwrap();
-    let (fused, generic) = pool.install(|| fused_and_generic(&sc, 3, 1e-4));
+    let three = pool(3);
+    let (fused, generic) = three.install(|| fused_and_generic(&sc, 3, 1e-4));
     assert_eq!(bits(&fused), bits(&generic));
 }
 
@@ -75,16 +73,13 @@ fn one_shared_model_steps_like_one_per_follower() {
         stride: 1,
         n: sc.formation.n_followers(),
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap();
+    let two = pool(2);
     for sys in [shared, each] {
         let mut sys = sys;
         let mut next = vec![0.0; y.len()];
         assert!(sys.step_into(&y, &mut next, 1e-4));
         let mut par = vec![0.0; y.len()];
-        pool.install(|| assert!(sys.step_into(&y, &mut par, 1e-4)));
+        two.install(|| assert!(sys.step_into(&y, &mut par, 1e-4)));
         assert_eq!(bits(&next), bits(&par));
         let mut rk = Rk4::new(y.len());
         let mut generic = y.clone();
