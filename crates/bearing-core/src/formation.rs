@@ -184,7 +184,12 @@ impl Formation {
                     ),
                 ));
             }
-            g.iter_mut().for_each(|x| *x /= norm);
+            // A vector already unit to rounding is kept as it is, so that normalising is
+            // idempotent: a formation rebuilt from its own bearings (a file, a pickle) is
+            // bit-identical to the original.
+            if (norm - 1.0).abs() > 4.0 * f64::EPSILON {
+                g.iter_mut().for_each(|x| *x /= norm);
+            }
         }
         let mut leader_list = leaders.to_vec();
         leader_list.sort_unstable();
@@ -473,5 +478,35 @@ mod tests {
         let err = Formation::new(3, 2, &e, &g, &[0]).unwrap_err();
         assert!(err.to_string().contains("bearings[0]"), "{err}");
         assert!(err.to_string().contains("length 0.000000"), "{err}");
+    }
+
+    #[test]
+    fn normalising_is_idempotent() {
+        // a formation rebuilt from its own bearings keeps every bit of them, in any dimension
+        let mut rng = crate::testing::Rng::new(11);
+        for dim in 2..6 {
+            let e = vec![(0, 1), (1, 2), (2, 0)];
+            for _ in 0..200 {
+                let raw: Vec<f64> = (0..3)
+                    .flat_map(|_| {
+                        let v = rng.vec(dim, 1.0);
+                        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+                        // within the accepted tolerance of unit length, not unit
+                        let scale = (1.0 + 5e-7 * rng.symmetric(1.0)) / norm;
+                        v.into_iter().map(move |x| x * scale)
+                    })
+                    .collect();
+                let Ok(f) = Formation::new(3, dim, &e, &raw, &[0]) else {
+                    continue;
+                };
+                let once: Vec<f64> = (0..3).flat_map(|k| f.bearing(k).to_vec()).collect();
+                let again = Formation::new(3, dim, &e, &once, &[0]).unwrap();
+                let twice: Vec<f64> = (0..3).flat_map(|k| again.bearing(k).to_vec()).collect();
+                assert_eq!(
+                    once.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                    twice.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+                );
+            }
+        }
     }
 }
