@@ -10,6 +10,7 @@ use bearing_core::{
     simulate_watched, Controller, CoreError, Initial, Progress, Scenario, SimOptions,
 };
 use numpy::{PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::sync::Arc;
@@ -113,6 +114,20 @@ pub(crate) fn build(
     Scenario::new(fm, leader.inner.clone(), models, controller, initial)
 }
 
+/// `err` with a note (PEP 678, where Python has `add_note`) saying where the run stopped.
+fn with_note(py: Python<'_>, err: PyErr, p: Progress) -> PyErr {
+    let value = err.value(py);
+    if value.hasattr("add_note").unwrap_or(false) {
+        let note = format!(
+            "bearingrs: raised while simulating, at step {} of {}; the run stopped there",
+            p.step, p.total
+        );
+        // a note that cannot be added leaves the exception as it is
+        let _ = value.call_method1("add_note", (note,));
+    }
+    err
+}
+
 trait NParams {
     fn n_params_(&self) -> usize;
 }
@@ -178,7 +193,10 @@ impl PyScenario {
 
     /// Simulates the closed loop with fixed-step RK4 and returns every sampled array in a
     /// dict. `progress(step, total)` is called from time to time with the GIL held; Ctrl-C
-    /// stops the run with `SimulationInterrupted` (carrying the samples so far).
+    /// stops the run with `SimulationInterrupted` (carrying the samples so far). An exception
+    /// raised by `progress`, or by a signal handler other than Ctrl-C's, stops the run and
+    /// propagates as itself (`SystemExit` and `KeyboardInterrupt` included), with a note
+    /// saying where the run stopped.
     #[pyo3(signature = (t_final, dt, sample_every=1, max_output_bytes=None, progress=None))]
     fn simulate<'py>(
         &self,
@@ -200,24 +218,42 @@ impl PyScenario {
             opts.max_output_bytes = b;
         }
         let sc = &self.inner;
-        let traj = run(py, move || {
+        // The first exception raised on the watching thread (by the callback or a signal
+        // handler other than the default Ctrl-C one), with the progress it was raised at.
+        let mut raised: Option<(PyErr, Progress)> = None;
+        let outcome = run(py, || {
             // Called on this (the Python) thread at most ten times a second, while a large
             // run's time loop works on the thread pool: for Ctrl-C, which only this thread
             // sees, and the progress bar.
             let mut watch = |p: Progress| {
+                if raised.is_some() {
+                    return false;
+                }
                 Python::attach(|py| {
-                    if py.check_signals().is_err() {
-                        return false;
-                    }
-                    match &progress {
-                        Some(cb) => cb.call1(py, (p.step, p.total)).is_ok(),
+                    let err = match py.check_signals() {
+                        // Ctrl-C: the documented SimulationInterrupted, with the samples
+                        Err(e) if e.is_instance_of::<PyKeyboardInterrupt>(py) => return false,
+                        Err(e) => Some(e),
+                        Ok(()) => match &progress {
+                            Some(cb) => cb.call1(py, (p.step, p.total)).err(),
+                            None => None,
+                        },
+                    };
+                    match err {
+                        Some(e) => {
+                            raised = Some((e, p));
+                            false
+                        }
                         None => true,
                     }
                 })
             };
             simulate_watched(sc, &opts, Duration::from_millis(100), &mut watch)
-        })?;
-        trajectory_dict(py, traj)
+        });
+        if let Some((err, p)) = raised {
+            return Err(with_note(py, err, p));
+        }
+        trajectory_dict(py, outcome?)
     }
 
     /// Every assumption of the paper: a list of dicts with `name`, `condition`, `value`,
@@ -225,7 +261,10 @@ impl PyScenario {
     #[pyo3(signature = (samples=1000))]
     fn check<'py>(&self, py: Python<'py>, samples: usize) -> PyResult<Bound<'py, PyList>> {
         let sc = &self.inner;
-        let items = run(py, move || bearing_core::check::check(sc, samples))?;
+        // Ctrl-C stops the property samples (their number is the caller's)
+        let items = crate::errors::run_interruptible(py, Duration::from_millis(100), move |keep| {
+            bearing_core::check::check_interruptible(sc, samples, keep)
+        })?;
         crate::certify::items_to_py(py, items)
     }
 
