@@ -55,7 +55,7 @@ def reference_run(sc: br.Scenario, t_final: float, dt: float, sample_every: int 
     """The NumPy reference's trajectory of a scenario."""
     f = sc.formation
     q0, qdot0, eta_hat0, theta_hat0 = initial_state(sc)
-    k_s, k_theta = sc.controller.per_follower(f.dim, [m.n_params for m in sc.model_list()])
+    k_s, k_theta = sc.gains_per_follower()
     return reference.simulate(
         n=f.n,
         dim=f.dim,

@@ -101,7 +101,7 @@ def test_printed_model_can_break_v1_monotonicity():
         pos[:2], [[2.0, 3.0 + np.pi / 2 - 3.0]], s=[[5.0, 0.0]], theta_tilde=[np.zeros(8)]
     )
     # q2 = pi/2 (sin = 1); qd = s + zeta with zeta pulling q2 up: qd2 > 0
-    ini.follower_velocities, ini.s = ini.s + np.array([[0.0, 40.0]]), None
+    ini = ini.replace(follower_velocities=ini.s + np.array([[0.0, 40.0]]), s=None)
     sc = br.Scenario(f, leader, br.models.SeedPlanar(), br.Controller(1.0, 0.01, 1.0), ini)
     res = sc.simulate(0.01, 1e-5, 1, progress=False)
     assert np.max(np.diff(res.V1)) > 0

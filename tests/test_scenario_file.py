@@ -21,9 +21,8 @@ def same_scenario(a: br.Scenario, b: br.Scenario) -> None:
     assert a.formation.leaders == b.formation.leaders
     for x, y in zip(a.model_list(), b.model_list()):
         assert x == y
-    sizes = [m.n_params for m in a.model_list()]
-    ga = a.controller.per_follower(a.formation.dim, sizes)
-    gb = b.controller.per_follower(b.formation.dim, sizes)
+    ga = a.gains_per_follower()
+    gb = b.gains_per_follower()
     for x, y in zip(ga[0] + ga[1], gb[0] + gb[1]):
         assert np.array_equal(x, y)
     assert a.controller.observer_gain == b.controller.observer_gain

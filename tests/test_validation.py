@@ -86,7 +86,7 @@ class Calls:
         (lambda sc: br.Formation(EDGES, BEARINGS[:3], [0]), "bearings", r"shape \(3, 2\)"),
         (lambda sc: br.Formation(EDGES, [BEARINGS], [0]), "bearings", "3 dimensions"),
         (lambda sc: br.Formation(EDGES, [[1.0], [1.0], [1.0], [1.0]], [0]), "bearings", "d >= 2"),
-        (lambda sc: br.Formation([(0, 1, 2)] * 4, BEARINGS, [0]), "edges", r"\(m, 2\)"),
+        (lambda sc: br.Formation([(0, 1, 2)] * 4, BEARINGS, [0]), "edges", r"\(n_edges, 2\)"),
         (lambda sc: br.Formation.from_positions([0.0, 1.0, 2.0], EDGES, [0]), "positions", "1 dim"),
         (
             lambda sc: br.LeaderSystem(np.zeros((3, 2)), np.zeros((2, 3)), np.zeros(3)),

@@ -26,7 +26,7 @@ from .errors import (
 from .formation import Formation
 from .leader import LeaderSystem
 from .result import Result
-from .scenario import Controller, Initial, Scenario, simulate
+from .scenario import Controller, Initial, Scenario, Settings, simulate
 
 __all__ = [
     "AssumptionViolated",
@@ -41,6 +41,7 @@ __all__ = [
     "Result",
     "RiccatiError",
     "Scenario",
+    "Settings",
     "SimulationDiverged",
     "SimulationInterrupted",
     "__version__",

@@ -8,6 +8,7 @@ import numpy as np
 
 from . import _core
 from ._arrays import float_array, index_array, integer
+from ._value import Value, frozen_array, read_only
 from .errors import InvalidInput
 
 #: A bearing whose length is within this of 1 is normalised; any other is refused.
@@ -22,24 +23,57 @@ _PARTS = {
 }
 
 
+def _pairs(name: str, value: Any) -> Any:
+    """Any iterable of pairs (a set, a generator, a networkx edge view) as a list; arrays and
+    sequences pass as they are."""
+    if isinstance(value, (np.ndarray, list, tuple)) or np.isscalar(value):
+        return value
+    if isinstance(value, (str, bytes, dict)):
+        raise InvalidInput(f"{name}: {type(value).__name__}; expected pairs of agent indices")
+    try:
+        return [tuple(pair) for pair in value]
+    except TypeError:
+        raise InvalidInput(
+            f"{name}: {type(value).__name__} is not an iterable of pairs of agent indices"
+        ) from None
+
+
 def _leaders(value: Any) -> list[int]:
+    if isinstance(value, (set, frozenset)):
+        # a set has no order, and leader_positions[k] belongs to leaders[k]
+        raise InvalidInput(
+            "leaders: a set has no order; give a list, since leader_positions[k] belongs to "
+            "leaders[k]"
+        )
+    if not (isinstance(value, (np.ndarray, list, tuple, str, bytes)) or np.isscalar(value)):
+        try:
+            value = list(value)
+        except TypeError:
+            pass  # refused below with the type named
     arr = index_array("leaders", np.atleast_1d(np.asarray(value)), 1)
     return [int(a) for a in arr]
 
 
 def _edges(value: Any) -> np.ndarray:
-    arr = index_array("edges", value, 2)
+    arr = index_array("edges", _pairs("edges", value), 2)
     if arr.shape[1] != 2:
-        raise InvalidInput(f"edges: shape {arr.shape}; expected (m, 2) pairs of agent indices")
+        raise InvalidInput(
+            f"edges: shape {arr.shape}; expected (n_edges, 2) pairs of agent indices"
+        )
     return arr
 
 
-class Formation:
+class Formation(Value):
     """A formation ``(G, g*)``: undirected edges ``(i, j)`` with desired bearings ``g*_ij``
     (unit vectors, ``g*_ji = -g*_ij``) and a non-empty proper subset of leaders.
 
     Agents keep the user's numbering ``0 .. n-1``; followers are the other agents in
-    ascending order.
+    ascending order. Leaders keep the order they were given in: wherever leader positions
+    are given or returned (``target``, :class:`Initial`, files), row ``k`` belongs to
+    ``leaders[k]``.
+
+    A formation is an immutable value: ``==`` compares it by value, pickling rebuilds it, and
+    :meth:`replace` gives a changed, validated copy.
 
     Every input is checked here, before anything is computed, and a problem raises
     :class:`bearingrs.InvalidInput` whose message starts with the field and index, e.g.
@@ -56,41 +90,72 @@ class Formation:
 
     Parameters
     ----------
-    edges : (m, 2) array-like of int
-        Each undirected edge once.
+    edges : (m, 2) array-like of int, or any iterable of pairs
+        Each undirected edge once (a list, an array, a set, a generator or a networkx edge
+        view).
     bearings : (m, d) array-like of float
         ``g*_ij`` for each listed ``(i, j)``, with the paper's orientation
         ``g_ij = (q_i - q_j) / |q_i - q_j|``.
     leaders : sequence of int
+        In any order; the order is kept.
     n : int, optional
         Number of agents (default: one more than the largest index in ``edges``).
     """
 
-    def __init__(self, edges: Any, bearings: Any, leaders: Sequence[int], n: int | None = None):
+    def __init__(
+        self, edges: Any, bearings: Any, leaders: Sequence[int], n: int | None = None
+    ) -> None:
         e = _edges(edges)
-        g = float_array("bearings", bearings, 2, (e.shape[0], None))
+        g = float_array("bearings", bearings, 2, (e.shape[0], None), names=("n_edges", "d"))
         if g.shape[1] < 2:
-            raise InvalidInput(f"bearings: shape {g.shape}; expected (m, d) with dimension d >= 2")
+            raise InvalidInput(
+                f"bearings: shape {g.shape}; expected (n_edges, d) with dimension d >= 2"
+            )
         if n is None:
             # a negative index is refused by the core with its edge named; max(.., 0) only
             # keeps it from turning into a negative n first
             n = max(int(e.max()), 0) + 1 if e.size else 0
         n = integer("n", n, 0)
-        self._core = _core.Formation(n, e, g, _leaders(leaders))
+        lead = _leaders(leaders)
+        self._adopt(_core.Formation(n, e, g, lead), lead)
 
     @classmethod
     def from_positions(cls, positions: Any, edges: Any, leaders: Sequence[int]) -> Formation:
-        """The formation whose bearings are those of the nominal ``positions`` ``(n, d)``."""
-        p = float_array("positions", positions, 2)
+        """The formation whose bearings are those of the nominal ``positions`` ``(n, d)``
+        (``edges`` any iterable of pairs, ``leaders`` in any order, which is kept)."""
+        p = float_array("positions", positions, 2, names=("n", "d"))
+        lead = _leaders(leaders)
         self = cls.__new__(cls)
-        self._core = _core.Formation.from_positions(p, _edges(edges), _leaders(leaders))
+        self._adopt(_core.Formation.from_positions(p, _edges(edges), lead), lead)
         return self
 
     @classmethod
     def _wrap(cls, core: Any) -> Formation:
         self = cls.__new__(cls)
-        self._core = core
+        self._adopt(core, list(core.leaders))
         return self
+
+    def _adopt(self, core: Any, leaders: list[int]) -> None:
+        self._set("_core", core)
+        self._set("_leaders", tuple(leaders))
+        # the core keeps leaders ascending; row k of the user's leader positions is
+        # leaders[k], which is row _to_core[k] of the core's
+        order = np.argsort(np.asarray(leaders, dtype=np.int64), kind="stable")
+        self._set("_core_rows", order)
+        self._set("_edges", None)
+        self._set("_bearings", None)
+
+    def _arguments(self) -> dict[str, Any]:
+        return {
+            "edges": self.edges,
+            "bearings": self.bearings,
+            "leaders": list(self._leaders),
+            "n": self.n,
+        }
+
+    def _leader_rows_to_core(self, rows: np.ndarray) -> np.ndarray:
+        """Leader-indexed rows in the user's order, reordered to the core's (ascending)."""
+        return np.ascontiguousarray(rows[self._core_rows])
 
     @property
     def n(self) -> int:
@@ -104,8 +169,8 @@ class Formation:
 
     @property
     def leaders(self) -> list[int]:
-        """Leaders, ascending."""
-        return self._core.leaders
+        """Leaders, in the order they were given."""
+        return list(self._leaders)
 
     @property
     def followers(self) -> list[int]:
@@ -119,26 +184,49 @@ class Formation:
 
     @property
     def edges(self) -> np.ndarray:
-        """``(m, 2)`` edges as given."""
-        return self._core.edges
+        """``(m, 2)`` edges as given (read-only)."""
+        if self._edges is None:
+            self._set("_edges", read_only(np.asarray(self._core.edges)))
+        return self._edges
 
     @property
     def bearings(self) -> np.ndarray:
-        """``(m, d)`` unit bearings ``g*_ij``."""
-        return self._core.bearings
+        """``(m, d)`` unit bearings ``g*_ij`` (read-only)."""
+        if self._bearings is None:
+            self._set("_bearings", frozen_array(self._core.bearings))
+        return self._bearings
 
     def _matrix(self, kind: str, sparse: bool, part: str | None):
         if part not in _PARTS:
             raise InvalidInput(f"part: {part!r}; expected None, 'ff', 'fl', 'lf' or 'll'")
         rows, cols = _PARTS[part]
+        scale = self.dim if kind == "bearing_laplacian" else 1
+        # leader blocks in the user's leader order: the core's leader block j (ascending) is
+        # the user's block position[j]
+        position = np.empty(len(self._leaders), dtype=np.int64)
+        position[self._core_rows] = np.arange(len(self._leaders))
+        ascending = bool(np.all(position == np.arange(len(position))))
+
+        def remap(index: np.ndarray, axis: str) -> np.ndarray:
+            if axis != "leaders" or ascending:
+                return index
+            return position[index // scale] * scale + index % scale
+
         if not sparse:
-            return getattr(self._core, kind)(rows, cols)
+            dense = getattr(self._core, kind)(rows, cols)
+            if not ascending and "leaders" in (rows, cols):
+                out = np.empty_like(dense)
+                r = remap(np.arange(dense.shape[0]), rows)
+                c = remap(np.arange(dense.shape[1]), cols)
+                out[np.ix_(r, c)] = dense
+                dense = out
+            return dense
         try:
             import scipy.sparse
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise ImportError("sparse=True returns a scipy.sparse matrix; install scipy") from exc
         r, c, v = getattr(self._core, kind + "_triplets")(rows, cols)
-        scale = self.dim if kind == "bearing_laplacian" else 1
+        r, c = remap(np.asarray(r), rows), remap(np.asarray(c), cols)
         size = {"all": self.n, "followers": self.n_followers, "leaders": len(self.leaders)}
         shape = (size[rows] * scale, size[cols] * scale)
         return scipy.sparse.csr_array((v, (r, c)), shape=shape)
@@ -146,7 +234,8 @@ class Formation:
     def bearing_laplacian(self, sparse: bool = False, part: str | None = None):
         """The bearing Laplacian ``B`` (positive semidefinite): ``B_ij = -P(g*_ij)`` for an
         edge, ``B_ii = sum_j P(g*_ij)``; agents in the user's order, or the block ``part``
-        (``'ff'``, ``'fl'``, ``'lf'``, ``'ll'``) with followers/leaders ascending.
+        (``'ff'``, ``'fl'``, ``'lf'``, ``'ll'``) with followers ascending and leaders in the
+        order of :attr:`leaders`.
         ``sparse=True`` returns a ``scipy.sparse.csr_array``."""
         return self._matrix("bearing_laplacian", sparse, part)
 
@@ -155,10 +244,17 @@ class Formation:
         return self._matrix("laplacian", sparse, part)
 
     def target(self, leader_positions: Any) -> np.ndarray:
-        """Target positions ``(n, d)``: leaders where given, followers at
+        """Target positions ``(n, d)``, in agent order: leaders where given (row ``k`` of
+        ``leader_positions`` is agent ``leaders[k]``), followers at
         ``q*_f = -B_ff^{-1} B_fl q_l``."""
-        lp = float_array("leader_positions", leader_positions, 2, (len(self.leaders), self.dim))
-        return self._core.target(lp)
+        lp = float_array(
+            "leader_positions",
+            leader_positions,
+            2,
+            (len(self._leaders), self.dim),
+            names=("n_leaders", "d"),
+        )
+        return read_only(self._core.target(self._leader_rows_to_core(lp)))
 
     def lambda_min_bearing_ff(self) -> float:
         """``lambda_min(B_ff)``; Assumption 1 holds iff it is positive."""

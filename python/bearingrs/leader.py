@@ -8,10 +8,14 @@ import numpy as np
 
 from . import _core
 from ._arrays import finite_scalar, float_array
+from ._value import Value, frozen_array, read_only
 
 
-class LeaderSystem:
+class LeaderSystem(Value):
     """The leader system shared by every leader: ``eta_dot = S eta``, ``v_c = F eta``.
+
+    An immutable value (``==`` by value, picklable, :meth:`replace` for a changed copy);
+    ``S``, ``F`` and ``eta0`` are read-only copies of what was given.
 
     Parameters
     ----------
@@ -21,12 +25,17 @@ class LeaderSystem:
         ``eta(0)``.
     """
 
-    def __init__(self, S: Any, F: Any, eta0: Any):
-        s = float_array("S", S, 2)
-        f = float_array("F", F, 2)
-        e = float_array("eta0", eta0, 1, at_least_1d=True)
-        self._core = _core.LeaderSystem(s, f, e)
-        self.S, self.F, self.eta0 = s, f, e
+    def __init__(self, S: Any, F: Any, eta0: Any) -> None:
+        s = frozen_array(float_array("S", S, 2, names=("w", "w")))
+        f = frozen_array(float_array("F", F, 2, names=("d", "w")))
+        e = frozen_array(float_array("eta0", eta0, 1, at_least_1d=True, names=("w",)))
+        self._set("_core", _core.LeaderSystem(s, f, e))
+        self._set("S", s)
+        self._set("F", f)
+        self._set("eta0", e)
+
+    def _arguments(self) -> dict[str, Any]:
+        return {"S": self.S, "F": self.F, "eta0": self.eta0}
 
     @property
     def w(self) -> int:
@@ -41,7 +50,7 @@ class LeaderSystem:
     def riccati(self) -> np.ndarray:
         """``P`` solving ``P S^T + S P - P F^T F P + I = 0`` (symmetric positive definite,
         with ``S^T - F^T F P`` Hurwitz). Raises :class:`RiccatiError` when none exists."""
-        return self._core.riccati()["P"]
+        return read_only(self._core.riccati()["P"])
 
     def riccati_report(self) -> dict:
         """``P`` with its relative residual, closed-loop spectral abscissa and iterations."""
@@ -54,11 +63,11 @@ class LeaderSystem:
 
     def state(self, t: float) -> np.ndarray:
         """``eta(t) = exp(S t) eta0``."""
-        return self._core.state(finite_scalar("t", t))
+        return read_only(self._core.state(finite_scalar("t", t)))
 
     def velocity(self, t: float) -> np.ndarray:
         """``v_c(t) = F eta(t)``."""
-        return self._core.velocity(finite_scalar("t", t))
+        return read_only(self._core.velocity(finite_scalar("t", t)))
 
     def __repr__(self) -> str:
         return f"LeaderSystem(w={self.w}, d={self.dim})"

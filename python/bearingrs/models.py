@@ -13,25 +13,34 @@ import numpy as np
 
 from . import _core
 from ._arrays import float_array, integer
+from ._value import Value, read_only
+from .errors import InvalidInput
 
 SEED_THETA = (2.35, 0.16, -0.16, -0.08, 0.3, 0.1, 0.08, 0.5)
 CONSISTENT_THETA = (2.35, 0.16, 0.3, 0.1, 0.5)
 
 
-class Model:
-    """Base of the follower models; use a subclass."""
+class Model(Value):
+    """Base of the follower models; use a subclass. A model is an immutable value:
+    ``==`` by kind, dimension and ``theta``, picklable, :meth:`replace` for a changed copy."""
 
     kind: str = ""
+    #: How many parameters the kind has (``None``: any).
+    _n_params: int | None = None
 
-    def __init__(self, dim: int, theta: Sequence[float]):
+    def __init__(self, dim: int, theta: Sequence[float]) -> None:
         d = integer("dim", dim, 1)
-        t = float_array("theta", theta, 1, at_least_1d=True)
-        self._core = _core.Model(self.kind, d, [float(x) for x in t])
+        t = float_array("theta", theta, 1, at_least_1d=True, names=("r",))
+        if self._n_params is not None and t.size != self._n_params:
+            raise InvalidInput(
+                f"theta: {t.size} values; {type(self).__name__} has {self._n_params} parameters"
+            )
+        self._set("_core", _core.Model(self.kind, d, [float(x) for x in t]))
 
     @property
     def theta(self) -> np.ndarray:
-        """True parameters."""
-        return np.array(self._core.theta)
+        """True parameters (read-only)."""
+        return read_only(np.array(self._core.theta))
 
     @property
     def dim(self) -> int:
@@ -85,19 +94,11 @@ class Model:
     def _spec(self) -> tuple[str, list[float]]:
         return self.kind, list(self._core.theta)
 
+    def _arguments(self) -> dict[str, Any]:
+        return {"theta": tuple(float(x) for x in self._core.theta)}
+
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(theta={list(np.round(self.theta, 6))})"
-
-    def __eq__(self, other: object) -> bool:
-        return (
-            isinstance(other, Model)
-            and self.kind == other.kind
-            and self.dim == other.dim
-            and np.array_equal(self.theta, other.theta)
-        )
-
-    def __hash__(self) -> int:
-        return hash((self.kind, self.dim, tuple(self.theta)))
+        return f"{type(self).__name__}(theta={[float(x) for x in np.round(self.theta, 6)]})"
 
 
 class SeedPlanar(Model):
@@ -114,8 +115,9 @@ class SeedPlanar(Model):
     """
 
     kind = "seed_planar"
+    _n_params = 8
 
-    def __init__(self, theta: Sequence[float] | None = None):
+    def __init__(self, theta: Sequence[float] | None = None) -> None:
         super().__init__(2, SEED_THETA if theta is None else theta)
 
 
@@ -125,8 +127,9 @@ class ConsistentPlanar(Model):
     ``theta = (a, b, d1, m2, d2)``, default ``(2.35, 0.16, 0.3, 0.1, 0.5)``."""
 
     kind = "consistent_planar"
+    _n_params = 5
 
-    def __init__(self, theta: Sequence[float] | None = None):
+    def __init__(self, theta: Sequence[float] | None = None) -> None:
         super().__init__(2, CONSISTENT_THETA if theta is None else theta)
 
 
@@ -135,9 +138,18 @@ class PointMass(Model):
     ``theta = (m, c)``, ``Y = [zeta_dot, qdot]``."""
 
     kind = "point_mass"
+    _n_params = 2
 
-    def __init__(self, dim: int, mass: float, damping: float = 0.0):
+    def __init__(self, dim: int, mass: float, damping: float = 0.0) -> None:
         super().__init__(dim, (mass, damping))
+
+    def _arguments(self) -> dict[str, Any]:
+        mass, damping = self._core.theta
+        return {"dim": self.dim, "mass": float(mass), "damping": float(damping)}
+
+    def __repr__(self) -> str:
+        mass, damping = self._core.theta
+        return f"PointMass(dim={self.dim}, mass={mass:.6g}, damping={damping:.6g})"
 
 
 def from_spec(kind: str, theta: Sequence[float], dim: int | None = None) -> Model:
@@ -148,10 +160,11 @@ def from_spec(kind: str, theta: Sequence[float], dim: int | None = None) -> Mode
         return ConsistentPlanar(theta)
     if kind == "point_mass":
         if dim is None:
-            raise ValueError("a point-mass model needs its dimension")
-        return PointMass(dim, theta[0], theta[1])
-    from .errors import InvalidInput
-
+            raise InvalidInput("dim: a point-mass model needs its dimension")
+        t = float_array("theta", theta, 1, at_least_1d=True, names=("r",))
+        if t.size != 2:
+            raise InvalidInput(f"theta: {t.size} values; a point mass has exactly 2 (m, c)")
+        return PointMass(dim, t[0], t[1])
     raise InvalidInput(
         f"kind: unknown model kind {kind!r}; expected seed_planar, consistent_planar or point_mass"
     )

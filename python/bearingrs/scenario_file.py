@@ -23,11 +23,11 @@ from __future__ import annotations
 import math
 import pathlib
 import sys
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from ._arrays import finite_scalar, integer
 from .errors import BearingError, InvalidInput
 from .formation import Formation
 from .leader import LeaderSystem
@@ -49,14 +49,15 @@ _DRAWN = (
 )
 
 
-@dataclass
-class RunSettings:
-    """How a scenario file asks to be run."""
+#: Run settings of a file whose [simulation] table leaves some out.
+DEFAULT_SETTINGS = {"t_final": 60.0, "dt": 1e-3, "sample_every": 50}
 
-    t_final: float = 60.0
-    dt: float = 1e-3
-    sample_every: int = 50
-    safety_distance: float | None = None
+
+def RunSettings(**fields: Any):
+    """:class:`bearingrs.Settings` with the file defaults for what is not given."""
+    from .scenario import Settings
+
+    return Settings(**{**DEFAULT_SETTINGS, **fields})
 
 
 class ScenarioFileError(InvalidInput):
@@ -77,14 +78,30 @@ def _get(table: dict, key: str, path: str, section: str, required: bool = True):
 
 def _draw(spec: dict, shape: tuple[int, ...], rng: np.random.Generator, path: str, key: str):
     kind = spec.get("distribution")
-    try:
-        if kind == "uniform":
-            return rng.uniform(float(spec["low"]), float(spec["high"]), shape)
-        if kind == "normal":
-            return rng.normal(float(spec["mean"]), float(spec["std"]), shape)
-    except KeyError as exc:
-        raise _fail(path, key, f"distribution {kind!r} needs the parameter {exc}") from None
-    raise _fail(path, key, f"unknown distribution {kind!r}; expected 'uniform' or 'normal'")
+    parameters = {"uniform": ("low", "high"), "normal": ("mean", "std")}
+    if kind not in parameters:
+        raise _fail(path, key, f"unknown distribution {kind!r}; expected 'uniform' or 'normal'")
+    allowed = {"distribution", *parameters[kind]}
+    if key.endswith("follower_positions"):
+        allowed.add("around")
+    extra = sorted(set(spec) - allowed)
+    if extra:
+        raise _fail(path, f"{key}.{extra[0]}", f"unknown key; expected one of {sorted(allowed)}")
+    values = []
+    for name in parameters[kind]:
+        if name not in spec:
+            raise _fail(path, key, f"distribution {kind!r} needs the parameter {name!r}")
+        try:
+            values.append(finite_scalar(f"{key}.{name}", spec[name]))
+        except InvalidInput as exc:
+            raise _fail(path, f"{key}.{name}", str(exc).split(": ", 1)[-1]) from None
+    if kind == "uniform":
+        if not values[0] <= values[1]:
+            raise _fail(path, key, f"low = {values[0]:.6g} exceeds high = {values[1]:.6g}")
+        return rng.uniform(values[0], values[1], shape)
+    if values[1] < 0:
+        raise _fail(path, f"{key}.std", f"{values[1]:.6g}; expected a number >= 0")
+    return rng.normal(values[0], values[1], shape)
 
 
 def _check_keys(table: dict, allowed: set[str], path: str, section: str) -> None:
@@ -180,8 +197,9 @@ def from_document(doc: dict, path: str = "<document>"):
     try:
         controller = Controller(
             _get(ct, "observer_gain", path, "controller"),
-            ct.get("k_s", 1.0),
-            ct.get("k_theta", 1.0),
+            _gain_value(ct.get("k_s", 1.0)),
+            _gain_value(ct.get("k_theta", 1.0)),
+            per_follower=_ragged(ct),
         )
     except ScenarioFileError:
         raise
@@ -189,7 +207,10 @@ def from_document(doc: dict, path: str = "<document>"):
         raise _fail(path, "[controller]", str(exc)) from None
     ini = dict(doc["initial"])
     _check_keys(ini, {"leader_positions", "seed", *_DRAWN}, path, "initial")
-    seed = ini.pop("seed", 0)
+    try:
+        seed = integer("seed", ini.pop("seed", 0), 0, 2**63 - 1)
+    except InvalidInput as exc:
+        raise _fail(path, "[initial].seed", str(exc).split(": ", 1)[-1]) from None
     nf, d, w = len(followers), formation.dim, leader.w
     lp = _get(ini, "leader_positions", path, "initial")
     shapes = {
@@ -206,14 +227,17 @@ def from_document(doc: dict, path: str = "<document>"):
         spec = ini[name]
         key = f"[initial].{name}"
         if isinstance(spec, dict):
-            rng = np.random.default_rng([int(seed), idx])
+            rng = np.random.default_rng([seed, idx])
             if name in ("theta_hat", "theta_tilde"):
                 values[name] = [_draw(spec, (m.n_params,), rng, path, key) for m in models]
             else:
                 draw = _draw(spec, shapes[name], rng, path, key)
-                if name == "follower_positions" and spec.get("around", "target") == "target":
+                around = spec.get("around", "target")
+                if name == "follower_positions" and around not in ("target", "origin"):
+                    raise _fail(path, f"{key}.around", f"{around!r}; expected 'target' or 'origin'")
+                if name == "follower_positions" and around == "target":
                     try:
-                        draw = draw + formation.target(lp)[followers]
+                        draw = draw + np.asarray(formation.target(lp))[followers]
                     except BearingError as exc:
                         raise _fail(path, key, f"around = 'target': {exc}") from None
                 values[name] = draw
@@ -225,37 +249,65 @@ def from_document(doc: dict, path: str = "<document>"):
         initial = Initial(lp, values.pop("follower_positions"), **values)
     except BearingError as exc:
         raise _fail(path, "[initial]", str(exc)) from None
+    sim = doc.get("simulation", {})
+    cert = doc.get("certificate", {})
+    for table, section in ((sim, "simulation"), (cert, "certificate")):
+        if not isinstance(table, dict):
+            raise _fail(path, f"[{section}]", "expected a table")
+    _check_keys(sim, {"t_final", "dt", "sample_every"}, path, "simulation")
+    _check_keys(cert, {"safety_distance"}, path, "certificate")
+    fields = {k: sim[k] for k in ("t_final", "dt", "sample_every") if k in sim}
+    if "safety_distance" in cert:
+        fields["safety_distance"] = cert["safety_distance"]
     try:
-        scenario = Scenario(formation, leader, models, controller, initial)
+        settings = RunSettings(**fields)
+    except InvalidInput as exc:
+        field = str(exc).split(":", 1)[0]
+        section = "certificate" if field == "safety_distance" else "simulation"
+        raise _fail(path, f"[{section}].{field}", str(exc).split(": ", 1)[-1]) from None
+    given = "simulation" in doc or "certificate" in doc
+    try:
+        scenario = Scenario(
+            formation, leader, models, controller, initial, settings=settings if given else None
+        )
     except BearingError as exc:
         raise _fail(path, _section_of(str(exc)), str(exc)) from None
-    settings = RunSettings()
-    sim = doc.get("simulation", {})
-    _check_keys(sim, {"t_final", "dt", "sample_every"}, path, "simulation")
-    for key, cast in (("t_final", float), ("dt", float), ("sample_every", int)):
-        if key in sim:
-            try:
-                setattr(settings, key, cast(sim[key]))
-            except (TypeError, ValueError):
-                raise _fail(path, f"[simulation].{key}", f"{sim[key]!r} is not a number") from None
-    cert = doc.get("certificate", {})
-    _check_keys(cert, {"safety_distance"}, path, "certificate")
-    if "safety_distance" in cert:
-        settings.safety_distance = float(cert["safety_distance"])
-    if "simulation" in doc or "certificate" in doc:
-        scenario.settings = settings
     return scenario, settings
 
 
 def _gain_value(value: Any) -> Any:
-    """A gain from a file: a number, or an array (2-D shared, 3-D one per follower); ragged
-    per-follower lists (different parameter counts) stay lists."""
-    if isinstance(value, (int, float)):
-        return value
-    try:
-        return np.asarray(value, dtype=float)
-    except ValueError:
-        return [np.asarray(v, dtype=float) for v in value]
+    """A gain from a file, read as an array (a file is never ambiguous): a number; a 1-D or
+    2-D array, shared; a 3-D array, one matrix per follower. Ragged per-follower lists
+    (different parameter counts) are spelled per follower by :func:`_ragged`."""
+    if isinstance(value, list):
+        try:
+            return np.asarray(value, dtype=float)
+        except (ValueError, TypeError):
+            return 1.0  # ragged: _ragged gives every follower its own
+    return value
+
+
+def _ragged(table: dict) -> Any:
+    """``per_follower`` entries for the gains of a file that differ in size by follower."""
+    entries: list[dict[str, Any]] | None = None
+    for key in ("k_s", "k_theta"):
+        value = table.get(key)
+        if not isinstance(value, list):
+            continue
+        try:
+            np.asarray(value, dtype=float)
+            continue
+        except (ValueError, TypeError):
+            pass
+        if entries is None:
+            entries = [{} for _ in value]
+        if len(entries) != len(value):
+            raise InvalidInput(
+                f"{key}: {len(value)} per-follower gains; another gain lists {len(entries)}"
+            )
+        for entry, gain in zip(entries, value):
+            entry[key] = gain
+    return entries
 
 
 def _section_of(message: str) -> str:
@@ -295,7 +347,7 @@ def load(path: str | pathlib.Path):
     return from_document(doc, str(p))
 
 
-def to_document(scenario, settings: RunSettings | None = None) -> dict:
+def to_document(scenario, settings: Any = None) -> dict:
     """The scenario as a document of plain values (explicit arrays, no draws)."""
     f, ld, ini, ct = scenario.formation, scenario.leader, scenario.initial, scenario.controller
     doc: dict[str, Any] = {
@@ -335,7 +387,7 @@ def to_document(scenario, settings: RunSettings | None = None) -> dict:
     for name in _DRAWN[1:]:
         v = getattr(ini, name)
         if v is not None:
-            initial[name] = [x.tolist() for x in v] if isinstance(v, list) else v.tolist()
+            initial[name] = [np.asarray(x).tolist() for x in v]
     doc["initial"] = initial
     s = settings if settings is not None else getattr(scenario, "settings", None)
     if s is not None:
@@ -391,7 +443,7 @@ def dumps(doc: dict, header: str = "") -> str:
 
 
 def save(
-    scenario, path: str | pathlib.Path, settings: RunSettings | None = None, header: str = ""
+    scenario, path: str | pathlib.Path, settings: Any = None, header: str = ""
 ) -> pathlib.Path:
     """Writes ``scenario`` (with its run settings, if any) to ``path``."""
     p = pathlib.Path(path)
