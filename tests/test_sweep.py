@@ -173,10 +173,10 @@ def test_a_run_that_raises_is_recorded(monkeypatch, tmp_path):
     drawn = c.scenario(1).initial.follower_positions
     real = _sweep_metrics._simulate
 
-    def failing(scenario, settings):
+    def failing(scenario, settings, **kw):
         if np.array_equal(scenario.initial.follower_positions, drawn):
             raise br.NumericalError("injected failure for one draw")
-        return real(scenario, settings)
+        return real(scenario, settings, **kw)
 
     monkeypatch.setattr(_sweep_metrics, "_simulate", failing)
     frame = execute(c, out=tmp_path, progress=False)
@@ -215,10 +215,10 @@ def test_results_stream_to_the_file_and_a_rerun_skips_what_is_done(monkeypatch, 
     lock = threading.Lock()
     real = _sweep_metrics._simulate
 
-    def counting(scenario, settings):
+    def counting(scenario, settings, **kw):
         with lock:
             calls.append(1)
-        return real(scenario, settings)
+        return real(scenario, settings, **kw)
 
     monkeypatch.setattr(_sweep_metrics, "_simulate", counting)
     frame = execute(c, out=out, progress=False)

@@ -155,9 +155,26 @@ def trajectory_metrics(result, metrics: Sequence[str], tolerance: float) -> dict
     return out
 
 
-def _simulate(scenario, settings):
+class RunStopped(BaseException):
+    """Raised inside a run whose campaign is stopping: the run has no result and is not
+    recorded. A ``BaseException``, so that no handler meant for a failing run records it."""
+
+
+def _stopper(stop):
+    """A progress callback that ends the run once ``stop`` (a ``threading.Event``) is set."""
+
+    def check(step: int, total: int) -> None:
+        if stop.is_set():
+            raise RunStopped
+
+    return check
+
+
+def _simulate(scenario, settings, progress=False):
     # one indirection so that the tests can make a chosen run fail
-    return scenario.simulate(settings.t_final, settings.dt, settings.sample_every, progress=False)
+    return scenario.simulate(
+        settings.t_final, settings.dt, settings.sample_every, progress=progress
+    )
 
 
 def run_task(
@@ -169,6 +186,7 @@ def run_task(
     index: int = 0,
     key: str = "",
     inputs: Mapping[str, Any] | None = None,
+    stop: Any = None,
 ) -> dict[str, Any]:
     """Computes one run and returns its record; never raises for a failing run.
 
@@ -176,7 +194,13 @@ def run_task(
     numbers on any machine, thread or worker. The record has ``status`` ``"ok"``,
     ``"diverged"`` (:class:`SimulationDiverged`; the certificate columns are kept) or
     ``"error"`` (any other exception, with its type and message in ``error``).
+
+    ``stop``, a ``threading.Event`` shared by the runs of one campaign on one process, ends
+    the run with :class:`RunStopped` (no record) once set, before it starts or at its next
+    progress check.
     """
+    if stop is not None and stop.is_set():
+        raise RunStopped
     record: dict[str, Any] = {
         "index": int(index),
         "key": key,
@@ -192,7 +216,10 @@ def run_task(
             gamma = settings.safety_distance if settings.safety_distance is not None else 0.0
             values.update(_certificate_columns(scenario.certificate(gamma)))
         start = time.perf_counter()
-        result = _simulate(scenario, settings)
+        if stop is None:
+            result = _simulate(scenario, settings)
+        else:
+            result = _simulate(scenario, settings, progress=_stopper(stop))
         wall = time.perf_counter() - start
         values.update(trajectory_metrics(result, metrics, tolerance))
         if "wall_time" in metrics:

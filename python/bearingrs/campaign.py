@@ -24,28 +24,28 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import itertools
 import json
+import math
 import os
 import pathlib
 import sys
-from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from . import _progress, scenario_file
+from . import _campaign_stream, _progress, scenario_file
+from . import _runs_file as _runs_file_io
 from ._sweep_metrics import (
     CERTIFICATE,
     METRICS,
     build_document,
     convergence_time,
-    nan_metrics,
     run_task,
     trajectory_metrics,
 )
-from .errors import BearingError, InvalidInput
+from .errors import BearingError, InvalidFile, InvalidInput, OutputError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -55,6 +55,9 @@ else:  # pragma: no cover - Python < 3.11
 _SECTIONS = ("formation", "leader", "models", "controller", "initial", "simulation", "certificate")
 _DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std")}
 _FORMAT = "bearingrs-sweep/1"
+#: The most runs a campaign may have, and the largest master seed (a TOML integer).
+MAX_RUNS = 2**63 - 1
+MAX_SEED = 2**63 - 1
 
 
 def _require_pandas():
@@ -244,8 +247,13 @@ class Campaign:
                 raise InvalidInput("base: an empty iterable of scenarios; expected at least one")
         if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
             raise InvalidInput(f"runs: {runs!r}; expected an integer >= 1")
+        if runs > MAX_RUNS:
+            raise InvalidInput(f"runs: {runs!r}; expected at most 2**63 - 1")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise InvalidInput(f"seed: {seed!r}; expected a non-negative integer")
+        if seed > MAX_SEED:
+            # what a TOML integer (and so a sweep file or [initial].seed) can hold
+            raise InvalidInput(f"seed: {seed!r}; expected at most 2**63 - 1")
         try:
             tolerance = float(tolerance)
         except (TypeError, ValueError):
@@ -312,7 +320,17 @@ class Campaign:
                         f"random[{k!r}]: base {b} has no number or array there to draw in "
                         "its place; random draws replace a numeric field of the scenario"
                     )
-        self._grid_points = list(itertools.product(*grid_.values())) if grid_ else [()]
+        # grid points are decoded from their number when a run is made, never listed, so
+        # that a campaign of any size starts its first run after the same set-up
+        self._grid_sizes = [len(v) for v in grid_.values()]
+        self._n_grid = math.prod(self._grid_sizes)
+        total = len(bases) * self._n_grid * self.runs
+        if total > MAX_RUNS:
+            raise InvalidInput(
+                f"runs: {len(bases)} bases x {self._n_grid} grid points x {self.runs} draws "
+                f"= {total} runs; expected at most 2**63 - 1"
+            )
+        self._len = total
         #: The campaign's fingerprint: a digest of everything that decides its results.
         self.fingerprint = _digest(self.spec())[:16]
         self._validate()
@@ -332,7 +350,15 @@ class Campaign:
         }
 
     def __len__(self) -> int:
-        return len(self.bases) * len(self._grid_points) * self.runs
+        return self._len
+
+    def _grid_point(self, g: int) -> tuple:
+        """Grid point ``g`` in the order of ``itertools.product`` (the last field fastest)."""
+        point = []
+        for values, size in zip(reversed(list(self.grid.values())), reversed(self._grid_sizes)):
+            g, k = divmod(g, size)
+            point.append(values[k])
+        return tuple(reversed(point))
 
     def _validate(self) -> None:
         """Builds the first run's scenario of every base, and the scenario of every grid value
@@ -369,15 +395,19 @@ class Campaign:
         return out
 
     def __iter__(self) -> Iterator[Run]:
+        """The runs in index order, each made when it is reached (none is listed ahead)."""
         return (self.run(i) for i in range(len(self)))
 
     def run(self, index: int) -> Run:
         """The run ``index`` (see the class docstring for the numbering)."""
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+            raise InvalidInput(f"index: {index!r}; expected an integer")
+        index = int(index)
         if not 0 <= index < len(self):
             raise InvalidInput(f"index: {index}; the campaign has runs 0 to {len(self) - 1}")
-        b, rest = divmod(index, len(self._grid_points) * self.runs)
+        b, rest = divmod(index, self._n_grid * self.runs)
         g, draw = divmod(rest, self.runs)
-        point = self._grid_points[g]
+        point = self._grid_point(g)
         overrides = self._overrides(point, draw)
         inputs: dict[str, Any] = {}
         if len(self.bases) > 1:
@@ -496,52 +526,36 @@ def _blame(message: str, overrides: Mapping[str, Any]) -> str:
 
 def _runs_file(out: str | os.PathLike) -> pathlib.Path:
     p = pathlib.Path(out)
-    if p.suffix == ".jsonl":
-        p.parent.mkdir(parents=True, exist_ok=True)
-        return p
-    p.mkdir(parents=True, exist_ok=True)
-    return p / "runs.jsonl"
-
-
-def _read_records(path: pathlib.Path) -> tuple[dict | None, list[dict]]:
-    """The header and the complete records of a runs file. A last line cut short by a crash
-    is dropped from the file, so that appending goes on from a clean line."""
-    if not path.exists():
-        return None, []
-    raw = path.read_bytes()
-    end = raw.rfind(b"\n") + 1
-    if end < len(raw):
-        with path.open("r+b") as fh:
-            fh.truncate(end)
-        raw = raw[:end]
-    lines = raw.decode().splitlines()
-    if not lines:
-        return None, []
+    folder = p.parent if p.suffix == ".jsonl" else p
     try:
-        header = json.loads(lines[0])
-    except json.JSONDecodeError:
-        header = None
-    if not isinstance(header, dict) or header.get("format") != _FORMAT:
-        raise InvalidInput(f"out: {path} is not a bearingrs sweep file; give another path")
-    return header, [json.loads(line) for line in lines[1:] if line.strip()]
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(
+            f"out: the folder {folder} cannot be made ({exc.strerror})", path=folder
+        ) from None
+    return p if p.suffix == ".jsonl" else p / "runs.jsonl"
 
 
 def load_runs(path: str | os.PathLike):
     """The runs recorded in a runs file (or a directory holding ``runs.jsonl``) as a
-    DataFrame, one row per run, ordered by index."""
+    DataFrame, one row per run, ordered by index. The file is not changed (a campaign may
+    be writing it): a last line cut short is left out, and a damaged line raises
+    :class:`~bearingrs.errors.InvalidFile` naming the file and the line."""
     p = pathlib.Path(path)
     if p.is_dir():
         p = p / "runs.jsonl"
     if not p.exists():
         raise InvalidInput(f"path: {p} does not exist")
-    _, records = _read_records(p)
+    _, records = _runs_file_io.read(p, _FORMAT)
     return _frame(records)
 
 
 def _frame(records: Iterable[dict]):
     pd = _require_pandas()
     rows = []
-    for r in sorted(records, key=lambda r: r["index"]):
+    # a run written twice (an interruption between its write and its bookkeeping) is one row
+    unique = {r["key"]: r for r in records}
+    for r in sorted(unique.values(), key=lambda r: r["index"]):
         row = {"index": r["index"], "key": r["key"], "seed": r["seed"]}
         row.update(r.get("inputs", {}))
         row["status"] = r["status"]
@@ -556,90 +570,49 @@ def _frame(records: Iterable[dict]):
 
 
 class _Writer:
-    def __init__(self, path: pathlib.Path | None, campaign: Campaign):
-        self.path = path
-        self.fh = None
-        if path is None:
-            self.done: dict[str, dict] = {}
-            return
-        header, records = _read_records(path)
-        if header is not None and header.get("fingerprint") != campaign.fingerprint:
-            raise InvalidInput(
-                f"out: {path} holds the runs of another campaign (fingerprint "
-                f"{header.get('fingerprint')}, this one is {campaign.fingerprint}); "
-                "give another output or remove that file"
-            )
-        self.done = {r["key"]: r for r in records}
-        self.fh = path.open("a")
-        if header is None:
-            from ._core import __version__
+    """Where finished runs go: a runs file, opened and locked for the whole campaign (see
+    :mod:`bearingrs._runs_file`), or nowhere."""
 
-            head = {
-                "format": _FORMAT,
-                "fingerprint": campaign.fingerprint,
-                "bearingrs": __version__,
-                "runs": len(campaign),
-                "spec": campaign.spec(),
-            }
-            self.fh.write(json.dumps(head) + "\n")
-            self.fh.flush()
+    def __init__(self, path: pathlib.Path | None, campaign: Campaign):
+        self.file: _runs_file_io.RunsFile | None = None
+        self.done: dict[str, dict] = {}
+        if path is None:
+            return
+        self.file = _runs_file_io.RunsFile(path, _FORMAT)
+        try:
+            header = self.file.header
+            if header is not None and header.get("fingerprint") != campaign.fingerprint:
+                raise InvalidFile(
+                    f"out: {path} holds the runs of another campaign (fingerprint "
+                    f"{header.get('fingerprint')}, this one is {campaign.fingerprint}); "
+                    "give another output or remove that file",
+                    path=path,
+                    line=1,
+                )
+            self.done = {r["key"]: r for r in self.file.records}
+            if header is None:
+                from ._core import __version__
+
+                self.file.append(
+                    {
+                        "format": _FORMAT,
+                        "fingerprint": campaign.fingerprint,
+                        "bearingrs": __version__,
+                        "runs": len(campaign),
+                        "spec": campaign.spec(),
+                    }
+                )
+        except BaseException:
+            self.file.close()
+            raise
 
     def write(self, record: dict) -> None:
-        if self.fh is not None:
-            self.fh.write(json.dumps(record) + "\n")
-            self.fh.flush()
+        if self.file is not None:
+            self.file.append(record)
 
     def close(self) -> None:
-        if self.fh is not None:
-            self.fh.close()
-
-
-# ----------------------------------------------------------------------------------------
-# Where the runs execute
-
-
-def _is_dask(client: Any) -> bool:
-    return type(client).__module__.split(".")[0] == "distributed"
-
-
-def _execute_local(executor: Executor, tasks: list[tuple]) -> Iterator[dict]:
-    futures = [executor.submit(run_task, *t) for t in tasks]
-    try:
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        for fut in futures:
-            fut.cancel()
-
-
-def _execute_dask(client: Any, tasks: list[tuple], keys: list[str]) -> Iterator[dict]:
-    from distributed import as_completed as dask_completed
-
-    futures = {
-        client.submit(run_task, *t, key=f"bearingrs-sweep-{k}", pure=False): t
-        for t, k in zip(tasks, keys)
-    }
-    try:
-        for fut in dask_completed(list(futures)):
-            task = futures.pop(fut)
-            try:
-                yield fut.result()
-            except Exception as exc:
-                # the worker was lost or the task could not be sent: not a result of the
-                # run, so it is reported but not recorded, and a rerun tries it again
-                index, key, inputs = task[5], task[6], task[7]
-                yield {
-                    "index": index,
-                    "key": key,
-                    "seed": task[2],
-                    "inputs": inputs,
-                    "status": "lost",
-                    "error": f"{type(exc).__name__}: {exc}",
-                    "metrics": nan_metrics(task[3]),
-                }
-    finally:
-        for fut in futures:
-            fut.cancel()
+        if self.file is not None:
+            self.file.close()
 
 
 def sweep(
@@ -753,42 +726,70 @@ def execute(
     progress: bool | Callable[[int, int], None] | None = None,
 ):
     """Runs a :class:`Campaign` (see :func:`sweep` for the arguments) and returns its
-    DataFrame."""
+    DataFrame.
+
+    Runs are made as they are submitted, a few per worker ahead, never listed. With ``out``,
+    the runs file is locked for the whole campaign (a second campaign on it gets
+    :class:`~bearingrs.errors.CampaignBusy`) and each finished run is one line written as
+    it finishes. When the campaign is stopped (Ctrl-C, an exception raised by ``progress``,
+    a failed write), runs not started are cancelled, runs in flight on the local threads
+    are stopped within a progress interval (0.1 s of simulation) and are not recorded (a
+    rerun does them), every run that finished is written, and the exception propagates as
+    it was raised.
+    """
     if workers is not None and (
         isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1
     ):
         raise InvalidInput(f"workers: {workers!r}; expected an integer >= 1")
+    if not (progress is None or isinstance(progress, bool) or callable(progress)):
+        raise InvalidInput(
+            f"progress: {type(progress).__name__}; expected None, True, False or a callable "
+            "progress(done, total)"
+        )
+    if not (client is None or _campaign_stream.is_dask(client) or hasattr(client, "submit")):
+        raise InvalidInput(
+            f"client: {type(client).__name__}; expected None, a dask.distributed.Client "
+            "or a concurrent.futures.Executor"
+        )
     writer = _Writer(_runs_file(out) if out is not None else None, campaign)
-    records = dict(writer.done)
-    todo = [r for r in campaign if r.key not in records]
-    tasks = [campaign.task(r) for r in todo]
-    bar = _progress.resolve(progress, "sweep")
     own_pool = None
     try:
-        if not tasks:
-            stream: Iterator[dict] = iter(())
-        elif client is None:
-            own_pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
-            stream = _execute_local(own_pool, tasks)
-        elif _is_dask(client):
-            stream = _execute_dask(client, tasks, [r.key for r in todo])
-        elif hasattr(client, "submit"):
-            stream = _execute_local(client, tasks)
+        records = dict(writer.done)
+        total = max(0, len(campaign) - len(records))
+        todo = (r for r in campaign if r.key not in writer.done)
+        bar = _progress.resolve(progress, "sweep")
+        if client is None:
+            own_pool = ThreadPoolExecutor(max_workers=int(workers or os.cpu_count() or 1))
+            stream = _campaign_stream.local_stream(campaign, todo, own_pool)
+        elif _campaign_stream.is_dask(client):
+            stream = _campaign_stream.dask_stream(campaign, todo, client)
         else:
-            raise InvalidInput(
-                f"client: {type(client).__name__}; expected None, a dask.distributed.Client "
-                "or a concurrent.futures.Executor"
-            )
-        for done, record in enumerate(stream, 1):
-            if record["status"] != "lost":
-                writer.write(record)
-            records[record["key"]] = record
-            if bar is not None:
-                bar(done, len(tasks))
+            stream = _campaign_stream.local_stream(campaign, todo, client)
+        unwritten = None
+        try:
+            for done, record in enumerate(stream, 1):
+                records[record["key"]] = record
+                if record["status"] != "lost":
+                    unwritten = record
+                    writer.write(record)
+                    unwritten = None
+                if bar is not None:
+                    bar(done, total)
+        except BaseException:
+            # the record whose line the interruption cut, and every run that finished
+            leftovers = [unwritten] if unwritten is not None else []
+            leftovers += stream.stop()
+            try:
+                for record in leftovers:
+                    writer.write(record)
+                    records[record["key"]] = record
+            except OutputError:
+                pass  # the exception that stopped the campaign says more
+            raise
     finally:
-        writer.close()
         if own_pool is not None:
             own_pool.shutdown(wait=True, cancel_futures=True)
+        writer.close()
     return _frame(records.values())
 
 

@@ -65,6 +65,53 @@ class SimulationInterrupted(BearingError, KeyboardInterrupt):
     result: Any = None
 
 
+class InvalidFile(InvalidInput):
+    """A file is not what it should be (a campaign's runs file with a corrupted line, a
+    result ``.npz`` with a missing, malformed or oversized member, a scenario file where a
+    result is expected). ``path`` is the file; ``line`` (text files, from 1) or ``member``
+    (archives) says where, when known."""
+
+    path: str = ""
+    line: int | None = None
+    member: str | None = None
+
+    def __init__(
+        self,
+        message: str = "",
+        field: str | None = None,
+        *,
+        path: Any = "",
+        line: int | None = None,
+        member: str | None = None,
+    ):
+        super().__init__(message, field)
+        self.path = str(path)
+        self.line = line
+        self.member = member
+
+
+class CampaignBusy(BearingError, RuntimeError):
+    """Another campaign (in this or another process) is writing to the same runs file;
+    ``path`` is the file. Wait for it to finish, or give another ``out``."""
+
+    path: str = ""
+
+    def __init__(self, message: str = "", *, path: Any = ""):
+        super().__init__(message)
+        self.path = str(path)
+
+
+class OutputError(BearingError, OSError):
+    """A file could not be written (a read-only or full folder, a path that is a folder);
+    ``path`` is the file. The message names it and the system's reason."""
+
+    path: str = ""
+
+    def __init__(self, message: str = "", *, path: Any = ""):
+        super().__init__(message)
+        self.path = str(path)
+
+
 class InternalError(BearingError, RuntimeError):
     """A bug in bearingrs (a Rust panic caught at the boundary). Please report it."""
 
@@ -72,9 +119,12 @@ class InternalError(BearingError, RuntimeError):
 __all__ = [
     "AssumptionViolated",
     "BearingError",
+    "CampaignBusy",
     "InternalError",
+    "InvalidFile",
     "InvalidInput",
     "NumericalError",
+    "OutputError",
     "RiccatiError",
     "SimulationDiverged",
     "SimulationInterrupted",
