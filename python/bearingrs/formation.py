@@ -203,8 +203,7 @@ class Formation(Value):
         scale = self.dim if kind == "bearing_laplacian" else 1
         # leader blocks in the user's leader order: the core's leader block j (ascending) is
         # the user's block position[j]
-        position = np.empty(len(self._leaders), dtype=np.int64)
-        position[self._core_rows] = np.arange(len(self._leaders))
+        position = self._core_rows
         ascending = bool(np.all(position == np.arange(len(position))))
 
         def remap(index: np.ndarray, axis: str) -> np.ndarray:

@@ -98,14 +98,40 @@ class Result:
     )
 
     def __init__(self, data: dict[str, Any], scenario: Any = None):
+        # the record of a run: its arrays are read-only (a view or copy a user takes may be
+        # written, the result's own are not), its scenario an immutable value
         for name in self._ARRAYS:
-            setattr(self, name, np.asarray(data[name]))
+            arr = np.asarray(data[name])
+            arr.setflags(write=False)
+            setattr(self, name, arr)
         if "theta_hat_stacked" in data:
             self.theta_hat = ParameterEstimates(data["theta_hat_stacked"], data["n_params"])
         else:
             self.theta_hat = ParameterEstimates.from_arrays(data["theta_hat"], len(self.t))
+        self.theta_hat.stacked.setflags(write=False)
         self.scenario = scenario
         self.metadata: dict[str, Any] = {}
+
+    def __eq__(self, other: object) -> bool:
+        """Equal when every recorded array is equal bit for bit (NaN where NaN) and the
+        scenarios are equal."""
+        if not isinstance(other, Result):
+            return NotImplemented
+        arrays = [*self._ARRAYS]
+        return (
+            all(
+                getattr(self, k).shape == getattr(other, k).shape
+                and bool(np.array_equal(getattr(self, k), getattr(other, k), equal_nan=True))
+                for k in arrays
+            )
+            and np.array_equal(self.theta_hat.offsets, other.theta_hat.offsets)
+            and bool(
+                np.array_equal(self.theta_hat.stacked, other.theta_hat.stacked, equal_nan=True)
+            )
+            and self.scenario == other.scenario
+        )
+
+    __hash__ = None  # type: ignore[assignment]  # a record of arrays, compared by value
 
     @property
     def followers(self) -> list[int]:
