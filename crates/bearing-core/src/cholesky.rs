@@ -282,6 +282,36 @@ impl SparseCholesky {
         self.values.len()
     }
 
+    /// The most entries of one row of `L` (diagonal included): the longest inner product the
+    /// factorisation formed, which sets its backward error `|dA| <= gamma_(k+1) |L| |L^T|`
+    /// (Higham, Accuracy and Stability, Theorem 10.3, with `n` the inner-product length).
+    pub fn max_row_entries(&self) -> usize {
+        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
+        let n = self.size();
+        let mut count = vec![0usize; n];
+        match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                for &r in s.row_idx() {
+                    count[r as usize] += 1;
+                }
+            }
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let (begin, end) = (s.supernode_begin(), s.supernode_end());
+                let ptr = s.col_ptr_for_row_idx();
+                for k in 0..s.n_supernodes() {
+                    let (b, e) = (begin[k] as usize, end[k] as usize);
+                    for (r, c) in count[b..e].iter_mut().enumerate() {
+                        *c += r + 1;
+                    }
+                    for &r in &s.row_idx()[ptr[k] as usize..ptr[k + 1] as usize] {
+                        count[r as usize] += e - b;
+                    }
+                }
+            }
+        }
+        count.into_iter().max().unwrap_or(0)
+    }
+
     /// `|A|_1`.
     pub fn norm1(&self) -> f64 {
         self.norm1

@@ -56,6 +56,14 @@ pub struct EigenPair {
 
 /// The largest eigenpair `(theta, y, relative Ritz residual, products)` of the symmetric
 /// operator `apply` on `R^n`.
+///
+/// Thick restart (Wu and Simon): when the basis is full, the upper half of its Ritz vectors
+/// is kept, with the residual direction, instead of the leading Ritz vector alone. A
+/// restart from one vector cannot separate two eigenvalues closer than its residual
+/// tolerance (a braced lattice's `L_ff` has its two largest eigenvalues 3e-7 apart,
+/// relative, at 30 x 30 agents), so the residual stalled there; keeping the cluster in the
+/// basis resolves it. After a restart the projected matrix is an arrowhead: the kept Ritz
+/// values on the diagonal, coupled to the first new vector by `beta s_m`, then tridiagonal.
 fn lanczos_largest(
     n: usize,
     apply: &mut dyn FnMut(&[f64], &mut [f64]),
@@ -68,14 +76,17 @@ fn lanczos_largest(
     let nv = norm(&v);
     v.iter_mut().for_each(|x| *x /= nv);
     let mut products = 0usize;
-    let mut last_rel = f64::INFINITY;
     let mut w = vec![0.0; n];
+    let mut basis: Vec<Vec<f64>> = vec![v];
+    // the kept Ritz values and their coupling to the first vector after them
+    let mut kept: Vec<f64> = Vec::new();
+    let mut arrow: Vec<f64> = Vec::new();
     loop {
-        let mut basis: Vec<Vec<f64>> = vec![v.clone()];
         let mut alpha: Vec<f64> = Vec::with_capacity(m);
         let mut beta: Vec<f64> = Vec::with_capacity(m);
-        let mut ritz = (0.0, Vec::new());
-        for j in 0..m {
+        let (mut theta, mut s);
+        loop {
+            let j = basis.len() - 1;
             apply(&basis[j], &mut w);
             products += 1;
             let a: f64 = dot(&w, &basis[j]);
@@ -89,14 +100,12 @@ fn lanczos_largest(
                 }
             }
             let b = norm(&w);
-            let (theta, s) = largest_of_tridiagonal(&alpha, &beta);
+            (theta, s) = largest_of_projected(&kept, &arrow, &alpha, &beta);
             let rel = b * s[j].abs() / theta.abs().max(f64::MIN_POSITIVE);
-            last_rel = rel;
-            ritz = (theta, s);
             // An invariant subspace (b = 0) makes the Ritz pair exact.
             let exhausted = b <= 1e-14 * theta.abs() || basis.len() == n;
             if rel <= opts.tol || exhausted {
-                let y = combine(&basis, &ritz.1);
+                let y = combine(&basis, &s);
                 return Ok((theta, y, rel, products));
             }
             if products >= opts.max_iter {
@@ -109,24 +118,95 @@ fn lanczos_largest(
                     ),
                 ));
             }
-            if j + 1 < m {
-                beta.push(b);
+            if basis.len() == m {
+                // restart: keep the upper half of the Ritz vectors and the residual direction
+                let keep = (m / 2).max(1);
+                let (values, vectors) = ritz_pairs(&kept, &arrow, &alpha, &beta);
+                let mut order: Vec<usize> = (0..values.len()).collect();
+                order.sort_by(|&x, &y| values[y].total_cmp(&values[x]));
+                let order = &order[..keep];
+                let coeffs = DMatrix::from_fn(m, keep, |r, c| vectors[(r, order[c])]);
+                rotate_in_place(&mut basis, &coeffs);
+                kept = order.iter().map(|&c| values[c]).collect();
+                arrow = order.iter().map(|&c| b * vectors[(m - 1, c)]).collect();
                 basis.push(w.iter().map(|x| x / b).collect());
+                if basis.iter().any(|q| q.iter().any(|x| !x.is_finite())) {
+                    return Err(CoreError::numerical(
+                        solver,
+                        format!("Lanczos broke down at its restart; last residual {rel:.3e}"),
+                    ));
+                }
+                break;
             }
+            beta.push(b);
+            basis.push(w.iter().map(|x| x / b).collect());
         }
-        // Explicit restart from the current Ritz vector: memory stays at `basis` vectors.
-        v = combine(&basis, &ritz.1);
-        let nv = norm(&v);
-        if !(nv.is_finite() && nv > 0.0) {
-            return Err(CoreError::numerical(
-                solver,
-                format!(
-                    "Lanczos broke down (Ritz vector of norm {nv}); last residual {last_rel:.3e}"
-                ),
-            ));
-        }
-        v.iter_mut().for_each(|x| *x /= nv);
     }
+}
+
+/// The projected matrix after a thick restart: `diag(kept)` bordered by `arrow`, then the
+/// tridiagonal `alpha`, `beta` (plain tridiagonal when nothing was kept).
+fn projected(kept: &[f64], arrow: &[f64], alpha: &[f64], beta: &[f64]) -> DMatrix<f64> {
+    let k = kept.len();
+    let size = k + alpha.len();
+    let mut t = DMatrix::zeros(size, size);
+    for (i, &v) in kept.iter().enumerate() {
+        t[(i, i)] = v;
+        if size > k {
+            t[(i, k)] = arrow[i];
+            t[(k, i)] = arrow[i];
+        }
+    }
+    for (r, &a) in alpha.iter().enumerate() {
+        t[(k + r, k + r)] = a;
+    }
+    for (r, &b) in beta.iter().enumerate() {
+        t[(k + r, k + r + 1)] = b;
+        t[(k + r + 1, k + r)] = b;
+    }
+    t
+}
+
+fn ritz_pairs(
+    kept: &[f64],
+    arrow: &[f64],
+    alpha: &[f64],
+    beta: &[f64],
+) -> (Vec<f64>, DMatrix<f64>) {
+    let eig = projected(kept, arrow, alpha, beta).symmetric_eigen();
+    (eig.eigenvalues.iter().copied().collect(), eig.eigenvectors)
+}
+
+/// Largest eigenvalue of the projected matrix, with its unit eigenvector.
+fn largest_of_projected(
+    kept: &[f64],
+    arrow: &[f64],
+    alpha: &[f64],
+    beta: &[f64],
+) -> (f64, Vec<f64>) {
+    let (values, vectors) = ritz_pairs(kept, arrow, alpha, beta);
+    let (i, &theta) = values
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .expect("non-empty projected matrix");
+    (theta, vectors.column(i).iter().copied().collect())
+}
+
+/// `basis := basis * coeffs` (an `m x k` matrix), row by row so that no second basis is held.
+fn rotate_in_place(basis: &mut Vec<Vec<f64>>, coeffs: &DMatrix<f64>) {
+    let (m, k) = coeffs.shape();
+    let n = basis[0].len();
+    let mut row = vec![0.0; m];
+    for r in 0..n {
+        for (j, q) in basis.iter().enumerate() {
+            row[j] = q[r];
+        }
+        for c in 0..k {
+            basis[c][r] = (0..m).map(|j| row[j] * coeffs[(j, c)]).sum();
+        }
+    }
+    basis.truncate(k);
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -139,31 +219,6 @@ fn combine(basis: &[Vec<f64>], coeffs: &[f64]) -> Vec<f64> {
         y.iter_mut().zip(q).for_each(|(yi, qi)| *yi += c * qi);
     }
     y
-}
-
-/// Largest eigenvalue of the tridiagonal matrix with diagonal `alpha` and off-diagonal
-/// `beta` (one shorter), with its unit eigenvector.
-fn largest_of_tridiagonal(alpha: &[f64], beta: &[f64]) -> (f64, Vec<f64>) {
-    let k = alpha.len();
-    let t = DMatrix::from_fn(k, k, |r, c| {
-        if r == c {
-            alpha[r]
-        } else if r + 1 == c {
-            beta[r]
-        } else if c + 1 == r {
-            beta[c]
-        } else {
-            0.0
-        }
-    });
-    let eig = t.symmetric_eigen();
-    let (i, &theta) = eig
-        .eigenvalues
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .expect("non-empty tridiagonal");
-    (theta, eig.eigenvectors.column(i).iter().copied().collect())
 }
 
 fn true_residual(a: &CsrMatrix, value: f64, y: &[f64]) -> f64 {
@@ -252,6 +307,150 @@ pub fn lambda_min_psd(
         }
         Err(FactorError::Other(m)) => Err(CoreError::numerical(solver, m)),
     }
+}
+
+/// Relative distances below an estimate of `lambda_min` tried, in order, as shifts
+/// `sigma = estimate (1 - delta)` for the Cholesky proof of [`proven_lower_bound`].
+const PROOF_MARGINS: [f64; 6] = [1e-9, 1e-7, 1e-5, 1e-3, 1e-1, 0.5];
+
+/// A lower bound on `lambda_min(A)` proven by a Cholesky factorisation of `A - sigma I`,
+/// beside the estimate it started from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LowerBound {
+    /// The eigen-solver's estimate: a Rayleigh quotient, so it approaches `lambda_min` from
+    /// above.
+    pub estimate: f64,
+    /// `lambda_min(A) >= bound`: the shift whose factorisation completed less the rounding
+    /// allowance; 0 (what `A` being positive semidefinite gives) when no shift could be
+    /// proven or none was tried.
+    pub bound: f64,
+    /// The shift `sigma` whose factorisation completed (NaN when none).
+    pub shift: f64,
+    /// The rounding allowance subtracted from `sigma`.
+    pub rounding: f64,
+    /// Factorisations tried.
+    pub attempts: usize,
+}
+
+impl LowerBound {
+    /// No proof: the bound is the 0 that positive semidefiniteness gives.
+    pub fn unproven(estimate: f64) -> Self {
+        LowerBound {
+            estimate,
+            bound: 0.0,
+            shift: f64::NAN,
+            rounding: f64::NAN,
+            attempts: 0,
+        }
+    }
+
+    /// Whether a factorisation proved the bound (rather than the bound being 0).
+    pub fn proven(&self) -> bool {
+        self.shift.is_finite()
+    }
+}
+
+/// The rounding allowance of a Cholesky factorisation of `A - sigma I` that completed in
+/// floating point, so that `lambda_min(A) >= sigma - allowance` holds for the matrix `A`
+/// as stored and for the exactly assembled one.
+///
+/// - The factorisation (inner products of at most `k` terms, `k` the most entries of a row
+///   of the factor) gives `L L^T = H + dH` with `|dH| <= g |L| |L|^T`, `g = gamma_(k+1)`
+///   (Higham, Theorem 10.3); then `x^T H x >= -g | |L|^T x |^2 >= -g |L|_F^2` and
+///   `|L|_F^2 = tr(H + dH) <= tr(H) / (1 - g)`: `lambda_min(H) >= -g tr(H) / (1 - g)`.
+/// - Forming `h_ii = a_ii - sigma` rounds each diagonal entry by at most `u max_i a_ii`.
+/// - Assembling `A` from the bearings (`I - g g^T` summed over at most `row` entries) is
+///   accurate to `(row + 4) u |A|_1`.
+fn rounding_allowance(k: usize, trace: f64, max_diag: f64, row: usize, norm1: f64) -> f64 {
+    let u = f64::EPSILON / 2.0;
+    let m = (k + 1) as f64 * u;
+    let gamma = m / (1.0 - m);
+    gamma / (1.0 - gamma) * trace + u * max_diag + (row + 4) as f64 * u * norm1
+}
+
+/// Turns `estimate` of `lambda_min(A)` (symmetric positive semidefinite `a`, blocks of
+/// `block` rows for the ordering) into a proven lower bound: the first shift
+/// `sigma = estimate (1 - delta)` of [`PROOF_MARGINS`] for which the sparse Cholesky
+/// factorisation of `A - sigma I` completes proves `A - sigma I` positive definite, up to the
+/// factorisation's rounding, which [`rounding_allowance`] bounds and the bound subtracts.
+/// A failed factorisation only moves to the next margin; with none left the bound is 0.
+pub fn proven_lower_bound(a: &CsrMatrix, block: usize, estimate: f64) -> Result<LowerBound> {
+    let mut out = LowerBound::unproven(estimate);
+    if !(estimate.is_finite() && estimate > 0.0) {
+        return Ok(out);
+    }
+    let (trace, max_diag, row, norm1) = diagonal_summary(a);
+    for delta in PROOF_MARGINS {
+        let sigma = estimate * (1.0 - delta);
+        out.attempts += 1;
+        match SparseCholesky::new(&shift(a, -sigma), block) {
+            Ok(chol) => {
+                let k = chol.max_row_entries();
+                drop(chol);
+                let rounding = rounding_allowance(k, trace, max_diag, row, norm1);
+                out.shift = sigma;
+                out.rounding = rounding;
+                out.bound = (sigma - rounding).max(0.0);
+                return Ok(out);
+            }
+            Err(FactorError::NotPositiveDefinite) => continue,
+            Err(FactorError::Other(m)) => {
+                return Err(CoreError::numerical("proof of lambda_min (Cholesky)", m))
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// [`proven_lower_bound`] for a dense symmetric matrix (the lower triangle is read): dense
+/// Cholesky, whose inner products have at most `n` terms.
+pub fn proven_lower_bound_dense(a: &DMatrix<f64>, estimate: f64) -> LowerBound {
+    let mut out = LowerBound::unproven(estimate);
+    let n = a.nrows();
+    if !(estimate.is_finite() && estimate > 0.0) || n == 0 {
+        return out;
+    }
+    let trace: f64 = a.diagonal().iter().map(|v| v.max(0.0)).sum();
+    let max_diag = a.diagonal().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let row = (0..n)
+        .map(|r| a.row(r).iter().filter(|v| **v != 0.0).count())
+        .max()
+        .unwrap_or(0);
+    let norm1 = (0..n)
+        .map(|r| a.row(r).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    for delta in PROOF_MARGINS {
+        let sigma = estimate * (1.0 - delta);
+        out.attempts += 1;
+        let h = a - DMatrix::identity(n, n) * sigma;
+        if nalgebra::Cholesky::new(h).is_some() {
+            let rounding = rounding_allowance(n, trace, max_diag, row, norm1);
+            out.shift = sigma;
+            out.rounding = rounding;
+            out.bound = (sigma - rounding).max(0.0);
+            return out;
+        }
+    }
+    out
+}
+
+/// `(trace of the nonnegative diagonal, largest |a_ii|, most entries of a row, |A|_1)`.
+fn diagonal_summary(a: &CsrMatrix) -> (f64, f64, usize, f64) {
+    let (mut trace, mut max_diag, mut row, mut norm1) = (0.0f64, 0.0f64, 0usize, 0.0f64);
+    for r in 0..a.nrows {
+        let range = a.indptr[r]..a.indptr[r + 1];
+        row = row.max(range.len());
+        let mut sum = 0.0;
+        for k in range {
+            sum += a.values[k].abs();
+            if a.indices[k] == r {
+                trace += a.values[k].max(0.0);
+                max_diag = max_diag.max(a.values[k].abs());
+            }
+        }
+        norm1 = norm1.max(sum);
+    }
+    (trace, max_diag, row, norm1)
 }
 
 /// `A + sigma I`.

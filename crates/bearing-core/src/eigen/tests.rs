@@ -113,3 +113,82 @@ fn small_basis_restarts_and_still_converges() {
     ));
     assert!(close(lambda_max(&a, &opts, "t").unwrap().value, hi, 1e-8));
 }
+
+#[test]
+fn a_close_pair_at_the_top_converges_with_the_thick_restart() {
+    // Two largest eigenvalues 1e-7 apart (relative 1e-8), the rest below 9: a restart
+    // from one Ritz vector keeps a mixture of the pair whose residual stalls near 1e-8.
+    let n = 400;
+    let mut t: Vec<(usize, usize, f64)> = (0..n - 2)
+        .map(|i| (i, i, 9.0 * i as f64 / (n - 3) as f64))
+        .collect();
+    t.push((n - 2, n - 2, 10.0 - 1e-7));
+    t.push((n - 1, n - 1, 10.0));
+    let a = CsrMatrix::from_triplets(n, n, &t);
+    let opts = LanczosOptions {
+        basis: 12,
+        ..Default::default()
+    };
+    let max = lambda_max(&a, &opts, "t").unwrap();
+    assert!((max.value - 10.0).abs() < 1e-12, "{}", max.value);
+    assert!(max.iterations < opts.max_iter);
+}
+
+#[test]
+fn proven_bounds_lie_under_the_true_value_and_close_to_it() {
+    let (nx, ny) = (23, 17);
+    let f = dirichlet_grid(nx, ny);
+    let s2 = |k: usize, m: usize| (k as f64 * PI / (2.0 * (m + 1) as f64)).sin().powi(2);
+    let l = laplacian_sparse(&f, Block::Followers, Block::Followers);
+    let truth = 4.0 * (s2(1, nx) + s2(1, ny));
+    let est = lambda_min_psd(&l, 1, &LanczosOptions::default(), "t")
+        .unwrap()
+        .value;
+    for b in [
+        proven_lower_bound(&l, 1, est).unwrap(),
+        proven_lower_bound_dense(&l.to_dense(), est),
+    ] {
+        assert!(b.proven(), "{b:?}");
+        assert!(
+            b.bound <= truth && truth - b.bound <= 1e-8 * truth,
+            "{b:?} vs {truth}"
+        );
+        assert!(b.estimate >= truth * (1.0 - 1e-12));
+    }
+    for (n, seed) in [(60, 5), (300, 6)] {
+        let a = random_spd(n, seed);
+        let (lo, _) = dense_extremes(&a);
+        let est = lambda_min_psd(&a, 1, &LanczosOptions::default(), "t")
+            .unwrap()
+            .value;
+        let b = proven_lower_bound(&a, 1, est).unwrap();
+        assert!(
+            b.proven() && b.bound <= lo && lo - b.bound <= 1e-8 * lo,
+            "{b:?} {lo}"
+        );
+    }
+}
+
+#[test]
+fn an_estimate_too_large_is_not_proven() {
+    let a = random_spd(120, 8);
+    let (lo, _) = dense_extremes(&a);
+    // 1.0001 lo: the first margins (1e-9 .. 1e-5) fail, 1e-3 proves 0.9991 lo
+    let b = proven_lower_bound(&a, 1, 1.0001 * lo).unwrap();
+    assert!(b.proven() && b.attempts == 4, "{b:?}");
+    assert!(b.bound <= lo && b.bound >= 0.999 * lo, "{b:?}");
+    // three times lo: even half of it is above lo, nothing is proven and the bound is 0
+    for b in [
+        proven_lower_bound(&a, 1, 3.0 * lo).unwrap(),
+        proven_lower_bound_dense(&a.to_dense(), 3.0 * lo),
+    ] {
+        assert!(!b.proven() && b.bound == 0.0 && b.attempts == 6, "{b:?}");
+    }
+    // a singular matrix: the estimate of its zero is never proven positive
+    let p = path_laplacian(40);
+    let est = lambda_min_psd(&p, 1, &LanczosOptions::default(), "t")
+        .unwrap()
+        .value;
+    let b = proven_lower_bound(&p, 1, est.abs().max(1e-12)).unwrap();
+    assert!(b.bound <= 1e-12, "{b:?}");
+}
