@@ -34,6 +34,33 @@ def same_run(a: br.Result, b: br.Result) -> bool:
     )
 
 
+def spd(rng: np.random.Generator, k: int) -> np.ndarray:
+    a = rng.uniform(-1, 1, (k, k))
+    return a @ a.T + k * np.eye(k)
+
+
+@st.composite
+def controllers(draw, nf: int, r: list[int], rng: np.random.Generator) -> br.Controller:
+    """Every unambiguous spelling of the gains: numbers, diagonals, matrices, 3-D arrays of
+    one matrix per follower and the per_follower list."""
+    mu = float(rng.uniform(2, 4))
+    spelling = draw(st.sampled_from(["scalar", "diagonal", "matrix", "stacked", "per_follower"]))
+    if spelling == "scalar":
+        return br.Controller(mu, k_s=float(rng.uniform(1, 3)), k_theta=float(rng.uniform(0.5, 2)))
+    if spelling == "diagonal":
+        return br.Controller(mu, k_s=rng.uniform(1, 3, 2))
+    if spelling == "matrix":
+        return br.Controller(mu, k_s=spd(rng, 2))
+    if spelling == "stacked":
+        return br.Controller(mu, k_s=np.array([spd(rng, 2) for _ in range(nf)]))
+    return br.Controller(
+        mu,
+        per_follower=[
+            {"k_s": spd(rng, 2).tolist(), "k_theta": rng.uniform(0.5, 2, k).tolist()} for k in r
+        ],
+    )
+
+
 @st.composite
 def scenarios(draw) -> dict:
     """The parts of a small planar scenario on a complete graph (localizable for generic
@@ -68,9 +95,7 @@ def scenarios(draw) -> dict:
         leader_system=br.LeaderSystem(
             [[0, 0, 0], [0, 0, 0.5], [0, -0.5, 0]], [[0.5, 0, 0], [0, 0.3, 0.2]], [1, 1, 0]
         ),
-        controller=br.Controller(
-            float(rng.uniform(2, 4)), k_s=float(rng.uniform(1, 3)), k_theta=1.0
-        ),
+        controller=draw(controllers(nf, r, rng)),
         offsets=rng.uniform(-0.3, 0.3, (nf, 2)),
         theta_hat=[rng.uniform(0, 1, k) for k in r],
     )
@@ -87,7 +112,7 @@ def build(p: dict) -> br.Scenario:
     return br.Scenario(f, p["leader_system"], p["models"], p["controller"], initial)
 
 
-SLOW = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SLOW = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 @SLOW
