@@ -184,9 +184,11 @@ def test_replace_is_a_fresh_build(p, field):
         fresh = dict(p, shift=0.1)
     elif field == "models":
         # default theta_hat (zero), so that the parameter counts may change with the models
-        sc = build(dict(p, theta_hat=None))
+        # and gains that do not depend on the parameter count
+        p = dict(p, theta_hat=None, controller=br.Controller(2.0, k_s=2.0))
+        sc = build(p)
         change = [br.models.PointMass(2, 3.0 + k, 0.4) for k in range(nf)]
-        fresh = dict(p, models=change, theta_hat=None)
+        fresh = dict(p, models=change)
     elif field == "settings":
         change = br.Settings(2 * T_FINAL, DT / 2, 3)
         fresh = p

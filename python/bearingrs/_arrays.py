@@ -93,7 +93,7 @@ def _shape_text(shape: tuple[int | None, ...], names: tuple[str, ...] | None) ->
             parts.append(f"{label}={want}")
         else:
             parts.append(str(want))
-    return "(" + ", ".join(parts) + ")"
+    return "(" + ", ".join(parts) + ("," if len(parts) == 1 else "") + ")"
 
 
 def float_array(
