@@ -4,11 +4,25 @@ sizes beyond 64 bits (each is a BearingError naming the file or the field)."""
 
 from __future__ import annotations
 
+import io
+import json
+import pathlib
+import re
 import signal
+import struct
+import tempfile
+import zipfile
 
+import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 import bearingrs as br
+from bearingrs import _result_file, scenario_file
+from bearingrs.errors import InvalidFile
+from bearingrs.result import load as load_result
 
 
 class Custom(Exception):
@@ -95,3 +109,259 @@ def test_a_callback_that_returns_normally_changes_nothing():
     plain = sc.simulate(2.0, 1e-4, 100, progress=False)
     assert (res.q == plain.q).all()
     assert seen and seen[-1][0] == seen[-1][1] == 20000
+
+
+# ----------------------------------------------------------------------------------------
+# Result files that are damaged, crafted or not results at all
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    """A small result file, its members as saved, and the result itself."""
+    sc = br.scenarios.seed_example()
+    res = sc.simulate(0.5, 1e-3, 50, progress=False)
+    path = tmp_path_factory.mktemp("result") / "run.npz"
+    res.save(path)
+    with np.load(path, allow_pickle=False) as data:
+        members = {k: data[k] for k in data.files}
+    return path, members, res
+
+
+def write_npz(path, members, allow_pickle=False):
+    with path.open("wb") as fh:
+        if allow_pickle:
+            np.savez(fh, **members)
+        else:
+            np.savez_compressed(fh, **members)
+
+
+def expect_invalid(path, member=None, match=None, **kw):
+    with pytest.raises(InvalidFile) as info:
+        br.Result.load(path) if not kw else load_result(path, **kw)
+    assert info.value.path == str(path) and str(path) in str(info.value)
+    if member is not None:
+        assert info.value.member == member, str(info.value)
+        assert repr(member) in str(info.value)
+    if match is not None:
+        assert re.search(match, str(info.value)), str(info.value)
+    return info.value
+
+
+def test_a_saved_result_loads_back_equal(saved):
+    path, _, res = saved
+    back = br.Result.load(path)
+    assert back == res and back.scenario == res.scenario
+
+
+MEMBERS = [*_result_file.FLOAT_MEMBERS, "n_params", "metadata"]
+
+
+@pytest.mark.parametrize("member", MEMBERS)
+def test_a_missing_member_is_named(saved, tmp_path, member):
+    _, members, _ = saved
+    crafted = {k: v for k, v in members.items() if k != member}
+    path = tmp_path / "crafted.npz"
+    write_npz(path, crafted)
+    expect_invalid(path, member=member, match="missing")
+
+
+SCALARS = (
+    hnp.boolean_dtypes()
+    | hnp.integer_dtypes()
+    | hnp.unsigned_integer_dtypes()
+    | hnp.floating_dtypes()
+    | hnp.complex_number_dtypes()
+    | hnp.datetime64_dtypes()
+    | hnp.timedelta64_dtypes()
+    | hnp.unicode_string_dtypes(max_len=4)
+    | hnp.byte_string_dtypes(max_len=4)
+)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data(), member=st.sampled_from(MEMBERS))
+def test_a_member_of_another_dtype_or_shape_is_named(saved, data, member):
+    members = saved[1]
+    original = members[member]
+    same_shape = data.draw(st.booleans(), label="same shape")
+    shape = (
+        original.shape
+        if same_shape
+        else data.draw(hnp.array_shapes(min_dims=0, max_dims=4, min_side=0, max_side=4))
+    )
+    dtype = data.draw(SCALARS | st.just(original.dtype), label="dtype")
+    value = data.draw(hnp.arrays(dtype, shape), label="value")
+    crafted = {**members, member: value}
+    # an independent reading of what save writes: same dtype family and width, same shape,
+    # and for the counts and the metadata the same values
+    if member == "metadata":
+        valid = value.shape == () and value.dtype.kind == "U" and str(value) == str(original)
+    elif member == "n_params":
+        valid = (
+            value.dtype.kind in "iu"
+            and value.shape == original.shape
+            and np.array_equal(value, original)
+        )
+    else:
+        valid = value.dtype.kind == "f" and value.dtype.itemsize == 8 and shape == original.shape
+    with tempfile.TemporaryDirectory() as tmp:
+        path = pathlib.Path(tmp) / "crafted.npz"
+        write_npz(path, crafted)
+        if valid:
+            back = br.Result.load(path)
+            got = back.theta_hat.stacked if member == "theta_hat_stacked" else None
+            if member in _result_file.FLOAT_MEMBERS:
+                got = got if got is not None else getattr(back, member)
+                assert np.array_equal(got, value, equal_nan=True)
+            return
+        expect_invalid(path, member=member if member != "metadata" or shape != () else None)
+
+
+class Trap:
+    """An object whose unpickling would leave a mark."""
+
+    def __reduce__(self):
+        return (_spring, ())
+
+
+SPRUNG = []
+
+
+def _spring():
+    SPRUNG.append(1)
+    return 0
+
+
+@pytest.mark.parametrize("member", ["q", "metadata", "n_params"])
+def test_an_object_array_is_refused_and_never_unpickled(saved, tmp_path, member):
+    _, members, _ = saved
+    trap = np.empty(3, dtype=object)
+    trap[:] = [Trap(), Trap(), Trap()]
+    path = tmp_path / "trap.npz"
+    write_npz(path, {**members, member: trap}, allow_pickle=True)
+    expect_invalid(path, member=member, match="Python objects")
+    assert SPRUNG == []
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_a_truncated_or_flipped_file_is_an_invalid_file_or_the_same_result(saved, data):
+    path, _, res = saved
+    raw = path.read_bytes()
+    kind = data.draw(st.sampled_from(["truncate", "flip", "zero run"]))
+    k = data.draw(st.integers(0, len(raw) - 1), label="position")
+    if kind == "truncate":
+        damaged = raw[:k]
+    elif kind == "flip":
+        bit = data.draw(st.integers(0, 7), label="bit")
+        damaged = raw[:k] + bytes([raw[k] ^ (1 << bit)]) + raw[k + 1 :]
+    else:
+        n = data.draw(st.integers(1, 64), label="length")
+        damaged = raw[:k] + bytes(min(n, len(raw) - k)) + raw[k + n :]
+    with tempfile.TemporaryDirectory() as tmp:
+        p = pathlib.Path(tmp) / "damaged.npz"
+        p.write_bytes(damaged)
+        try:
+            back = br.Result.load(p)
+        except InvalidFile as exc:
+            assert str(p) in str(exc)
+            return
+        except br.BearingError as exc:  # the scenario's own reader, naming the file
+            assert str(p) in str(exc)
+            return
+        # a change the archive does not use (a comment, a time stamp): the same result
+        assert back == res
+
+
+def _lie_about_size(raw: bytes, name: bytes, size: int) -> bytes:
+    """The archive with the declared uncompressed size of member ``name`` set to ``size``,
+    in its central directory and its local header (archives written without zip64)."""
+    out = bytearray(raw)
+    at = 0
+    while (at := out.find(b"PK\x01\x02", at)) >= 0:
+        n = struct.unpack_from("<H", out, at + 28)[0]
+        if bytes(out[at + 46 : at + 46 + n]) == name:
+            struct.pack_into("<I", out, at + 24, size)
+            local = struct.unpack_from("<I", out, at + 42)[0]
+            struct.pack_into("<I", out, local + 22, size)
+        at += 4
+    return bytes(out)
+
+
+def test_a_member_that_expands_past_its_declared_size_is_refused(saved, tmp_path):
+    members = saved[1]
+    buf = io.BytesIO()
+    np.save(buf, members["V2"])
+    honest = buf.getvalue()
+    # 256 MiB of zeros after the member's array: a few hundred kilobytes compressed
+    bomb = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as zf:
+        for k, v in members.items():
+            b = io.BytesIO()
+            np.save(b, v)
+            zf.writestr(f"{k}.npy", b.getvalue())
+        with zf.open("V3.npy", "w") as fh:
+            fh.write(honest)
+            zero = bytes(1 << 20)
+            for _ in range(256):
+                fh.write(zero)
+    raw = bomb.read_bytes()
+    assert len(raw) < 2 * 2**20
+    bomb.write_bytes(_lie_about_size(raw, b"V3.npy", len(honest)))
+    # read no further than declared: refused whatever the stream holds
+    expect_invalid(bomb, member="V3", match=r"declared|damaged")
+
+
+def test_members_that_expand_beyond_the_budget_are_refused_before_reading(saved, tmp_path):
+    path = saved[0]
+    declared = sum(i.file_size for i in zipfile.ZipFile(path).infolist())
+    expect_invalid(path, match=r"expand to \d+ bytes, more than max_bytes", max_bytes=declared - 1)
+    assert load_result(path, max_bytes=declared) == br.Result.load(path)
+    for bad in (-1, 1.5, "8", True):
+        with pytest.raises(InvalidFile, match="max_bytes"):
+            load_result(path, max_bytes=bad)
+
+
+def test_files_that_are_not_results_are_named_for_what_they_are(saved, tmp_path):
+    _, members, _ = saved
+    scenario = tmp_path / "scenario.toml"
+    br.scenarios.seed_example().save(scenario)
+    expect_invalid(
+        scenario,
+        match=r"this is a scenario file, not a result; load it with "
+        r"bearingrs.Scenario.load",
+    )
+    npy = tmp_path / "array.npy"
+    np.save(npy, members["q"])
+    expect_invalid(npy, match="a single .npy array")
+    for name, content in (("empty.npz", b""), ("text.npz", b"hello"), ("zip.npz", b"PK\x03\x04")):
+        p = tmp_path / name
+        p.write_bytes(content)
+        expect_invalid(p)
+    expect_invalid(tmp_path, match="a folder")
+    expect_invalid(tmp_path / "missing.npz", match="does not exist")
+    extra = tmp_path / "extra.npz"
+    write_npz(extra, {**members, "payload": np.zeros(3)})
+    expect_invalid(extra, member="payload", match="not a member")
+
+
+def test_a_scenario_that_does_not_match_the_arrays_is_named(saved, tmp_path):
+    _, members, _ = saved
+    meta = json.loads(str(members["metadata"]))
+    other = br.scenarios.planar_lattice(3, 3)
+    meta["scenario_toml"] = scenario_file.dumps(scenario_file.to_document(other))
+    path = tmp_path / "mismatch.npz"
+    write_npz(path, {**members, "metadata": np.array(json.dumps(meta))})
+    expect_invalid(path, member="metadata", match="its scenario has")
+    meta["scenario_toml"] = "[formation\n"
+    write_npz(path, {**members, "metadata": np.array(json.dumps(meta))})
+    expect_invalid(path, member="metadata", match="not valid TOML")
+    write_npz(path, {**members, "metadata": np.array("[1, 2]")})
+    expect_invalid(path, member="metadata", match="a JSON list")
+
+
+def test_save_into_a_missing_folder_is_an_output_error(saved, tmp_path):
+    _, _, res = saved
+    with pytest.raises(br.errors.OutputError, match="nowhere"):
+        res.save(tmp_path / "nowhere" / "run.npz")
+    assert not list(tmp_path.glob("**/*.part"))

@@ -193,11 +193,16 @@ def _versions() -> dict[str, str]:
 
 def save(result: Result, path: Any) -> Any:
     """Writes ``result`` to ``path`` (``.npz``): every array, the scenario as TOML text and
-    the versions that made it."""
+    the versions that made it. The file is written beside its place and renamed into it, so
+    that an interrupted save leaves no half file; a folder that cannot be written raises
+    :class:`~bearingrs.errors.OutputError` naming the file."""
     import json
+    import os
     import pathlib
+    import tempfile
 
     from . import scenario_file
+    from .errors import OutputError
 
     p = pathlib.Path(path)
     arrays = {name: getattr(result, name) for name in Result._ARRAYS}
@@ -207,44 +212,46 @@ def save(result: Result, path: Any) -> Any:
     if result.scenario is not None:
         meta["scenario_toml"] = scenario_file.dumps(scenario_file.to_document(result.scenario))
     arrays["metadata"] = np.array(json.dumps(meta))
-    with p.open("wb") as fh:
-        np.savez_compressed(fh, **arrays)
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part", dir=p.parent or ".")
+        with os.fdopen(fd, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        os.replace(tmp, p)
+        tmp = None
+    except OSError as exc:
+        raise OutputError(f"path: {p} cannot be written ({exc.strerror})", path=p) from None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
     return p
 
 
-def load(path: Any) -> Result:
-    """Reads a result written by :meth:`Result.save`, with its scenario."""
-    import json
-    import pathlib
+def load(path: Any, max_bytes: int | None = None) -> Result:
+    """Reads a result written by :meth:`Result.save`, with its scenario.
 
-    from . import scenario_file
-    from .errors import InvalidInput
+    Nothing in the file is trusted (see :mod:`bearingrs._result_file`): the archive's sizes
+    are checked before it is read, arrays are parsed from their headers (never unpickled)
+    and checked for dtype and shape, and the scenario against the arrays. A file that is not
+    a result (a scenario file, a damaged or crafted archive) raises
+    :class:`~bearingrs.errors.InvalidFile` naming the file and, where it applies, the
+    member. ``max_bytes`` bounds the uncompressed bytes read (default 8 GiB, the default
+    output budget of a run).
+    """
+    from . import _result_file
+    from .errors import BearingError, InvalidFile
 
-    p = pathlib.Path(path)
+    fields, meta, toml = _result_file.read(path, max_bytes)
+    scenario = _result_file.scenario(path, toml, fields) if toml is not None else None
     try:
-        data = np.load(p, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise InvalidInput(f"{p}: not a bearingrs result file ({exc})") from None
-    with data:
-        if "metadata" not in data.files:
-            raise InvalidInput(f"{p}: not a bearingrs result file (no metadata)")
-        meta = json.loads(str(data["metadata"]))
-        fields = {name: data[name] for name in Result._ARRAYS}
-        if "theta_hat_stacked" in data.files:
-            fields["theta_hat_stacked"] = data["theta_hat_stacked"]
-            fields["n_params"] = data["n_params"]
-        else:  # files written before the estimates were stored stacked
-            fields["theta_hat"] = [data[f"theta_hat_{i}"] for i in range(meta["n_followers"])]
-    scenario = None
-    if "scenario_toml" in meta:
-        import sys
-
-        if sys.version_info >= (3, 11):
-            import tomllib
-        else:  # pragma: no cover
-            import tomli as tomllib
-        scenario = scenario_file.from_document(tomllib.loads(meta["scenario_toml"]), str(p))[0]
-    res = Result(fields, scenario)
+        res = Result(fields, scenario)
+    except BearingError:
+        raise
+    except Exception as exc:  # checked above; kept so that no raw error can escape
+        raise InvalidFile(f"path: {path}: not a readable result ({exc})", path=path) from exc
     res.metadata = meta
     return res
 
