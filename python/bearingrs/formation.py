@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Hashable, Sequence
 
 import numpy as np
 
@@ -54,6 +54,24 @@ def _leaders(value: Any) -> list[int]:
     return [int(a) for a in arr]
 
 
+def _agents(value: Any, n: int) -> tuple[Hashable, ...]:
+    """Agent labels: ``n`` distinct hashable values."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise InvalidInput(f"agents: {type(value).__name__}; expected a sequence of {n} labels")
+    labels = tuple(value)
+    if len(labels) != n:
+        raise InvalidInput(f"agents: {len(labels)} labels for {n} agents")
+    try:
+        distinct = len(set(labels)) == n
+    except TypeError:
+        raise InvalidInput("agents: every label must be hashable") from None
+    if not distinct:
+        seen: set[Hashable] = set()
+        repeated = next(x for x in labels if x in seen or seen.add(x))  # type: ignore[func-returns-value]
+        raise InvalidInput(f"agents: label {repeated!r} is given twice")
+    return labels
+
+
 def _edges(value: Any) -> np.ndarray:
     arr = index_array("edges", _pairs("edges", value), 2)
     if arr.shape[1] != 2:
@@ -103,7 +121,12 @@ class Formation(Value):
     """
 
     def __init__(
-        self, edges: Any, bearings: Any, leaders: Sequence[int], n: int | None = None
+        self,
+        edges: Any,
+        bearings: Any,
+        leaders: Sequence[int],
+        n: int | None = None,
+        agents: Sequence[Hashable] | None = None,
     ) -> None:
         e = _edges(edges)
         g = float_array("bearings", bearings, 2, (e.shape[0], None), names=("n_edges", "d"))
@@ -117,25 +140,78 @@ class Formation(Value):
             n = max(int(e.max()), 0) + 1 if e.size else 0
         n = integer("n", n, 0)
         lead = _leaders(leaders)
-        self._adopt(_core.Formation(n, e, g, lead), lead)
+        self._adopt(_core.Formation(n, e, g, lead), lead, agents)
 
     @classmethod
-    def from_positions(cls, positions: Any, edges: Any, leaders: Sequence[int]) -> Formation:
+    def from_positions(
+        cls,
+        positions: Any,
+        edges: Any,
+        leaders: Sequence[int],
+        agents: Sequence[Hashable] | None = None,
+    ) -> Formation:
         """The formation whose bearings are those of the nominal ``positions`` ``(n, d)``
         (``edges`` any iterable of pairs, ``leaders`` in any order, which is kept)."""
         p = float_array("positions", positions, 2, names=("n", "d"))
         lead = _leaders(leaders)
         self = cls.__new__(cls)
-        self._adopt(_core.Formation.from_positions(p, _edges(edges), lead), lead)
+        self._adopt(_core.Formation.from_positions(p, _edges(edges), lead), lead, agents)
         return self
+
+    @classmethod
+    def from_networkx(
+        cls,
+        graph: Any,
+        leaders: Sequence[Hashable],
+        positions: Any = "pos",
+        bearing: str | None = None,
+    ) -> Formation:
+        """A formation from a networkx graph (optional dependency networkx).
+
+        Nodes may carry any hashable labels: agent ``k`` is the ``k``-th node of
+        ``graph.nodes``, and :attr:`agents` (also ``result.agents``) maps indices back to
+        labels. ``leaders`` are node labels, in any order (the order is kept).
+
+        The bearings come from nominal positions, ``positions``: the name of a node
+        attribute (default ``"pos"``, networkx's layout convention), a mapping from label to
+        position, or an ``(n, d)`` array in node order. Or, with ``bearing="attr"``, from
+        that edge attribute: the unit vector ``g*_uv`` for each edge ``(u, v)`` as
+        ``graph.edges`` lists it (:meth:`to_networkx` writes it so).
+        """
+        from ._interop import formation_parts
+
+        parts = formation_parts(graph, leaders, positions, bearing)
+        if "bearings" in parts:
+            return cls(
+                parts["edges"],
+                parts["bearings"],
+                parts["leaders"],
+                n=parts["n"],
+                agents=parts["agents"],
+            )
+        return cls.from_positions(
+            parts["positions"], parts["edges"], parts["leaders"], agents=parts["agents"]
+        )
+
+    def to_networkx(self, positions: Any = None) -> Any:
+        """The formation as a ``networkx.Graph``: nodes labelled by :attr:`agents`, with
+        ``role`` (``"leader"`` or ``"follower"``) and, given ``positions`` ``(n, d)``, ``pos``;
+        edges with ``bearing``, ``g*_uv`` for the ``(u, v)`` that ``graph.edges`` lists.
+        :meth:`from_networkx` with ``bearing="bearing"`` reads it back."""
+        from ._interop import formation_graph
+
+        return formation_graph(self, positions)
 
     @classmethod
     def _wrap(cls, core: Any) -> Formation:
         self = cls.__new__(cls)
-        self._adopt(core, list(core.leaders))
+        self._adopt(core, list(core.leaders), None)
         return self
 
-    def _adopt(self, core: Any, leaders: list[int]) -> None:
+    def _adopt(self, core: Any, leaders: list[int], agents: Any) -> None:
+        if agents is not None:
+            agents = _agents(agents, core.n)
+        self._set("_agents", agents)
         self._set("_core", core)
         self._set("_leaders", tuple(leaders))
         # the core keeps leaders ascending; row k of the user's leader positions is
@@ -151,7 +227,22 @@ class Formation(Value):
             "bearings": self.bearings,
             "leaders": list(self._leaders),
             "n": self.n,
+            "agents": None if self._agents is None else list(self._agents),
         }
+
+    @property
+    def agents(self) -> list[Hashable]:
+        """The agents' labels, by index (``0 .. n-1`` unless labels were given, e.g. the
+        nodes of a networkx graph)."""
+        return list(range(self.n)) if self._agents is None else list(self._agents)
+
+    def agent_index(self, label: Hashable) -> int:
+        """The index of the agent labelled ``label``."""
+        agents = self.agents
+        try:
+            return agents.index(label)
+        except ValueError:
+            raise InvalidInput(f"agent: {label!r} is not an agent of this formation") from None
 
     def _leader_rows_to_core(self, rows: np.ndarray) -> np.ndarray:
         """Leader-indexed rows in the user's order, reordered to the core's (ascending)."""

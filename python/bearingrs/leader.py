@@ -47,6 +47,26 @@ class LeaderSystem(Value):
         """Output (velocity) dimension."""
         return self._core.dim
 
+    @classmethod
+    def from_statespace(cls, system: Any, eta0: Any) -> LeaderSystem:
+        """The leader system of an autonomous continuous-time state-space system
+        (``control.StateSpace`` or ``scipy.signal.StateSpace``): ``S = A``, ``F = C``.
+        A system whose inputs move its state (``B != 0``), with feedthrough (``D != 0``) or
+        in discrete time is refused with the reason."""
+        from ._interop import leader_parts
+
+        S, F = leader_parts(system)
+        return cls(S, F, eta0)
+
+    def to_statespace(self, library: str = "control") -> Any:
+        """The leader system as ``A = S``, ``C = F`` with no inputs: a
+        ``control.StateSpace`` (``library="control"``, optional dependency python-control) or
+        a ``scipy.signal.StateSpace`` (``"scipy"``, with one zero input, since SciPy needs
+        one)."""
+        from ._interop import statespace
+
+        return statespace(self, library)
+
     def riccati(self) -> np.ndarray:
         """``P`` solving ``P S^T + S P - P F^T F P + I = 0`` (symmetric positive definite,
         with ``S^T - F^T F P`` Hurwitz). Raises :class:`RiccatiError` when none exists."""

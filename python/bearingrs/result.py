@@ -134,6 +134,14 @@ class Result:
     __hash__ = None  # type: ignore[assignment]  # a record of arrays, compared by value
 
     @property
+    def agents(self) -> list[Any]:
+        """The agents' labels by index (the nodes of a networkx graph the formation came
+        from, else ``0 .. n-1``): ``q[:, k]`` is agent ``agents[k]``."""
+        if self.scenario is None:
+            return list(range(self.q.shape[1]))
+        return self.scenario.formation.agents
+
+    @property
     def followers(self) -> list[int]:
         """Followers in the order of the follower axes."""
         return list(self.scenario.formation.followers) if self.scenario is not None else []

@@ -126,17 +126,22 @@ def from_document(doc: dict, path: str = "<document>"):
         "top level",
     )
     fm = doc["formation"]
-    _check_keys(fm, {"n", "leaders", "edges", "bearings", "positions"}, path, "formation")
+    _check_keys(fm, {"n", "leaders", "edges", "bearings", "positions", "agents"}, path, "formation")
     try:
         leaders = _get(fm, "leaders", path, "formation")
         edges = _get(fm, "edges", path, "formation")
         if "positions" in fm and "bearings" in fm:
             raise _fail(path, "[formation]", "give bearings or positions, not both")
+        agents = fm.get("agents")
         if "positions" in fm:
-            formation = Formation.from_positions(fm["positions"], edges, leaders)
+            formation = Formation.from_positions(fm["positions"], edges, leaders, agents=agents)
         else:
             formation = Formation(
-                edges, _get(fm, "bearings", path, "formation"), leaders, n=fm.get("n")
+                edges,
+                _get(fm, "bearings", path, "formation"),
+                leaders,
+                n=fm.get("n"),
+                agents=agents,
             )
     except ScenarioFileError:
         raise
@@ -356,6 +361,7 @@ def to_document(scenario, settings: Any = None) -> dict:
             "leaders": list(f.leaders),
             "edges": f.edges.tolist(),
             "bearings": f.bearings.tolist(),
+            **({} if f._agents is None else {"agents": _labels(f.agents)}),
         },
         "leader": {"S": ld.S.tolist(), "F": ld.F.tolist(), "eta0": ld.eta0.tolist()},
     }
@@ -395,6 +401,17 @@ def to_document(scenario, settings: Any = None) -> dict:
         if s.safety_distance is not None:
             doc["certificate"] = {"safety_distance": s.safety_distance}
     return doc
+
+
+def _labels(agents: list[Any]) -> list[Any]:
+    """Agent labels as a file can hold them: strings or integers, all of one kind."""
+    kinds = {type(a) for a in agents}
+    if kinds <= {str} or kinds <= {int, np.integer}:
+        return [a if isinstance(a, str) else int(a) for a in agents]
+    raise InvalidInput(
+        "agents: a scenario file holds agent labels that are all strings or all integers; "
+        f"these are {sorted(k.__name__ for k in kinds)}"
+    )
 
 
 def _compact_gains(gains: list[np.ndarray]) -> Any:
