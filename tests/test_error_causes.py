@@ -365,3 +365,33 @@ def test_save_into_a_missing_folder_is_an_output_error(saved, tmp_path):
     with pytest.raises(br.errors.OutputError, match="nowhere"):
         res.save(tmp_path / "nowhere" / "run.npz")
     assert not list(tmp_path.glob("**/*.part"))
+
+
+# ----------------------------------------------------------------------------------------
+# Sizes at the 64-bit edges, through the public simulate
+
+EDGES = (-(2**64), -(2**63), -1, 0, 1, 2, 2**31, 2**32, 2**53 + 1, 2**62, 2**63 - 1, 2**63)
+TYPED = (np.int64(2**63 - 1), np.uint64(2**64 - 1), np.int8(-1), np.uint32(7))
+EDGE_INTS = st.sampled_from([*EDGES, 2**64 - 1, 2**64, 2**70, 2**200, *TYPED])
+
+
+@settings(max_examples=80, deadline=None)
+@given(field=st.sampled_from(["sample_every", "max_output_bytes"]), value=EDGE_INTS)
+def test_simulate_sizes_at_the_edges_run_or_name_the_field(field, value):
+    sc = br.scenarios.seed_example()
+    kwargs = {"sample_every": 1, field: value}
+    try:
+        res = sc.simulate(0.01, 1e-3, progress=False, **kwargs)
+    except br.InvalidInput as exc:
+        if field == "max_output_bytes" and int(value) >= 1:
+            # eleven samples over the budget: the core names what to raise
+            assert "budget" in str(exc) and int(value) < 11 * 856 * 2, str(exc)
+        else:
+            assert exc.field == field and int(value) < 1, str(exc)
+        return
+    assert int(value) >= 1
+    expected = 11
+    if field == "sample_every":
+        # steps 0, k, 2k, ... and the last (step 10)
+        expected = len(set(range(0, 11, min(int(value), 10))) | {10})
+    assert len(res.t) == expected
