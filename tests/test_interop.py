@@ -149,3 +149,10 @@ def test_systems_that_are_not_exosystems_are_refused():
         )
     with pytest.raises(br.InvalidInput, match="system: list"):
         br.LeaderSystem.from_statespace([S, F], [1, 0])
+
+
+def test_a_networkx_edge_view_is_an_edge_list():
+    g = nx.convert_node_labels_to_integers(labelled_graph())
+    pos = np.array([g.nodes[k]["pos"] for k in g.nodes])
+    f = br.Formation.from_positions(pos, g.edges, [1, 0])
+    assert np.array_equal(f.bearing_laplacian(), by_index().bearing_laplacian())
