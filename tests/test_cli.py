@@ -202,7 +202,7 @@ def test_a_file_of_the_wrong_kind_is_named(tmp_path):
         (["check", SWEEP_TOML], "sweep file"),
         (["plot", CERTIFIED_TOML, "--out", tmp_path / "o"], "scenario file"),
         (["sweep", CERTIFIED_TOML, "--out", tmp_path / "o"], "scenario file"),
-        (["plot", truncated, "--out", tmp_path / "o"], "cannot be read"),
+        (["plot", truncated, "--out", tmp_path / "o"], str(truncated)),
         (["check", tmp_path / "missing.toml"], "no such file"),
         (["plot", tmp_path, "--out", tmp_path / "o"], "folder"),
     ):

@@ -29,7 +29,8 @@ EXIT_CODES = {
     EXIT_OK: "done; a run whose assumptions fail still completes (they are printed as warnings)",
     EXIT_ASSUMPTION: "check: an assumption of the paper fails (the report is printed)",
     EXIT_USAGE: "usage: a bad command line, or an input refused (a malformed or unreadable "
-    "scenario, result or sweep file, a file of the wrong kind, a value such as --dt 0)",
+    "scenario, result or sweep file, a file of the wrong kind, a value such as --dt 0, an "
+    "--out that another campaign is writing to)",
     EXIT_DIVERGED: "run, demo: the simulation diverged; the partial result, its figures, the "
     "reports and error.txt are written",
     EXIT_OUTPUT: "an output could not be written (a read-only or full folder, a file where "
@@ -60,13 +61,13 @@ def _epilog() -> str:
 
 def _code_of(exc: BaseException) -> int:
     """The exit status of an error (:data:`EXIT_CODES`)."""
-    from .errors import InvalidInput, SimulationDiverged
+    from . import errors
 
-    if isinstance(exc, SimulationDiverged):
+    if isinstance(exc, errors.SimulationDiverged):
         return EXIT_DIVERGED
     if isinstance(exc, KeyboardInterrupt):
         return EXIT_INTERRUPTED
-    if isinstance(exc, InvalidInput):
+    if isinstance(exc, (errors.InvalidInput, getattr(errors, "CampaignBusy", errors.InvalidInput))):
         return EXIT_USAGE
     if isinstance(exc, OSError):
         return EXIT_OUTPUT
@@ -158,18 +159,17 @@ def _write(path: pathlib.Path, text: str) -> pathlib.Path:
     return path
 
 
-def _spectral(scenario, cert, log: _Outputs) -> dict[str, Any]:
-    """``lambda_min(B_ff)`` and ``lambda_min(L_ff)``: the certificate's when it has them,
-    else computed, each on its own (one that fails leaves the other)."""
+def _spectral(scenario, log: _Outputs) -> dict[str, Any]:
+    """``lambda_min(B_ff)`` and ``lambda_min(L_ff)`` (the estimates; the certificate carries
+    its proven bounds), each on its own: one that fails leaves the other."""
     f = scenario.formation
-    out: dict[str, Any] = {}
-    for key, method in (
-        ("lambda_min_bff", f.lambda_min_bearing_ff),
-        ("lambda_min_lff", f.lambda_min_laplacian_ff),
-    ):
-        value = getattr(cert, key, None) if cert is not None else None
-        out[key] = float(value) if value is not None else log.attempt(f"summary: {key}", method)
-    return out
+    return {
+        key: log.attempt(f"summary: {key}", method)
+        for key, method in (
+            ("lambda_min_bff", f.lambda_min_bearing_ff),
+            ("lambda_min_lff", f.lambda_min_laplacian_ff),
+        )
+    }
 
 
 def _summary(scenario, result, cert, spectral, wall: float, steps: int) -> dict[str, Any]:
@@ -248,7 +248,7 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
     summary = None
     if result is not None:
         log.attempt("result.npz", result.save, out / "result.npz")
-        spectral = _spectral(scenario, cert, log)
+        spectral = _spectral(scenario, log)
         summary = log.attempt("summary", _summary, scenario, result, cert, spectral, wall, steps)
         if summary is not None:
             text = json.dumps(summary, indent=2) + "\n"
@@ -263,13 +263,14 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
                 certificate=cert,
                 gif=not getattr(args, "no_gif", False),
             )
+    completed = not any(what == "simulation" for what, _ in log.errors)
+    told = (args, scenario, completed, report, cert, summary, gamma, steps, wall, label)
+    log.attempt("printout", _tell, *told)
     error_file = out / "error.txt"
     if log.errors:
         log.attempt("error.txt", _write, error_file, "\n".join(log.lines()) + "\n")
     else:
         log.attempt("error.txt", error_file.unlink, missing_ok=True)  # a stale one
-    completed = not any(what == "simulation" for what, _ in log.errors)
-    _tell(args, scenario, completed, report, cert, summary, gamma, steps, wall, label)
     log.report()
     if log.errors:
         _say(args, f"  wrote what it could to {out}/ (the errors are in {error_file})")
