@@ -12,6 +12,7 @@ use faer::sparse::linalg::cholesky::{
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Side};
+use nalgebra::DMatrix;
 
 /// A solve is accepted when `|b - A x| <= SOLVE_RTOL (|A|_1 |x| + |b|)`; a backward-stable
 /// factorisation of a matrix that is not nearly singular lands many orders below this.
@@ -363,6 +364,71 @@ impl SparseCholesky {
             ),
         ))
     }
+}
+
+/// A dense symmetric matrix is positive definite enough when every pivot of its Cholesky
+/// factorisation exceeds `SPD_PIVOT_RTOL n eps max_i |K_ii|`: below that a pivot is within
+/// the rounding of the elimination that produced it, and the matrix is singular to working
+/// precision.
+pub const SPD_PIVOT_RTOL: f64 = 10.0;
+
+/// The one test of "symmetric positive definite" for dense inputs (gains): the Cholesky
+/// factorisation itself, with every pivot above `SPD_PIVOT_RTOL n eps max_i |K_ii|`. A
+/// matrix this accepts has a factor with positive finite pivots, which the caller keeps and
+/// uses; nothing downstream factorises it again, so no later step can disagree. Refusals are
+/// [`CoreError::InvalidInput`] naming `field`: shape, a non-finite entry, asymmetry
+/// (`max |K - K^T| > 1e-12 max(1, max |K|)`), or the first pivot at or below the threshold
+/// (with the least eigenvalue, computed for the message only).
+pub fn factor_spd(field: &str, m: &DMatrix<f64>) -> Result<nalgebra::Cholesky<f64, nalgebra::Dyn>> {
+    let n = m.nrows();
+    if n != m.ncols() || n == 0 {
+        return Err(CoreError::invalid(
+            field,
+            format!(
+                "shape ({}, {}); expected a non-empty square matrix",
+                m.nrows(),
+                m.ncols()
+            ),
+        ));
+    }
+    if m.iter().any(|x| !x.is_finite()) {
+        return Err(CoreError::invalid(field, "entry is not finite"));
+    }
+    let asym = (m - m.transpose()).amax();
+    if asym > 1e-12 * m.amax().max(1.0) {
+        return Err(CoreError::invalid(
+            field,
+            format!(
+                "not symmetric (max |K - K^T| = {asym:.3e}); expected a symmetric positive \
+                 definite gain"
+            ),
+        ));
+    }
+    let max_diag = m.diagonal().iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let threshold = SPD_PIVOT_RTOL * n as f64 * f64::EPSILON * max_diag;
+    // The unchecked factorisation carries a non-positive pivot on as NaN instead of stopping;
+    // the diagonal of the factor holds the square roots of the pivots, read below.
+    let chol = nalgebra::Cholesky::new_unchecked(m.clone());
+    let l = chol.l_dirty();
+    if let Some(j) = (0..n).find(|&j| !(l[(j, j)] > 0.0 && l[(j, j)] * l[(j, j)] > threshold)) {
+        let pivot = l[(j, j)] * l[(j, j)];
+        let lmin =
+            crate::spectral::symmetric_eigenvalues(field, m.clone()).map_or(f64::NAN, |e| e.min());
+        let pivot = if pivot.is_nan() {
+            "not positive".to_string()
+        } else {
+            format!("{pivot:.3e}")
+        };
+        return Err(CoreError::invalid(
+            field,
+            format!(
+                "least eigenvalue {lmin:.6e}; Cholesky pivot {j} is {pivot}, not above \
+                 {threshold:.3e} ({SPD_PIVOT_RTOL} n eps max |K_ii|); expected a positive \
+                 definite gain"
+            ),
+        ));
+    }
+    Ok(chol)
 }
 
 /// Euclidean norm.

@@ -28,17 +28,8 @@ pub struct V1 {
 impl V1 {
     /// Prepares `V1` for a scenario.
     pub fn new(sc: &Scenario) -> Self {
-        let k_theta_inv = sc
-            .controller
-            .k_theta()
-            .iter()
-            .map(|k| {
-                k.clone()
-                    .cholesky()
-                    .expect("gains were checked positive definite")
-                    .inverse()
-            })
-            .collect();
+        // The inverses come from the factors the gains' check accepted.
+        let k_theta_inv = sc.controller.k_theta_inverse().to_vec();
         let d = sc.formation.dim();
         V1 {
             k_theta_inv,
