@@ -81,7 +81,7 @@ def test_corrected_variant_is_realisable_and_keeps_the_graph():
     changed = np.flatnonzero(np.any(printed.formation.bearings != fixed.formation.bearings, 1))
     assert all(4 in printed.formation.edges[k] for k in changed) and len(changed) == 4
     report = fixed.check(samples=100)
-    assert report["Realisability"][0].passed and report["Target separation"][0].passed
+    assert report["Realisability"][0].passed and report["Assumption 2"][0].passed
     assert fixed.certificate(2.0).target_min_distance == pytest.approx(100.0, rel=1e-12)
 
 
@@ -189,4 +189,5 @@ def test_to_xarray(seed):
     ds = res.to_xarray()
     assert isinstance(ds, xr.Dataset)
     assert ds["q"].shape == res.q.shape and list(ds["follower"].values) == [2, 3, 4, 5]
+    assert np.array_equal(ds["time"].values, res.t)
     assert np.array_equal(ds["V1"].values, res.V1)

@@ -162,8 +162,20 @@ class Result:
         return load(path)
 
     def to_xarray(self):
-        """The result as an ``xarray.Dataset`` (optional dependency xarray)."""
+        """The result as an ``xarray.Dataset`` (optional dependency xarray): dimensions
+        ``time``, ``agent`` (with ``label`` and ``role`` coordinates), ``follower``, ``axis``
+        (``x``, ``y`` (, ``z``)), ``eta_index`` and ``parameter``; ``theta_hat`` over
+        ``(time, follower, parameter)``, NaN where ``theta_mask`` is False (a follower with
+        fewer parameters); units and descriptions in each variable's ``attrs``."""
         return to_xarray(self)
+
+    def to_dataframe(self):
+        """The result as a tidy ``pandas.DataFrame`` (optional dependency pandas): one row
+        per sample time and agent, with ``t``, ``agent`` (label), ``index``, ``role``,
+        position, velocity, target, error components and ``position_error``."""
+        from ._tables import result_frame
+
+        return result_frame(self)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -265,33 +277,8 @@ def load(path: Any, max_bytes: int | None = None) -> Result:
 
 
 def to_xarray(result: Result):
-    """The result as an ``xarray.Dataset`` (needs the optional dependency xarray)."""
-    try:
-        import xarray as xr
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("Result.to_xarray needs xarray: pip install bearingrs[xarray]") from exc
-    n, d = result.q.shape[1], result.q.shape[2]
-    followers = result.followers or list(range(result.s.shape[1]))
-    coords = {
-        "t": result.t,
-        "agent": np.arange(n),
-        "axis": np.arange(d),
-        "follower": followers,
-        "eta_index": np.arange(result.eta.shape[1]),
-    }
-    vars_ = {
-        "q": (("t", "agent", "axis"), result.q),
-        "qdot": (("t", "agent", "axis"), result.qdot),
-        "target": (("t", "agent", "axis"), result.target),
-        "eta": (("t", "eta_index"), result.eta),
-        "eta_hat": (("t", "follower", "eta_index"), result.eta_hat),
-        "s": (("t", "follower", "axis"), result.s),
-        "tau": (("t", "follower", "axis"), result.tau),
-        "position_error": (("t", "follower"), result.position_error),
-        "min_distance": (("t",), result.min_distance),
-        "V1": (("t",), result.V1),
-        "V2": (("t",), result.V2),
-    }
-    for a, th in zip(followers, result.theta_hat):
-        vars_[f"theta_hat_{a}"] = (("t", f"theta_index_{a}"), th)
-    return xr.Dataset(vars_, coords=coords)
+    """The result as an ``xarray.Dataset`` (needs the optional dependency xarray); see
+    :meth:`Result.to_xarray`."""
+    from ._tables import result_dataset
+
+    return result_dataset(result)
