@@ -412,10 +412,12 @@ def test_a_campaign_of_three_million_runs_starts_at_once(monkeypatch, tmp_path):
     assert 3 <= len(lines) - 1 <= 3 + 2  # the window of one worker: two runs ahead
     assert max(made) < 10
     made.clear()
-    # resuming skips what is done and goes on from there, as lazily
+    done_before = {r["index"] for r in lines[1:]}
+    # resuming skips what is done without making those runs again, and goes on as lazily
     with pytest.raises(Stop):
         execute(c, workers=1, out=tmp_path, progress=progress)
     assert len(lines_of(tmp_path / "runs.jsonl")) - 1 >= 6 and max(made) < 20
+    assert made and not set(made) & done_before
 
 
 def test_grid_points_are_decoded_in_the_order_of_the_cartesian_product():

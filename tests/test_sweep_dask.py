@@ -83,3 +83,31 @@ def test_a_rerun_on_dask_skips_the_runs_done_locally(client, tmp_path):
         again = execute(c, client=client, out=tmp_path, progress=False)
     assert stream.data == []  # nothing was sent to the cluster
     pd.testing.assert_frame_equal(again, done, check_exact=True)
+
+
+class Stop(Exception):
+    pass
+
+
+def test_a_campaign_stopped_on_dask_keeps_its_finished_runs_and_resumes(client, tmp_path):
+    c = campaign()
+    seen = []
+
+    def stop_after_three(done, total):
+        seen.append((done, total))
+        if done == 3:
+            raise Stop
+
+    with pytest.raises(Stop):
+        execute(c, client=client, out=tmp_path, progress=stop_after_three)
+    assert seen == [(1, 8), (2, 8), (3, 8)]
+    lines = (tmp_path / "runs.jsonl").read_text().splitlines()
+    records = [json.loads(line) for line in lines[1:]]
+    # the three reported and any other the cluster had finished; each once
+    assert 3 <= len(records) <= len(c) and len({r["key"] for r in records}) == len(records)
+    resumed = execute(c, client=client, out=tmp_path, progress=False)
+    local = execute(c, progress=False)
+    pd.testing.assert_frame_equal(
+        local.drop(columns=["wall_time"]), resumed.drop(columns=["wall_time"]), check_exact=True
+    )
+    assert len((tmp_path / "runs.jsonl").read_text().splitlines()) == 1 + len(c)

@@ -756,7 +756,10 @@ def execute(
     try:
         records = dict(writer.done)
         total = max(0, len(campaign) - len(records))
-        todo = (r for r in campaign if r.key not in writer.done)
+        # under the header's fingerprint a record's index says which run it is: the runs
+        # done are skipped without being made again
+        done_index = {r["index"] for r in writer.done.values()}
+        todo = (campaign.run(i) for i in range(len(campaign)) if i not in done_index)
         bar = _progress.resolve(progress, "sweep")
         if client is None:
             own_pool = ThreadPoolExecutor(max_workers=int(workers or os.cpu_count() or 1))
