@@ -682,11 +682,21 @@ def sweep(
     out : path, optional
         A ``.jsonl`` file, or a directory for ``runs.jsonl``. One JSON line per finished run
         is appended as it finishes; if the file already holds runs of this same campaign (its
-        fingerprint in the first line), those are not run again. A file of another
-        campaign is refused with :class:`InvalidInput`.
+        fingerprint in the first line), those are not run again. The file is locked for the
+        whole campaign: a second campaign on it, in any process, raises
+        :class:`~bearingrs.errors.CampaignBusy`. A file of another campaign, or with a
+        damaged line, raises :class:`~bearingrs.errors.InvalidFile` naming the file and the
+        line; a last line cut short (a process killed while writing it) is dropped and its
+        run done again.
     progress : None, bool or callable
         A bar over runs on a terminal (``None``), none (``False``), or
-        ``progress(done, total)``.
+        ``progress(done, total)``. An exception it raises stops the campaign as Ctrl-C does
+        and propagates as itself.
+
+    Stopping: on Ctrl-C (or an exception from ``progress``) runs not started are
+    cancelled, runs in flight on the local threads stop within 0.1 s of simulation and are
+    not recorded, every finished run is written, and the exception propagates; a rerun with
+    the same ``out`` does the rest and gives the numbers of an uninterrupted campaign.
 
     Returns
     -------

@@ -180,6 +180,11 @@ class Result:
     def __len__(self) -> int:
         return len(self.t)
 
+    def _repr_html_(self) -> str:
+        from ._html import result_html
+
+        return result_html(self)
+
     def summary(self) -> dict[str, float]:
         """The numbers a person asks first."""
         return {

@@ -669,6 +669,11 @@ class Scenario(Value):
             f"Scenario({self.formation!r}, {self.leader!r}, followers={self.formation.n_followers})"
         )
 
+    def _repr_html_(self) -> str:
+        from ._html import scenario_html
+
+        return scenario_html(self)
+
 
 def _core_gain(matrices: list[Any], per_follower: bool = True) -> Any:
     """A gain list from the core (one shared matrix, or one per follower) in the spelling
