@@ -317,3 +317,20 @@ def test_every_error_is_one_line_with_its_documented_code(exc, code, monkeypatch
         monkeypatch.setenv(cli.TRACEBACK_VARIABLE, "1")
         with pytest.raises(TypeError):
             cli.main(["check", str(CERTIFIED_TOML)])
+
+
+def test_plot_draws_the_figures_when_the_certificate_fails(tmp_path, monkeypatch, capsys):
+    res = br.Scenario.load(CERTIFIED_TOML).simulate(1.0, 1e-3, 50, progress=False)
+    res.save(tmp_path / "r.npz")
+
+    def fails(*args, **kwargs):
+        raise br.NumericalError("lanczos: no convergence in 3000 products")
+
+    monkeypatch.setattr(br.Scenario, "certificate", fails)
+    argv = ["plot", str(tmp_path / "r.npz"), "--out", str(tmp_path / "figs"), "--no-gif"]
+    assert cli.main([*argv, "--safety-distance", "2"]) == cli.EXIT_FAILED
+    assert "NumericalError" in capsys.readouterr().err
+    assert (tmp_path / "figs" / "min_distance.png").stat().st_size > 0
+    (tmp_path / "afile").write_text("")
+    argv[3] = str(tmp_path / "afile" / "figs")
+    assert cli.main(argv) == cli.EXIT_OUTPUT

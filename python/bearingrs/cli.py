@@ -496,16 +496,24 @@ def _plot(args: argparse.Namespace) -> int:
     from .result import Result
 
     result = _load(_input(args.result, "result"), Result.load, "result")
+    log = _Outputs(str(args.result))
     cert = None
     gamma = args.safety_distance
     if result.scenario is not None and gamma is not None:
-        cert = result.scenario.certificate(gamma)
-    paths = plotting.save_figures(
-        result, pathlib.Path(args.out), safety_distance=gamma, certificate=cert, gif=not args.no_gif
+        cert = log.attempt("certificate", result.scenario.certificate, gamma)
+    paths = log.attempt(
+        "figures",
+        plotting.save_figures,
+        result,
+        pathlib.Path(args.out),
+        safety_distance=gamma,
+        certificate=cert,
+        gif=not args.no_gif,
     )
-    for p in paths.values():
+    for p in (paths or {}).values():
         _say(args, str(p))
-    return EXIT_OK
+    log.report()
+    return log.code()
 
 
 def _sweep(args: argparse.Namespace) -> int:
