@@ -516,3 +516,89 @@ def test_run_sizes_at_the_edges_are_runs_or_named_refusals(field, value):
             assert status == "ok" or "sample_every" in frame.loc[0, "error"]
     except br.InvalidInput as exc:
         assert field in str(exc)
+
+
+# ----------------------------------------------------------------------------------------
+# Sweep files spelled any way
+
+
+def toml_value(v) -> str:
+    """A TOML spelling of a plain value (the test's own writer, independent of the library)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return (
+            "nan" if v != v else ("inf" if v > 0 else "-inf") if abs(v) == float("inf") else repr(v)
+        )
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    return "{" + ", ".join(f"{json.dumps(k)} = {toml_value(x)}" for k, x in v.items()) + "}"
+
+
+SCALAR = (
+    st.integers(-(2**63), 2**63 - 1)
+    | st.sampled_from([0, 1, -1, 2**63 - 1, -(2**63)])
+    | st.floats(allow_nan=True)
+    | st.booleans()
+    | st.sampled_from(["base.toml", "min_distance", "uniform", "", "x"])
+)
+VALUE = st.recursive(
+    SCALAR,
+    lambda inner: (
+        st.lists(inner, max_size=3)
+        | st.dictionaries(
+            st.sampled_from(["distribution", "low", "high", "mean", "std"]), inner, max_size=3
+        )
+    ),
+    max_leaves=6,
+)
+SWEEP_KEYS = [
+    "base",
+    "seed",
+    "runs",
+    "metrics",
+    "tolerance",
+    "t_final",
+    "dt",
+    "sample_every",
+    "safety_distance",
+    "unknown",
+]
+FIELDS = [
+    "controller.k_s",
+    "controller.observer_gain",
+    "initial.follower_positions",
+    "simulation.dt",
+    "models.0.theta",
+    "nowhere.x",
+]
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    head=st.dictionaries(st.sampled_from(SWEEP_KEYS), VALUE, max_size=4),
+    section=st.sampled_from(["grid", "random", "fixed"]),
+    fields=st.dictionaries(st.sampled_from(FIELDS), VALUE, max_size=2),
+)
+def test_a_sweep_file_spelled_any_way_is_a_campaign_or_a_bearing_error(head, section, fields):
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = pathlib.Path(tmp)
+        br.scenarios.seed_example_corrected().save(folder / "base.toml")
+        lines = ["[sweep]"]
+        head = {"base": "base.toml", "t_final": 0.1, **head}
+        lines += [f"{k} = {toml_value(v)}" for k, v in head.items()]
+        lines += [f"[{section}]"] + [
+            f"{json.dumps(k)} = {toml_value(v)}" for k, v in fields.items()
+        ]
+        path = folder / "sweep.toml"
+        path.write_text("\n".join(lines) + "\n")
+        try:
+            c = Campaign.from_file(path)
+        except br.BearingError:
+            return
+        assert len(c) >= 1
+        json.dumps(c.spec())  # what the header records

@@ -170,7 +170,7 @@ def _check_distribution(kind: str, path: str, spec: Any) -> dict:
             "{distribution = 'uniform', low, high} or {distribution = 'normal', mean, std}"
         )
     name = spec["distribution"]
-    if name not in _DISTRIBUTIONS:
+    if not isinstance(name, str) or name not in _DISTRIBUTIONS:
         raise InvalidInput(
             f"{kind}[{path!r}]: unknown distribution {name!r}; expected one of "
             f"{sorted(_DISTRIBUTIONS)}"
@@ -260,6 +260,10 @@ class Campaign:
             raise InvalidInput(f"tolerance: {tolerance!r} is not a number") from None
         if not tolerance > 0:
             raise InvalidInput(f"tolerance: {tolerance!r}; expected a positive number")
+        if metrics is not None and (
+            isinstance(metrics, (str, bytes, Mapping)) or not isinstance(metrics, Iterable)
+        ):
+            raise InvalidInput(f"metrics: {metrics!r}; expected a list of any of {METRICS}")
         metrics = list(METRICS if metrics is None else metrics)
         for m in metrics:
             if m not in METRICS:
@@ -377,6 +381,13 @@ class Campaign:
                 except BearingError as exc:
                     where = prefix or _blame(str(exc), overrides)
                     raise InvalidInput(f"{where}{exc}") from None
+                except Exception as exc:
+                    # a spelling the scenario reader did not expect: still named, with cause
+                    where = prefix or f"{', '.join(overrides) or 'base'}: "
+                    raise InvalidInput(
+                        f"{where}the scenario of run 0 cannot be built "
+                        f"({type(exc).__name__}: {exc})"
+                    ) from exc
 
     def _overrides(self, point: Sequence[Any] | Mapping[str, Any], draw: int) -> dict[str, Any]:
         values = point if isinstance(point, Mapping) else dict(zip(self.grid, point))
@@ -479,7 +490,11 @@ class Campaign:
         if "base" not in head:
             raise InvalidInput(f"{p}: [sweep].base: missing; expected a scenario file")
         bases = head.pop("base")
-        bases = [bases] if isinstance(bases, str) else list(bases)
+        bases = [bases] if isinstance(bases, str) else bases
+        if not isinstance(bases, list) or not all(isinstance(b, str) for b in bases):
+            raise InvalidInput(
+                f"{p}: [sweep].base: {bases!r}; expected a scenario file name or a list of them"
+            )
         bases = [p.parent / b for b in bases]
         return cls(
             bases,
