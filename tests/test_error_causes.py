@@ -395,3 +395,28 @@ def test_simulate_sizes_at_the_edges_run_or_name_the_field(field, value):
         # steps 0, k, 2k, ... and the last (step 10)
         expected = len(set(range(0, 11, min(int(value), 10))) | {10})
     assert len(res.t) == expected
+
+
+def test_a_progress_bar_whose_terminal_is_gone_does_not_stop_the_run():
+    from bearingrs import _progress
+
+    class Gone:
+        def isatty(self):
+            return True
+
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            raise ValueError("I/O operation on closed file")
+
+    bar = _progress.ProgressBar("simulating", stream=Gone(), delay=0.0)
+    with pytest.raises(BrokenPipeError):
+        Gone().write("")  # what the bar meets
+    bar(1, 10)
+    assert not bar.enabled
+    bar = _progress.ProgressBar("simulating", stream=Gone(), delay=0.0)
+    sc = br.scenarios.seed_example()
+    # 2e6 steps (about a second): the bar is asked several times before the end
+    res = sc.simulate(200.0, 1e-4, 10_000, progress=bar)
+    assert not bar.enabled and len(res.t) == 201

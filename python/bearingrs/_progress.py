@@ -33,10 +33,15 @@ class ProgressBar:
         filled = round(width * frac)
         eta = elapsed * (1 - frac) / frac if frac > 0 else float("inf")
         bar = "#" * filled + "." * (width - filled)
-        self.stream.write(f"\r{self.label} [{bar}] {100 * frac:5.1f}%  eta {eta:6.1f} s")
-        if step >= total:
-            self.stream.write("\n")
-        self.stream.flush()
+        try:
+            self.stream.write(f"\r{self.label} [{bar}] {100 * frac:5.1f}%  eta {eta:6.1f} s")
+            if step >= total:
+                self.stream.write("\n")
+            self.stream.flush()
+        except (OSError, ValueError):
+            # a terminal gone (closed pipe, closed stream) ends the bar, not the work: an
+            # exception from here would stop the run it reports on
+            self.enabled = False
 
 
 def resolve(progress: bool | Callable[[int, int], None] | None, label: str):
