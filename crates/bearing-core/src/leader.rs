@@ -1,8 +1,11 @@
 //! The leader exosystem `eta_dot = S eta`, `v_c = F eta`, shared by every leader.
 
+use crate::closed_loop::{MAX_DIM, MAX_LEADER_STATE};
 use crate::error::{CoreError, Result};
 use crate::riccati::{solve_riccati, RiccatiSolution};
 use nalgebra::{DMatrix, DVector};
+
+pub mod flow;
 
 /// The leader system `(S, F, eta0)`: `S` is `w x w`, `F` is `d x w`, `eta0` has length `w`.
 #[derive(Debug, Clone, PartialEq)]
@@ -44,6 +47,21 @@ impl LeaderSystem {
                     "shape ({}, {}); expected (d, {w}) to match S",
                     f.nrows(),
                     f.ncols()
+                ),
+            ));
+        }
+        if w > MAX_LEADER_STATE {
+            return Err(CoreError::invalid(
+                "S",
+                format!("shape ({w}, {w}); expected at most {MAX_LEADER_STATE} rows (the engine's limit)"),
+            ));
+        }
+        if f.nrows() > MAX_DIM {
+            return Err(CoreError::invalid(
+                "F",
+                format!(
+                    "{} rows; expected at most {MAX_DIM} (the engine's dimension limit)",
+                    f.nrows()
                 ),
             ));
         }
@@ -90,14 +108,17 @@ impl LeaderSystem {
         solve_riccati(&self.s, &self.f)
     }
 
-    /// `eta(t) = exp(S t) eta0`.
-    pub fn state(&self, t: f64) -> DVector<f64> {
-        (&self.s * t).exp() * &self.eta0
+    /// `eta(t) = exp(S t) eta0`, accurate at every `t` for a normal `S` (a rotation stays a
+    /// rotation) or one with separated eigenvalues; see [`flow`] for the method and for the
+    /// times refused (`InvalidInput` naming `t`): a state that overflows, and beyond
+    /// `|t| |S|_1 = 1e6` for a non-normal `S` with clustered eigenvalues.
+    pub fn state(&self, t: f64) -> Result<DVector<f64>> {
+        flow::exp_times(&self.s, t, &self.eta0)
     }
 
     /// `v_c(t) = F eta(t)`.
-    pub fn velocity(&self, t: f64) -> DVector<f64> {
-        &self.f * self.state(t)
+    pub fn velocity(&self, t: f64) -> Result<DVector<f64>> {
+        Ok(&self.f * self.state(t)?)
     }
 }
 
@@ -112,13 +133,13 @@ mod tests {
         let f = DMatrix::from_row_slice(2, 3, &[0.6, 0.0, 0.0, 0.3, 0.3, 0.0]);
         let ls = LeaderSystem::new(s, f, DVector::from_vec(vec![10.0, 1.0, 0.0])).unwrap();
         for t in [0.0, 0.3, 1.0, 7.5] {
-            let e = ls.state(t);
+            let e = ls.state(t).unwrap();
             let expect = [10.0, (w * t).cos(), -(w * t).sin()];
             for k in 0..3 {
                 assert!((e[k] - expect[k]).abs() < 1e-12, "t={t}: {e}");
             }
         }
-        let v = ls.velocity(1.0);
+        let v = ls.velocity(1.0).unwrap();
         assert!((v[0] - 6.0).abs() < 1e-12 && (v[1] - 3.0).abs() < 1e-12);
     }
 

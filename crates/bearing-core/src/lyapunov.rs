@@ -205,6 +205,36 @@ fn is_symmetric(m: &DMatrix<f64>) -> bool {
     asym <= 1e3 * f64::EPSILON * m.norm()
 }
 
+/// `(U, T)` of a complex Schur form `A = U T U^H`.
+pub(crate) type ComplexSchurForm = (DMatrix<Complex<f64>>, DMatrix<Complex<f64>>);
+
+/// The complex Schur form `A = U T U^H` of a finite real square matrix (`T` upper
+/// triangular, `U` unitary), within [`max_qr_iterations`] sweeps per attempt and 3
+/// orthogonal restarts; `None` when every attempt hits the bound.
+pub(crate) fn complex_schur(a: &DMatrix<f64>) -> Option<ComplexSchurForm> {
+    let ac = a.map(|v| Complex::new(v, 0.0));
+    let RestartedSchur { schur, similarity } =
+        schur_retrying_within(&ac, max_qr_iterations(a.nrows()))?;
+    let (mut u, t) = schur.unpack();
+    if let Some(q) = similarity {
+        u = q.map(|v| Complex::new(v, 0.0)).tr_mul(&u);
+    }
+    Some((u, t))
+}
+
+/// The real Schur form `A = Q T Q^T` of a finite real square matrix (`T` quasi upper
+/// triangular with 1 x 1 and 2 x 2 diagonal blocks, `Q` orthogonal), bounded as
+/// [`complex_schur`].
+pub(crate) fn real_schur(a: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let RestartedSchur { schur, similarity } =
+        schur_retrying_within(a, max_qr_iterations(a.nrows()))?;
+    let (mut q, t) = schur.unpack();
+    if let Some(r) = similarity {
+        q = r.tr_mul(&q);
+    }
+    Some((q, t))
+}
+
 /// `A = U T U^H` with `T` upper triangular, kept to solve several right-hand sides.
 struct ComplexSchur {
     u: DMatrix<Complex<f64>>,

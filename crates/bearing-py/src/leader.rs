@@ -51,17 +51,21 @@ impl PyLeaderSystem {
     }
 
     /// `eta(t)`.
-    fn state<'py>(&self, py: Python<'py>, t: f64) -> Bound<'py, PyAny> {
-        Array1::from(self.inner.state(t).as_slice().to_vec())
+    fn state<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyAny>> {
+        let ls = &self.inner;
+        let x = run(py, move || ls.state(t))?;
+        Ok(Array1::from(x.as_slice().to_vec())
             .into_pyarray(py)
-            .into_any()
+            .into_any())
     }
 
     /// `v_c(t) = F eta(t)`.
-    fn velocity<'py>(&self, py: Python<'py>, t: f64) -> Bound<'py, PyAny> {
-        Array1::from(self.inner.velocity(t).as_slice().to_vec())
+    fn velocity<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyAny>> {
+        let ls = &self.inner;
+        let x = run(py, move || ls.velocity(t))?;
+        Ok(Array1::from(x.as_slice().to_vec())
             .into_pyarray(py)
-            .into_any()
+            .into_any())
     }
 
     #[getter]
