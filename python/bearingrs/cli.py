@@ -67,7 +67,7 @@ def _code_of(exc: BaseException) -> int:
         return EXIT_DIVERGED
     if isinstance(exc, KeyboardInterrupt):
         return EXIT_INTERRUPTED
-    if isinstance(exc, (errors.InvalidInput, getattr(errors, "CampaignBusy", errors.InvalidInput))):
+    if isinstance(exc, (errors.InvalidInput, errors.CampaignBusy)):
         return EXIT_USAGE
     if isinstance(exc, OSError):
         return EXIT_OUTPUT
@@ -79,8 +79,7 @@ def _line(exc: BaseException) -> str:
     from .errors import BearingError
 
     if isinstance(exc, OSError) and exc.strerror:
-        where = f": {exc.filename}" if exc.filename is not None else ""
-        text = f"cannot write{where} ({exc.strerror})"
+        text = exc.strerror + (f": {exc.filename}" if exc.filename is not None else "")
     else:
         text = str(exc) or type(exc).__name__
     text = " ".join(text.split())
