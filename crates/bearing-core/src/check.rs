@@ -4,8 +4,8 @@
 use crate::distance::closest_pair;
 use crate::error::Result;
 use crate::lyapunov::{eigenvalues, spectral_abscissa};
-use crate::models::properties::check_properties;
-use crate::models::Model;
+use crate::models::properties::check_properties_with;
+use crate::models::{ElModel, Model};
 use crate::realisability::{realisability, DENSE_LIMIT as REALISABILITY_LIMIT};
 use crate::riccati::is_detectable;
 use crate::scenario::Scenario;
@@ -113,21 +113,52 @@ pub(crate) fn agent_list(v: &[usize]) -> String {
     )
 }
 
-/// Groups followers with identical models so that each distinct model is checked once.
+/// Groups followers with identical models so that each distinct model is checked once;
+/// groups in the order of their first member. Sorting keys (kind and parameter bits) makes
+/// this `O(n_f log n_f)` whatever the number of distinct models (a search through the
+/// groups found so far was quadratic in it).
 pub(crate) fn model_groups(sc: &Scenario) -> Vec<(Model, Vec<usize>)> {
+    let key = |i: usize| {
+        let m = &sc.models[i];
+        (
+            m.kind(),
+            m.dim(),
+            // + 0.0 turns -0.0 into 0.0: equal as parameters, so one group
+            m.theta()
+                .iter()
+                .map(|x| (x + 0.0).to_bits())
+                .collect::<Vec<u64>>(),
+        )
+    };
+    let keys: Vec<_> = (0..sc.models.len()).map(key).collect();
+    let mut order: Vec<usize> = (0..keys.len()).collect();
+    // stable: members of a group stay in follower order, the first one leading
+    order.sort_by(|&a, &b| keys[a].cmp(&keys[b]));
     let mut groups: Vec<(Model, Vec<usize>)> = Vec::new();
-    for (i, m) in sc.models.iter().enumerate() {
+    for (pos, &i) in order.iter().enumerate() {
         let agent = sc.formation.followers()[i];
-        match groups.iter_mut().find(|(g, _)| g == m) {
-            Some((_, members)) => members.push(agent),
-            None => groups.push((m.clone(), vec![agent])),
+        match groups.last_mut() {
+            Some((_, members)) if pos > 0 && keys[order[pos - 1]] == keys[i] => members.push(agent),
+            _ => groups.push((sc.models[i].clone(), vec![agent])),
         }
     }
+    groups.sort_by_key(|(_, members)| members[0]);
     groups
 }
 
 /// Checks every assumption of the paper on `sc`; property checks draw `samples` states.
 pub fn check(sc: &Scenario, samples: usize) -> Result<Vec<CheckItem>> {
+    check_interruptible(sc, samples, &mut || true)
+}
+
+/// [`check`] asking `keep_going` from time to time (every few thousand property samples)
+/// whether to go on; when it answers `false` the check stops with
+/// [`crate::CoreError::Cancelled`]. `samples` is the caller's, so its loop must be stoppable.
+pub fn check_interruptible(
+    sc: &Scenario,
+    samples: usize,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Result<Vec<CheckItem>> {
     let fm = &sc.formation;
     let d = fm.dim();
     let mut out = Vec::new();
@@ -313,7 +344,22 @@ pub fn check(sc: &Scenario, samples: usize) -> Result<Vec<CheckItem>> {
         .chain(&sc.initial.leader_positions)
         .fold(std::f64::consts::PI, |m, x| m.max(x.abs()));
     for (k, (model, members)) in model_groups(sc).into_iter().enumerate() {
-        let rep = check_properties(&model, samples, q_scale, 10.0, 0xC0FFEE + k as u64);
+        if !keep_going() {
+            return Err(crate::CoreError::Cancelled {
+                routine: "check (property samples)".into(),
+            });
+        }
+        let rep = check_properties_with(
+            &model,
+            samples,
+            q_scale,
+            10.0,
+            0xC0FFEE + k as u64,
+            keep_going,
+        )
+        .ok_or_else(|| crate::CoreError::Cancelled {
+            routine: "check (property samples)".into(),
+        })?;
         let who = format!("{} of followers {}", model.kind(), agent_list(&members));
         out.push(item(
             "Property 2.1",

@@ -51,6 +51,31 @@ pub enum CoreError {
         /// The samples computed before the interruption.
         partial: Box<Trajectory>,
     },
+    /// Memory for `field` could not be had: the request is over what the process can get
+    /// (free memory, `ulimit -v`, the cgroup's limit), or the allocation itself failed.
+    #[error(
+        "{field}: out of memory: {:.3} GB needed{}",
+        *bytes as f64 / 1e9,
+        match available {
+            Some(a) => format!(", {:.3} GB available to this process", *a as f64 / 1e9),
+            None => String::new(),
+        }
+    )]
+    OutOfMemory {
+        /// The argument whose size asked for the memory, e.g. `sample_every` or `dim`.
+        field: String,
+        /// Bytes requested (`usize::MAX` when the count itself overflows).
+        bytes: usize,
+        /// Bytes the process could still get, where the system says.
+        available: Option<u64>,
+    },
+    /// The caller asked a long computation other than a simulation to stop (e.g. Ctrl-C
+    /// during `check`).
+    #[error("{routine}: stopped by the caller")]
+    Cancelled {
+        /// What was stopped.
+        routine: String,
+    },
     /// A linear-algebra routine failed (singular system, no convergence within its bound).
     #[error("{routine}: {message}")]
     Numerical {

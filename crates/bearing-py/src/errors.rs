@@ -50,6 +50,23 @@ fn build(py: Python<'_>, mut err: CoreError) -> PyResult<PyErr> {
             attrs.set_item("partial", trajectory_dict(py, partial)?)?;
             "SimulationDiverged"
         }
+        CoreError::OutOfMemory {
+            field,
+            bytes,
+            available,
+        } => {
+            attrs.set_item("field", field)?;
+            attrs.set_item("bytes", bytes)?;
+            attrs.set_item("available", available)?;
+            "OutOfMemory"
+        }
+        // Only reached when a caller stopped core work without keeping the Python error
+        // that asked it to (see `run_interruptible`).
+        CoreError::Cancelled { .. } => {
+            return Ok(pyo3::exceptions::PyKeyboardInterrupt::new_err(
+                err.to_string(),
+            ));
+        }
         CoreError::Interrupted { time, .. } => {
             attrs.set_item("time", time)?;
             attrs.set_item("partial", trajectory_dict(py, partial)?)?;
@@ -96,5 +113,40 @@ pub fn run<T: Send>(
         Ok(Ok(v)) => Ok(v),
         Ok(Err(e)) => Err(to_pyerr(py, e)),
         Err(msg) => Err(internal_error(py, msg)),
+    }
+}
+
+/// [`run`] for core work that polls a "keep going?" callback: the callback given to `f`
+/// re-takes the GIL at most every `every` to run Python's signal handlers, and answers
+/// `false` once one raised (Ctrl-C's `KeyboardInterrupt`, or whatever a handler raises).
+/// The work then stops with [`CoreError::Cancelled`], and that Python exception is raised
+/// in its place.
+pub fn run_interruptible<T: Send>(
+    py: Python<'_>,
+    every: std::time::Duration,
+    f: impl FnOnce(&mut dyn FnMut() -> bool) -> bearing_core::Result<T> + Send,
+) -> PyResult<T> {
+    let mut raised: Option<PyErr> = None;
+    let outcome = {
+        let raised = &mut raised;
+        let mut last = std::time::Instant::now();
+        let mut keep_going = move || {
+            if raised.is_some() {
+                return false;
+            }
+            if last.elapsed() < every {
+                return true;
+            }
+            last = std::time::Instant::now();
+            *raised = Python::attach(|py| py.check_signals().err());
+            raised.is_none()
+        };
+        py.detach(|| guard(|| f(&mut keep_going)))
+    };
+    match (outcome, raised) {
+        (Ok(Err(CoreError::Cancelled { .. })), Some(err)) => Err(err),
+        (Ok(Ok(v)), _) => Ok(v),
+        (Ok(Err(e)), _) => Err(to_pyerr(py, e)),
+        (Err(msg), _) => Err(internal_error(py, msg)),
     }
 }

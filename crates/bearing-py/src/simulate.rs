@@ -261,7 +261,11 @@ impl PyScenario {
     #[pyo3(signature = (samples=1000))]
     fn check<'py>(&self, py: Python<'py>, samples: usize) -> PyResult<Bound<'py, PyList>> {
         let sc = &self.inner;
-        let items = run(py, move || bearing_core::check::check(sc, samples))?;
+        // Ctrl-C stops the property samples (their number is the caller's)
+        let items =
+            crate::errors::run_interruptible(py, Duration::from_millis(100), move |keep| {
+                bearing_core::check::check_interruptible(sc, samples, keep)
+            })?;
         crate::certify::items_to_py(py, items)
     }
 

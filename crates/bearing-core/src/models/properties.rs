@@ -21,6 +21,10 @@ pub struct PropertyReport {
     pub max_skew_violation: f64,
 }
 
+/// States drawn between two calls of the `keep_going` callback of
+/// [`check_properties_with`] (a few milliseconds of work).
+pub const POLL_SAMPLES: usize = 4096;
+
 /// Draws `samples` states with `q` in `[-q_scale, q_scale]^d` and `qdot`, `zeta`,
 /// `zeta_dot` in `[-v_scale, v_scale]^d`, and records the worst violation of each property.
 pub fn check_properties(
@@ -30,6 +34,21 @@ pub fn check_properties(
     v_scale: f64,
     seed: u64,
 ) -> PropertyReport {
+    check_properties_with(model, samples, q_scale, v_scale, seed, &mut || true)
+        .expect("a callback that always answers true never stops the draws")
+}
+
+/// [`check_properties`] asking `keep_going` every [`POLL_SAMPLES`] states whether to go on:
+/// `None` when it answered `false` (the number of samples is the caller's, so the loop must
+/// be stoppable).
+pub fn check_properties_with(
+    model: &Model,
+    samples: usize,
+    q_scale: f64,
+    v_scale: f64,
+    seed: u64,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Option<PropertyReport> {
     let d = model.dim();
     let r = model.n_params();
     let mut rng = Rng::new(seed);
@@ -47,7 +66,10 @@ pub fn check_properties(
         max_regressor_residual: 0.0,
         max_skew_violation: 0.0,
     };
-    for _ in 0..samples {
+    for k in 0..samples {
+        if k % POLL_SAMPLES == POLL_SAMPLES - 1 && !keep_going() {
+            return None;
+        }
         let q = rng.vec(d, q_scale);
         let qd = rng.vec(d, v_scale);
         let z = rng.vec(d, v_scale);
@@ -94,7 +116,7 @@ pub fn check_properties(
         }
         rep.max_skew_violation = rep.max_skew_violation.max(skew / (1.0 + n_norm));
     }
-    rep
+    Some(rep)
 }
 
 #[cfg(test)]
@@ -123,5 +145,24 @@ mod tests {
             assert!(rep.max_skew_violation < 1e-15 && rep.max_regressor_residual < 1e-14);
             assert_eq!(rep.max_inertia_asymmetry, 0.0);
         }
+    }
+
+    #[test]
+    fn a_callback_answering_false_stops_the_draws_and_one_answering_true_changes_nothing() {
+        let m = Model::SeedPlanar(SeedPlanar::default());
+        let n = 3 * POLL_SAMPLES + 5;
+        let mut calls = 0;
+        let asked = check_properties_with(&m, n, 10.0, 10.0, 7, &mut || {
+            calls += 1;
+            true
+        });
+        assert_eq!(calls, 3, "one question per POLL_SAMPLES states");
+        assert_eq!(asked, Some(check_properties(&m, n, 10.0, 10.0, 7)));
+        let mut calls = 0;
+        let stopped = check_properties_with(&m, usize::MAX, 10.0, 10.0, 7, &mut || {
+            calls += 1;
+            calls < 2
+        });
+        assert_eq!((stopped, calls), (None, 2));
     }
 }
