@@ -161,14 +161,10 @@ class RunsFile:
 
     def _read_all(self) -> bytes:
         assert self.fd is not None
-        size = os.fstat(self.fd).st_size
-        chunks, offset = [], 0
-        while offset < size:
-            chunk = os.pread(self.fd, min(size - offset, 1 << 24), offset)
-            if not chunk:
-                break
+        os.lseek(self.fd, 0, os.SEEK_SET)  # appends go to the end whatever the position
+        chunks = []
+        while chunk := os.read(self.fd, 1 << 24):
             chunks.append(chunk)
-            offset += len(chunk)
         return b"".join(chunks)
 
     def append(self, obj: Any) -> None:
