@@ -36,7 +36,7 @@ def independent_terms(sc: br.Scenario, gamma: float) -> dict:
     zeta = eta_hat0 @ F.T - (B @ q0.ravel()).reshape(n, d)[fol]
     s0 = qdot0 - zeta
     models = sc.model_list()
-    _, k_theta = sc.controller.per_follower(d, [m.n_params for m in models])
+    _, k_theta = sc.gains_per_follower()
     V1 = 0.0
     m_lower = []
     grid = np.linspace(-np.pi, np.pi, 2001)
@@ -191,7 +191,10 @@ def test_check_report_of_the_seed(seed):
         "Assumption 1",
         "Assumption 2",
         "Assumption 3",
-        "Observer gain",
+        "Assumption 4",
+        "Assumption 5",
+        "Lemma 2",
+        "Lemma 3, Theorem 1",
         "Property 2.1",
         "Property 2.2",
         "Property 2.3",
@@ -201,8 +204,13 @@ def test_check_report_of_the_seed(seed):
     by = {(i.name, i.condition): i for i in report.items}
     (a1,) = report["Assumption 1"]
     bff = seed.formation.bearing_laplacian(part="ff")
-    assert a1.passed and a1.value == pytest.approx(np.linalg.eigvalsh(bff)[0], rel=1e-12)
-    (gain,) = report["Observer gain"]
+    # the proven bound: below the true value, and close to it
+    true = np.linalg.eigvalsh(bff)[0]
+    assert a1.passed and true * (1 - 1e-8) <= a1.value <= true
+    # Assumption 2 before a run: the seed's printed bearings put agents 0 and 4 together
+    (a2,) = report["Assumption 2"]
+    assert not a2.passed and "agents 0 and 4" in a2.detail
+    (gain,) = report["Lemma 3, Theorem 1"]
     # L_ff of the seed graph has lambda_min = (7 - sqrt(17)) / 2
     least = 1 / (7 - np.sqrt(17))
     assert gain.passed and f"least admissible observer_gain {least:.6f}" in gain.detail
@@ -228,9 +236,9 @@ def test_check_reports_violated_assumptions():
     bad = br.Scenario(sc.formation, jordan, sc.models, br.Controller(0.01, 1.0, 1.0), sc.initial)
     report = bad.check(samples=50)
     fails = {(i.name, i.condition.split(":")[0]) for i in report.failures}
-    assert any(n == "Assumption 3" for n, _ in fails)
-    assert ("Observer gain", "2 lambda_min(L_ff) observer_gain > 1") in {
+    assert any(n == "Assumption 4" for n, _ in fails)
+    assert ("Lemma 3, Theorem 1", "observer gain: 2 lambda_min(L_ff) observer_gain > 1") in {
         (i.name, i.condition) for i in report.failures
     }
-    defect = next(i for i in report["Assumption 3"] if "Jordan" in i.condition)
+    defect = next(i for i in report["Assumption 4"] if "Jordan" in i.condition)
     assert not defect.passed and defect.value == 1

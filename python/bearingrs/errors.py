@@ -101,6 +101,17 @@ class CampaignBusy(BearingError, RuntimeError):
         self.path = str(path)
 
 
+class OutOfMemory(BearingError, MemoryError):
+    """The memory a request needs cannot be had (free memory, ``ulimit -v``, the cgroup's
+    limit), checked before allocating. ``field`` names the argument whose size asked for it,
+    ``bytes`` is the request and ``available`` what the process could still get (``None``
+    where the system does not say)."""
+
+    field: str = ""
+    bytes: int = 0
+    available: int | None = None
+
+
 class OutputError(BearingError, OSError):
     """A file could not be written (a read-only or full folder, a path that is a folder);
     ``path`` is the file. The message names it and the system's reason."""
@@ -124,6 +135,7 @@ __all__ = [
     "InvalidFile",
     "InvalidInput",
     "NumericalError",
+    "OutOfMemory",
     "OutputError",
     "RiccatiError",
     "SimulationDiverged",

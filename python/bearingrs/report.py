@@ -86,13 +86,21 @@ class Certificate:
     lambda_min(B_ff)) + gamma``; the sharper ``target_min_distance >= sqrt(2)
     max(|q~_f(0)|, D_bar / lambda_min(B_ff)) + gamma`` (proof in docs/certificate.md).
     Either guarantees ``min_distance >= gamma`` only when every premise holds (``valid``).
+
+    ``lambda_min(B_ff)`` and ``lambda_min(L_ff)`` come in two forms: the eigen-solver's
+    ``*_estimate`` (a Rayleigh quotient, at or above the true value) and the ``*_bound`` a
+    Cholesky factorisation of the shifted matrix proves (at or below it, rounding included);
+    every term and verdict uses the bound (``lambda_min_bff`` and ``lambda_min_lff`` are the
+    bounds). See docs/certificate.md, "Proven spectral bounds".
     """
 
     _TERMS = (
         "safety_distance",
         "n",
-        "lambda_min_bff",
-        "lambda_min_lff",
+        "lambda_min_bff_estimate",
+        "lambda_min_bff_bound",
+        "lambda_min_lff_estimate",
+        "lambda_min_lff_bound",
         "lambda_min_pf",
         "V1_0",
         "V2_0",
@@ -148,8 +156,10 @@ class Certificate:
         names = {
             "safety_distance": "safety distance gamma",
             "n": "agents n",
-            "lambda_min_bff": "lambda_min(B_ff)",
-            "lambda_min_lff": "lambda_min(L_ff)",
+            "lambda_min_bff_estimate": "lambda_min(B_ff), estimate",
+            "lambda_min_bff_bound": "lambda_min(B_ff) >=, proven (used below)",
+            "lambda_min_lff_estimate": "lambda_min(L_ff), estimate",
+            "lambda_min_lff_bound": "lambda_min(L_ff) >=, proven (used below)",
             "lambda_min_pf": "lambda_min(P_f)",
             "V1_0": "V1(0)",
             "V2_0": "V2(0)",

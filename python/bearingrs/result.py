@@ -199,6 +199,49 @@ class Result:
             "V2_final": float(self.V2[-1]),
         }
 
+    def assumption_2(self, safety_distance: float = 0.0):
+        """The paper's Assumption 2 (no collisions) on this trajectory, as a
+        :class:`~bearingrs.report.CheckItem`: the least distance between two agents over the
+        samples against ``safety_distance`` (``> 0`` when it is 0, ``>=`` otherwise).
+
+        A check at the samples only: between two samples agents may come closer than any
+        sample shows. Before a run, ``Scenario.check()`` reports Assumption 2 on the target
+        and ``Scenario.certificate(gamma)`` (Proposition 1) proves it for all time.
+        """
+        from .report import CheckItem
+
+        gamma = float(safety_distance)
+        if not (np.isfinite(gamma) and gamma >= 0):
+            from .errors import InvalidInput
+
+            raise InvalidInput(
+                f"safety_distance: {safety_distance!r}; expected a finite number >= 0"
+            )
+        dist = np.asarray(self.min_distance, dtype=float)
+        k = int(np.argmin(dist))
+        value = float(dist[k])
+        detail = f"least at t = {float(self.t[k]):.6g} (sample {k} of {len(dist)})"
+        q = np.asarray(self.q[k], dtype=float)
+        if q.ndim == 2 and 2 <= q.shape[0] <= 1000:
+            gaps = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=-1)
+            gaps[np.diag_indices_from(gaps)] = np.inf
+            i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
+            detail += f", agents {min(i, j)} and {max(i, j)}"
+        relation = ">" if gamma == 0 else ">="
+        passed = bool(value > gamma) if gamma == 0 else bool(value >= gamma)
+        return CheckItem(
+            name="Assumption 2",
+            condition=(
+                "no collisions along the run: least distance over the samples "
+                + ("> 0" if gamma == 0 else ">= the safety distance")
+            ),
+            value=value,
+            relation=relation,
+            threshold=gamma,
+            passed=passed,
+            detail=detail,
+        )
+
     def __repr__(self) -> str:
         n = self.q.shape[1] if self.q.ndim == 3 else 0
         return f"Result(samples={len(self.t)}, n={n}, t_final={self.t[-1]:.4g})"

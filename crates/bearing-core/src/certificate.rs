@@ -3,6 +3,7 @@
 
 use crate::closed_loop::ClosedLoop;
 use crate::distance::min_pairwise_distance;
+use crate::eigen::LowerBound;
 use crate::energy::{V1, V2, V2_FOLLOWER_LIMIT};
 use crate::error::{CoreError, Result};
 use crate::models::properties::check_properties;
@@ -10,8 +11,8 @@ use crate::models::ElModel;
 use crate::observer_bounds::observer_bounds;
 use crate::scenario::Scenario;
 use crate::target::{
-    assemble, lambda_min_and_target, lambda_min_laplacian_ff_with, laplacian_ff_upper_bound,
-    DENSE_LIMIT,
+    assemble, bearing_ff_lower_bound, lambda_min_and_target, lambda_min_laplacian_ff_with,
+    laplacian_ff_lower_bound, laplacian_ff_upper_bound, SolverOptions, DENSE_LIMIT,
 };
 
 /// Tolerance under which a property violation found at random states counts as rounding.
@@ -35,10 +36,22 @@ pub struct Certificate {
     pub safety_distance: f64,
     /// Number of agents `n`.
     pub n: usize,
-    /// `lambda_min(B_ff)`.
+    /// The `lambda_min(B_ff)` every formula uses: the proven lower bound
+    /// (`lambda_min_bff_bound`), never the estimate.
     pub lambda_min_bff: f64,
-    /// `lambda_min(L_ff)`.
+    /// The eigen-solver's `lambda_min(B_ff)` (dense, Lanczos or LOBPCG): a Rayleigh
+    /// quotient, so at or above the true value up to rounding.
+    pub lambda_min_bff_estimate: f64,
+    /// A proven lower bound on `lambda_min(B_ff)`: the Cholesky factorisation of
+    /// `B_ff - sigma I` completed, less its rounding allowance (0 where no factorisation is
+    /// affordable; see docs/certificate.md, "Proven spectral bounds").
+    pub lambda_min_bff_bound: f64,
+    /// The `lambda_min(L_ff)` every formula uses: the proven lower bound.
     pub lambda_min_lff: f64,
+    /// The eigen-solver's `lambda_min(L_ff)`.
+    pub lambda_min_lff_estimate: f64,
+    /// A proven lower bound on `lambda_min(L_ff)`, as for `B_ff`.
+    pub lambda_min_lff_bound: f64,
     /// `lambda_min(P_f)` with `S_f^T P_f + P_f S_f = -I` (NaN when `S_f` is not Hurwitz).
     pub lambda_min_pf: f64,
     /// `V1(0) = s^T M s + theta_tilde^T Lambda_theta^{-1} theta_tilde` at `t = 0`.
@@ -66,7 +79,9 @@ pub struct Certificate {
     /// The sharper right-hand side `c max(|q_tilde_f(0)|, D_bar / lambda_min(B_ff)) + gamma`
     /// with `c = sqrt(2)` (1 for a single follower); see docs/certificate.md.
     pub sharp_rhs: f64,
-    /// Premises of the proposition (assumptions, gain condition, Properties 2.2 and 2.3).
+    /// Premises of the proposition: Assumptions 1, 3, 4 and 5 (Assumption 2 is what it
+    /// proves), the gain condition of Lemma 3 and Theorem 1, S_f Hurwitz, Properties 2.1 to
+    /// 2.3.
     pub premises: Vec<Premise>,
     /// Whether the observer terms are bounds rather than exact values: `lambda_min_pf` a
     /// lower bound, `v2_0` an upper bound, hence `d_v`, `d_bar` and both right-hand sides
@@ -108,6 +123,29 @@ impl Certificate {
     }
 }
 
+/// How a proven bound on `lambda_min(matrix)` came about, for a premise's detail.
+fn bound_detail(matrix: &str, b: &LowerBound) -> String {
+    if b.proven() {
+        format!(
+            "lambda_min({matrix}) >= {:.6e} proven (Cholesky of {matrix} - sigma I, sigma = \
+             {:.6e}, less rounding {:.1e}); estimate {:.6e}",
+            b.bound, b.shift, b.rounding, b.estimate
+        )
+    } else if b.attempts > 0 {
+        format!(
+            "lambda_min({matrix}) >= 0 only: no Cholesky of {matrix} - sigma I completed for \
+             sigma down to half the estimate {:.6e}",
+            b.estimate
+        )
+    } else {
+        format!(
+            "lambda_min({matrix}) >= 0 only: estimate {:.6e} not proven (the Cholesky proof \
+             needs the sparse factor, beyond the factor budget at this size)",
+            b.estimate
+        )
+    }
+}
+
 /// The largest singular value, within the bounded SVD of [`crate::spectral`].
 fn spectral_norm(routine: &str, m: &nalgebra::DMatrix<f64>) -> Result<f64> {
     Ok(crate::spectral::singular_values(routine, m.clone(), None)?.max())
@@ -137,41 +175,60 @@ pub fn certificate_with(
     }
     let fm = &sc.formation;
     let (n, d, nf, w) = (fm.n(), fm.dim(), fm.n_followers(), sc.leader.w());
-    let (lambda_b, target_f) =
+    let opts = SolverOptions::with_dense_limit(dense_limit);
+    let (lambda_b_estimate, target_f) =
         lambda_min_and_target(fm, &sc.initial.leader_positions, dense_limit)?;
-    let lambda_l = lambda_min_laplacian_ff_with(fm, dense_limit)?;
+    let bound_b = bearing_ff_lower_bound(fm, lambda_b_estimate, &opts)?;
+    let bound_l =
+        laplacian_ff_lower_bound(fm, lambda_min_laplacian_ff_with(fm, dense_limit)?, &opts)?;
+    // every formula and verdict below uses the proven bounds, never the estimates
+    let (lambda_b, lambda_l) = (bound_b.bound, bound_l.bound);
     let mut premises = Vec::new();
     let scale_b = crate::target::singular_threshold(fm);
     premises.push(Premise {
-        name: "Assumption 1: B_ff nonsingular".into(),
+        name: "Assumption 1 (localizability): B_ff nonsingular".into(),
         holds: lambda_b > scale_b,
-        detail: format!("lambda_min(B_ff) = {lambda_b:.6e}"),
+        detail: bound_detail("B_ff", &bound_b),
     });
     let ric = sc.leader.riccati()?;
     premises.push(Premise {
-        name: "Assumption 2: (S, F) detectable".into(),
+        name: "Assumption 3 (detectability): (S, F) detectable".into(),
         holds: true,
         detail: format!("Riccati residual {:.2e}", ric.residual),
     });
     let abscissa = crate::lyapunov::spectral_abscissa(sc.leader.s());
     let s_norm = spectral_norm("certificate (|S|)", sc.leader.s())?.max(1.0);
+    let (defect, _) = crate::check::imaginary_axis_defect(sc.leader.s());
     premises.push(Premise {
-        name: "Assumption 3: no eigenvalue of S with positive real part".into(),
-        holds: abscissa <= 1e-9 * s_norm,
-        detail: format!("max Re eig(S) = {abscissa:.3e}"),
+        name: "Assumption 4 (leader boundedness): no eigenvalue of S with positive real part, \
+               those on the imaginary axis semisimple"
+            .into(),
+        holds: abscissa <= 1e-9 * s_norm && defect == 0,
+        detail: format!("max Re eig(S) = {abscissa:.3e}; Jordan defect on the axis {defect}"),
+    });
+    premises.push(Premise {
+        name: "Assumption 5 (boundedness for the regressor)".into(),
+        holds: true,
+        detail: "structural, not computed: holds for the built-in models (C_i and Y_i \
+                 polynomial in (qdot, zeta, zeta_dot) with coefficients bounded in q)"
+            .into(),
     });
     let mu = sc.controller.observer_gain();
     let observer: (f64, f64);
     premises.push(Premise {
-        name: "observer gain: 2 lambda_min(L_ff) mu > 1".into(),
+        name: "Lemma 3 and Theorem 1: observer gain 2 lambda_min(L_ff) mu > 1".into(),
         holds: 2.0 * lambda_l * mu > 1.0,
-        detail: format!("2 lambda_min(L_ff) mu = {:.6}", 2.0 * lambda_l * mu),
+        detail: format!(
+            "2 lambda_min(L_ff) mu >= {:.6}; {}",
+            2.0 * lambda_l * mu,
+            bound_detail("L_ff", &bound_l)
+        ),
     });
     for (k, (m, members)) in crate::check::model_groups(sc).into_iter().enumerate() {
         let rep = check_properties(&m, 200, 10.0, 10.0, 0x5eed + k as u64);
         premises.push(Premise {
             name: format!(
-                "Properties 2.2 and 2.3 of followers {} ({})",
+                "Properties 2.1 to 2.3 of followers {} ({})",
                 crate::check::agent_list(&members),
                 m.kind()
             ),
@@ -179,8 +236,9 @@ pub fn certificate_with(
                 && rep.max_skew_violation <= PROPERTY_TOLERANCE
                 && rep.min_inertia_eigenvalue > 0.0,
             detail: format!(
-                "max Property 2.2 residual {:.2e}, max |N + N^T| {:.2e} (relative)",
-                rep.max_regressor_residual, rep.max_skew_violation
+                "least eigenvalue of M found {:.3e}, max Property 2.2 residual {:.2e}, max \
+                 |N + N^T| {:.2e} (relative)",
+                rep.min_inertia_eigenvalue, rep.max_regressor_residual, rep.max_skew_violation
             ),
         });
     }
@@ -197,7 +255,7 @@ pub fn certificate_with(
         };
         observer = (v2_0, lambda_pf);
         premises.push(Premise {
-            name: "S_f Hurwitz (V2 decreasing)".into(),
+            name: "Lemma 3: S_f Hurwitz (V2 non-increasing)".into(),
             holds: lambda_pf.is_finite() && lambda_pf > 0.0,
             detail: format!("lambda_min(P_f) = {lambda_pf:.6e}"),
         });
@@ -232,7 +290,7 @@ pub fn certificate_with(
         };
         observer = (v2_0, lambda_pf);
         premises.push(Premise {
-            name: "S_f Hurwitz (V2 decreasing)".into(),
+            name: "Lemma 3: S_f Hurwitz (V2 non-increasing)".into(),
             holds: lambda_pf.is_finite() && lambda_pf > 0.0,
             detail,
         });
@@ -275,7 +333,11 @@ pub fn certificate_with(
         safety_distance,
         n,
         lambda_min_bff: lambda_b,
+        lambda_min_bff_estimate: bound_b.estimate,
+        lambda_min_bff_bound: bound_b.bound,
         lambda_min_lff: lambda_l,
+        lambda_min_lff_estimate: bound_l.estimate,
+        lambda_min_lff_bound: bound_l.bound,
         lambda_min_pf: lambda_pf,
         v1_0,
         v2_0,

@@ -9,7 +9,10 @@ use crate::models::{ElModel, Model};
 use crate::realisability::{realisability, DENSE_LIMIT as REALISABILITY_LIMIT};
 use crate::riccati::is_detectable;
 use crate::scenario::Scenario;
-use crate::target::{assemble, lambda_min_and_target, lambda_min_laplacian_ff_with, DENSE_LIMIT};
+use crate::target::{
+    assemble, bearing_ff_lower_bound, lambda_min_and_target, lambda_min_laplacian_ff_with,
+    laplacian_ff_lower_bound, SolverOptions, DENSE_LIMIT,
+};
 use nalgebra::{Complex, DMatrix};
 
 /// One checked condition.
@@ -58,7 +61,7 @@ fn item(
 
 /// Largest `algebraic - geometric` multiplicity over the eigenvalues of `S` on the imaginary
 /// axis (0 iff they are all semisimple, i.e. `eta` stays bounded), with the worst eigenvalue.
-fn imaginary_axis_defect(s: &DMatrix<f64>) -> (usize, Option<Complex<f64>>) {
+pub(crate) fn imaginary_axis_defect(s: &DMatrix<f64>) -> (usize, Option<Complex<f64>>) {
     let w = s.nrows();
     let scale = s.amax().max(1.0);
     let tol = 1e-7 * scale;
@@ -93,6 +96,42 @@ fn imaginary_axis_defect(s: &DMatrix<f64>) -> (usize, Option<Complex<f64>>) {
         }
     }
     worst
+}
+
+/// The value a check item reports for `lambda_min` of `matrix` and its detail: the proven
+/// lower bound when a Cholesky factorisation gave one, else the estimate (above the factor
+/// budget, where the check can only report what the eigen-solver found).
+fn spectral_detail(matrix: &str, b: &crate::eigen::LowerBound) -> (f64, String) {
+    if b.proven() {
+        (
+            b.bound,
+            format!(
+                "proven: lambda_min({matrix}) >= {:.6e} (Cholesky of {matrix} - sigma I with \
+                 sigma = {:.6e}, less rounding {:.1e}); estimate {:.6e}",
+                b.bound, b.shift, b.rounding, b.estimate
+            ),
+        )
+    } else if b.attempts > 0 {
+        (
+            b.bound,
+            format!(
+                "not proven: no Cholesky of {matrix} - sigma I completed for sigma down to \
+                 half the estimate {:.6e}",
+                b.estimate
+            ),
+        )
+    } else if b.estimate > 0.0 {
+        (
+            b.estimate,
+            format!(
+                "estimate {:.6e}, not proven: the Cholesky proof needs the sparse factor, \
+                 which is beyond the factor budget at this size",
+                b.estimate
+            ),
+        )
+    } else {
+        (b.estimate, format!("estimate {:.6e}", b.estimate))
+    }
 }
 
 /// A list of agents for a report: in full up to 12, else the first and last three and the
@@ -165,13 +204,18 @@ pub fn check_interruptible(
     let (lambda_b, target_f) =
         lambda_min_and_target(fm, &sc.initial.leader_positions, DENSE_LIMIT)?;
     let tol_b = crate::target::singular_threshold(fm);
+    let opts = SolverOptions::with_dense_limit(DENSE_LIMIT);
+    let bound_b = bearing_ff_lower_bound(fm, lambda_b, &opts)?;
+    // the proven bound when a factorisation gave one; above the factor budget the estimate
+    // (a check, not a guarantee: the certificate uses the bound only)
+    let (value_b, detail_b) = spectral_detail("B_ff", &bound_b);
     out.push(item(
         "Assumption 1",
-        "B_ff nonsingular: lambda_min(B_ff) > 0",
-        lambda_b,
+        "localizability: B_ff nonsingular, lambda_min(B_ff) > 0",
+        value_b,
         ">",
         tol_b,
-        String::new(),
+        detail_b,
     ));
     let dense_realisability = fm.n() * d <= REALISABILITY_LIMIT;
     if dense_realisability {
@@ -240,14 +284,23 @@ pub fn check_interruptible(
         let scale = t.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1.0);
         let pair = (i, j);
         out.push(item(
-            "Target separation",
-            "the target keeps every pair of agents apart (least target distance)",
+            "Assumption 2",
+            "no collisions, on the target before a run: least inter-agent distance > 0",
             dmin,
             ">",
             1e-9 * scale,
             format!("closest pair: agents {} and {}", pair.0, pair.1),
         ));
         witness = worst.0 <= 1e-6 && dmin > 1e-9 * scale;
+    } else {
+        out.push(item(
+            "Assumption 2",
+            "no collisions, on the target before a run: least inter-agent distance > 0",
+            f64::NAN,
+            ">",
+            0.0,
+            "not decided: without Assumption 1 there is no unique target".into(),
+        ));
     }
     if !dense_realisability {
         out.push(item(
@@ -271,8 +324,8 @@ pub fn check_interruptible(
     }
     let (detectable, mode) = is_detectable(sc.leader.s(), sc.leader.f());
     out.push(item(
-        "Assumption 2",
-        "(S, F) detectable (PBH test)",
+        "Assumption 3",
+        "detectability: (S, F) detectable (PBH test)",
         if detectable { 1.0 } else { 0.0 },
         "==",
         1.0,
@@ -301,8 +354,8 @@ pub fn check_interruptible(
     }
     let abscissa = spectral_abscissa(sc.leader.s());
     out.push(item(
-        "Assumption 3",
-        "no eigenvalue of S with positive real part (max Re eig S)",
+        "Assumption 4",
+        "leader boundedness: no eigenvalue of S with positive real part (max Re eig S)",
         abscissa,
         "<=",
         1e-9 * sc.leader.s().amax().max(1.0),
@@ -310,8 +363,9 @@ pub fn check_interruptible(
     ));
     let (defect, z) = imaginary_axis_defect(sc.leader.s());
     out.push(item(
-        "Assumption 3",
-        "eta bounded: eigenvalues of S on the imaginary axis semisimple (Jordan defect)",
+        "Assumption 4",
+        "leader boundedness: eta bounded, eigenvalues of S on the imaginary axis semisimple \
+         (Jordan defect)",
         defect as f64,
         "==",
         0.0,
@@ -320,16 +374,27 @@ pub fn check_interruptible(
             None => String::new(),
         },
     ));
-    let lambda_l = lambda_min_laplacian_ff_with(fm, DENSE_LIMIT)?;
+    let bound_l =
+        laplacian_ff_lower_bound(fm, lambda_min_laplacian_ff_with(fm, DENSE_LIMIT)?, &opts)?;
+    let (lambda_l, detail_l) = spectral_detail("L_ff", &bound_l);
+    out.push(item(
+        "Lemma 2",
+        "L_ff positive definite, lambda_min(L_ff) > 0 (Lemmas 1 and 2: every follower is \
+         reached from a leader)",
+        lambda_l,
+        ">",
+        0.0,
+        detail_l,
+    ));
     let mu = sc.controller.observer_gain();
     out.push(item(
-        "Observer gain",
-        "2 lambda_min(L_ff) observer_gain > 1",
+        "Lemma 3, Theorem 1",
+        "observer gain: 2 lambda_min(L_ff) observer_gain > 1",
         2.0 * lambda_l * mu,
         ">",
         1.0,
         format!(
-            "lambda_min(L_ff) = {lambda_l:.6}; least admissible observer_gain {:.6}",
+            "lambda_min(L_ff) >= {lambda_l:.6e}; least admissible observer_gain {:.6}",
             if lambda_l > 0.0 {
                 0.5 / lambda_l
             } else {
@@ -391,13 +456,16 @@ pub fn check_interruptible(
         ));
     }
     out.push(item(
-        "Assumption 4",
-        "C_i and Y_i bounded when qdot, zeta, zeta_dot are",
+        "Assumption 5",
+        "boundedness for the regressor: C_i and Y_i bounded when qdot, zeta, zeta_dot are \
+         (structural: not computed)",
         f64::NAN,
         "==",
         f64::NAN,
-        "holds by construction for the built-in models: polynomial in (qdot, zeta, zeta_dot) \
-         with coefficients bounded in q"
+        "not a number the check can compute: a property of each model's formulas, which \
+         holds for the built-in models (polynomial in (qdot, zeta, zeta_dot) with \
+         coefficients bounded in q); a custom model must be argued, and a run can only show \
+         it a posteriori (bounded tau and theta_hat along that run)"
             .into(),
     ));
     if let Some(last) = out.last_mut() {

@@ -1,5 +1,6 @@
 //! The formation: agents, undirected edges with desired bearings, leaders and followers.
 
+use crate::closed_loop::MAX_DIM;
 use crate::error::{CoreError, Result};
 
 /// Relative tolerance within which a bearing vector is accepted as unit and normalised.
@@ -103,10 +104,12 @@ impl Formation {
         bearings: &[f64],
         leaders: &[usize],
     ) -> Result<Self> {
-        if dim < 2 {
+        if !(2..=MAX_DIM).contains(&dim) {
             return Err(CoreError::invalid(
                 "dim",
-                format!("the dimension is {dim}; expected d >= 2"),
+                format!(
+                    "the dimension is {dim}; expected 2 <= d <= {MAX_DIM} (the engine's limit)"
+                ),
             ));
         }
         if n < 3 {
@@ -249,10 +252,12 @@ impl Formation {
         edges: &[(usize, usize)],
         leaders: &[usize],
     ) -> Result<Self> {
-        if dim < 2 {
+        if !(2..=MAX_DIM).contains(&dim) {
             return Err(CoreError::invalid(
                 "positions",
-                format!("the dimension is {dim}; expected d >= 2"),
+                format!(
+                    "the dimension is {dim}; expected 2 <= d <= {MAX_DIM} (the engine's limit)"
+                ),
             ));
         }
         if positions.len() % dim != 0 {

@@ -2,7 +2,9 @@
 //! leader/follower partitions.
 
 use crate::amg::Csr;
+use crate::error::Result;
 use crate::formation::Formation;
+use crate::memory::try_with_capacity;
 use crate::sparse::CsrMatrix;
 use nalgebra::DMatrix;
 
@@ -35,14 +37,26 @@ fn size(f: &Formation, block: Block) -> usize {
 }
 
 /// Triplets of the `(rows, cols)` block of the bearing Laplacian `B`:
-/// `B_ij = -P(g*_ij)` for an edge, `B_ii = sum_j P(g*_ij)`.
+/// `B_ij = -P(g*_ij)` for an edge, `B_ii = sum_j P(g*_ij)`. For the formations the core
+/// builds itself (bounded sizes); a caller with a formation of any size uses
+/// [`try_bearing_laplacian_triplets`].
 pub fn bearing_laplacian_triplets(
     f: &Formation,
     rows: Block,
     cols: Block,
 ) -> Vec<(usize, usize, f64)> {
+    try_bearing_laplacian_triplets(f, rows, cols).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// [`bearing_laplacian_triplets`] with the list reserved fallibly: `OutOfMemory` naming
+/// `edges` when it cannot be had.
+pub fn try_bearing_laplacian_triplets(
+    f: &Formation,
+    rows: Block,
+    cols: Block,
+) -> Result<Vec<(usize, usize, f64)>> {
     let d = f.dim();
-    let mut out = Vec::with_capacity(f.edges().len() * 4 * d * d);
+    let mut out = try_with_capacity(4 * d * d * f.edges().len(), "edges")?;
     for (k, &(i, j)) in f.edges().iter().enumerate() {
         let g = f.bearing(k);
         for (a, b, sign) in [(i, i, 1.0), (j, j, 1.0), (i, j, -1.0), (j, i, -1.0)] {
@@ -58,12 +72,21 @@ pub fn bearing_laplacian_triplets(
             }
         }
     }
-    out
+    Ok(out)
 }
 
 /// Triplets of the `(rows, cols)` block of the graph Laplacian `L` (degree minus adjacency).
 pub fn laplacian_triplets(f: &Formation, rows: Block, cols: Block) -> Vec<(usize, usize, f64)> {
-    let mut out = Vec::with_capacity(f.edges().len() * 4);
+    try_laplacian_triplets(f, rows, cols).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// [`laplacian_triplets`] with the list reserved fallibly.
+pub fn try_laplacian_triplets(
+    f: &Formation,
+    rows: Block,
+    cols: Block,
+) -> Result<Vec<(usize, usize, f64)>> {
+    let mut out = try_with_capacity(4 * f.edges().len(), "edges")?;
     for &(i, j) in f.edges() {
         for (a, b, v) in [(i, i, 1.0), (j, j, 1.0), (i, j, -1.0), (j, i, -1.0)] {
             if let (Some(r), Some(c)) = (slot(f, rows, a), slot(f, cols, b)) {
@@ -71,7 +94,35 @@ pub fn laplacian_triplets(f: &Formation, rows: Block, cols: Block) -> Vec<(usize
             }
         }
     }
-    out
+    Ok(out)
+}
+
+/// The dense `(rows, cols)` block of the bearing Laplacian (`bearing = true`) or of the
+/// Laplacian, row-major, as `(values, rows, cols)`: the triplets summed in their order, as
+/// [`bearing_laplacian_dense`] and [`laplacian_dense`] do. Every buffer is reserved
+/// fallibly and checked against the memory available, so a block of any formation is
+/// either built or refused with `OutOfMemory` naming `n`.
+pub fn try_dense_row_major(
+    f: &Formation,
+    rows: Block,
+    cols: Block,
+    bearing: bool,
+) -> Result<(Vec<f64>, usize, usize)> {
+    let d = if bearing { f.dim() } else { 1 };
+    let (r, c) = (size(f, rows) * d, size(f, cols) * d);
+    let n = r
+        .checked_mul(c)
+        .ok_or_else(|| crate::memory::out_of_memory("n", usize::MAX, None))?;
+    let mut m = crate::memory::try_filled(n, 0.0, "n")?;
+    let triplets = if bearing {
+        try_bearing_laplacian_triplets(f, rows, cols)?
+    } else {
+        try_laplacian_triplets(f, rows, cols)?
+    };
+    for (i, j, v) in triplets {
+        m[i * c + j] += v;
+    }
+    Ok((m, r, c))
 }
 
 /// The `(rows, cols)` block of the bearing Laplacian as a sparse matrix.
@@ -93,7 +144,8 @@ pub fn laplacian_sparse(f: &Formation, rows: Block, cols: Block) -> CsrMatrix {
     )
 }
 
-/// The `(rows, cols)` block of the bearing Laplacian, dense.
+/// The `(rows, cols)` block of the bearing Laplacian, dense (for the core's bounded sizes;
+/// [`try_dense_row_major`] for any).
 pub fn bearing_laplacian_dense(f: &Formation, rows: Block, cols: Block) -> DMatrix<f64> {
     let d = f.dim();
     let mut m = DMatrix::zeros(size(f, rows) * d, size(f, cols) * d);
@@ -103,7 +155,7 @@ pub fn bearing_laplacian_dense(f: &Formation, rows: Block, cols: Block) -> DMatr
     m
 }
 
-/// The `(rows, cols)` block of the Laplacian, dense.
+/// The `(rows, cols)` block of the Laplacian, dense (for the core's bounded sizes).
 pub fn laplacian_dense(f: &Formation, rows: Block, cols: Block) -> DMatrix<f64> {
     let mut m = DMatrix::zeros(size(f, rows), size(f, cols));
     for (r, c, v) in laplacian_triplets(f, rows, cols) {
@@ -232,12 +284,17 @@ impl BlockRow {
 
 /// `B_ff` (or `L_ff` when `scalar`) assembled row by row from the incidence lists: row
 /// lengths, prefix sums, then each chunk of rows filled in place.
-fn assemble_ff(f: &Formation, scalar: bool) -> Csr {
+fn assemble_ff(f: &Formation, scalar: bool) -> Result<Csr> {
     use rayon::prelude::*;
     let d = if scalar { 1 } else { f.dim() };
     let nf = f.n_followers();
     let rows = nf * d;
-    assert!(rows <= u32::MAX as usize, "too many rows for u32 columns");
+    if rows > u32::MAX as usize {
+        return Err(crate::error::CoreError::invalid(
+            "n",
+            format!("{rows} rows of the follower block exceed the u32 column indices"),
+        ));
+    }
     let (ptr, inc) = incidence(f);
     let chunks = nf.div_ceil(ASSEMBLY_CHUNK);
     let lens: Vec<Vec<usize>> = (0..chunks)
@@ -252,15 +309,15 @@ fn assemble_ff(f: &Formation, scalar: bool) -> Csr {
             out
         })
         .collect();
-    let mut indptr = Vec::with_capacity(rows + 1);
+    let mut indptr = try_with_capacity(rows + 1, "n")?;
     indptr.push(0usize);
     for l in lens.iter().flatten() {
         indptr.push(indptr.last().unwrap() + l);
     }
     drop(lens);
     let nnz = indptr[rows];
-    let mut indices = vec![0u32; nnz];
-    let mut values = vec![0.0f64; nnz];
+    let mut indices = crate::memory::try_filled(nnz, 0u32, "edges")?;
+    let mut values = crate::memory::try_filled(nnz, 0.0f64, "edges")?;
     let mut parts: Vec<(usize, &mut [u32], &mut [f64])> = Vec::with_capacity(chunks);
     let (mut ri, mut rv) = (indices.as_mut_slice(), values.as_mut_slice());
     for c in 0..chunks {
@@ -286,13 +343,13 @@ fn assemble_ff(f: &Formation, scalar: bool) -> Csr {
                 }
             }
         });
-    Csr {
+    Ok(Csr {
         nrows: rows,
         ncols: rows,
         indptr,
         indices,
         values,
-    }
+    })
 }
 
 /// `B_ff` in the multigrid's `u32` CSR, assembled directly from the formation's edges (no
@@ -300,12 +357,23 @@ fn assemble_ff(f: &Formation, scalar: bool) -> Csr {
 /// `bearing_laplacian_sparse(f, Block::Followers, Block::Followers)` (an entry is stored when
 /// some edge contributes a nonzero to it), at a fraction of the peak memory.
 pub fn bearing_laplacian_ff(f: &Formation) -> Csr {
+    try_bearing_laplacian_ff(f).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// [`bearing_laplacian_ff`] with its arrays reserved fallibly (`OutOfMemory` naming `n` or
+/// `edges`).
+pub fn try_bearing_laplacian_ff(f: &Formation) -> Result<Csr> {
     assemble_ff(f, false)
 }
 
 /// `L_ff` in the multigrid's `u32` CSR, assembled directly (as [`bearing_laplacian_ff`]); the
 /// same matrix as `laplacian_sparse(f, Block::Followers, Block::Followers)`.
 pub fn laplacian_ff(f: &Formation) -> Csr {
+    try_laplacian_ff(f).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// [`laplacian_ff`] with its arrays reserved fallibly.
+pub fn try_laplacian_ff(f: &Formation) -> Result<Csr> {
     assemble_ff(f, true)
 }
 

@@ -20,6 +20,7 @@ pub mod laplacian;
 pub mod leader;
 pub mod lp;
 pub mod lyapunov;
+pub mod memory;
 pub mod models;
 pub mod observer_bounds;
 pub mod pair;

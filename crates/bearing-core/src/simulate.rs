@@ -226,6 +226,10 @@ pub fn simulate(
             ),
         ));
     }
+    // Within the budget, the samples must also fit in what the process can get (free
+    // memory, ulimit -v, the cgroup): refused now, not aborted at the allocation or killed
+    // when the pages are touched.
+    crate::memory::ensure_available("sample_every", k.saturating_mul(per))?;
     let riccati = sc.leader.riccati()?;
     let p = riccati.p.clone();
     let target0 = target_followers(fm, &sc.initial.leader_positions)?;
@@ -252,7 +256,7 @@ pub fn simulate(
         n_params: sc.models.iter().map(|m| m.n_params()).collect(),
         ..Default::default()
     };
-    reserve(&mut traj, k, n, nf, d, w, r_total);
+    reserve(&mut traj, k, n, nf, d, w, r_total)?;
     record(&mut traj, &mut rec, &mut sys, sc, &y, 0.0);
     let n_steps = opts.n_steps();
     let report_every = (20_000 / nf.max(1)).max(1);
@@ -304,20 +308,33 @@ pub fn simulate(
     Ok(traj)
 }
 
-fn reserve(traj: &mut Trajectory, k: usize, n: usize, nf: usize, d: usize, w: usize, r: usize) {
-    traj.t.reserve_exact(k);
-    traj.q.reserve_exact(k * n * d);
-    traj.qdot.reserve_exact(k * n * d);
-    traj.target.reserve_exact(k * n * d);
-    traj.eta.reserve_exact(k * w);
-    traj.eta_hat.reserve_exact(k * nf * w);
-    traj.s.reserve_exact(k * nf * d);
-    traj.tau.reserve_exact(k * nf * d);
-    traj.theta_hat.reserve_exact(k * r);
-    traj.position_error.reserve_exact(k * nf);
-    traj.min_distance.reserve_exact(k);
-    traj.v1.reserve_exact(k);
-    traj.v2.reserve_exact(k);
+/// Reserves every sample buffer for `k` samples, fallibly: an allocation that fails is
+/// [`CoreError::OutOfMemory`] naming `sample_every` (the knob that shrinks it).
+fn reserve(
+    traj: &mut Trajectory,
+    k: usize,
+    n: usize,
+    nf: usize,
+    d: usize,
+    w: usize,
+    r: usize,
+) -> Result<()> {
+    use crate::memory::try_reserve;
+    let field = "sample_every";
+    let per = |x: usize| k.saturating_mul(x);
+    try_reserve(&mut traj.t, k, field)?;
+    try_reserve(&mut traj.q, per(n * d), field)?;
+    try_reserve(&mut traj.qdot, per(n * d), field)?;
+    try_reserve(&mut traj.target, per(n * d), field)?;
+    try_reserve(&mut traj.eta, per(w), field)?;
+    try_reserve(&mut traj.eta_hat, per(nf * w), field)?;
+    try_reserve(&mut traj.s, per(nf * d), field)?;
+    try_reserve(&mut traj.tau, per(nf * d), field)?;
+    try_reserve(&mut traj.theta_hat, per(r), field)?;
+    try_reserve(&mut traj.position_error, per(nf), field)?;
+    try_reserve(&mut traj.min_distance, k, field)?;
+    try_reserve(&mut traj.v1, k, field)?;
+    try_reserve(&mut traj.v2, k, field)
 }
 
 /// The follower (user numbering) owning entry `index` of the state; the leader system's

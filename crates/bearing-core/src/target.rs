@@ -7,7 +7,8 @@
 use crate::amg::{self, lobpcg_smallest, pcg, AmgOptions, Csr, Hierarchy, LobpcgOptions};
 use crate::cholesky::{norm, predicted_factor_entries, FactorError, SparseCholesky};
 use crate::eigen::{
-    basis_within, lambda_max, lambda_min_factored, lambda_min_psd, EigenPair, LanczosOptions,
+    basis_within, lambda_max, lambda_min_factored, lambda_min_psd, proven_lower_bound,
+    proven_lower_bound_dense, EigenPair, LanczosOptions, LowerBound,
 };
 use crate::error::{CoreError, Result};
 use crate::formation::Formation;
@@ -658,6 +659,51 @@ pub fn lambda_min_laplacian_ff_report(
     }
     let (lo, _) = lff_lambda_min(f, opts, &mut report)?;
     Ok((lo, report))
+}
+
+/// `lambda_min(B_ff)` proven from below, given its `estimate` (see
+/// [`crate::eigen::proven_lower_bound`]): the Cholesky factorisation of
+/// `B_ff - sigma I` on the dense path and on the sparse-factor path; on the multigrid path
+/// (a factor beyond the budget) no factorisation is affordable and the bound is the 0 of
+/// positive semidefiniteness ([`LowerBound::unproven`]).
+pub fn bearing_ff_lower_bound(
+    f: &Formation,
+    estimate: f64,
+    opts: &SolverOptions,
+) -> Result<LowerBound> {
+    let rows = f.n_followers() * f.dim();
+    if rows <= opts.dense_limit {
+        let bff = bearing_laplacian_dense(f, Block::Followers, Block::Followers);
+        return Ok(proven_lower_bound_dense(&bff, estimate));
+    }
+    let bff = crate::laplacian::try_bearing_laplacian_ff(f)?;
+    if !factor_fits(
+        &bff,
+        f.dim(),
+        opts.factor_budget_bytes,
+        &mut SolverReport::new(),
+    )? {
+        return Ok(LowerBound::unproven(estimate));
+    }
+    proven_lower_bound(&bff.to_csr(), f.dim(), estimate)
+}
+
+/// `lambda_min(L_ff)` proven from below, given its `estimate`, as
+/// [`bearing_ff_lower_bound`] does for `B_ff`.
+pub fn laplacian_ff_lower_bound(
+    f: &Formation,
+    estimate: f64,
+    opts: &SolverOptions,
+) -> Result<LowerBound> {
+    if f.n_followers() <= opts.dense_limit {
+        let lff = laplacian_dense(f, Block::Followers, Block::Followers);
+        return Ok(proven_lower_bound_dense(&lff, estimate));
+    }
+    let lff = crate::laplacian::try_laplacian_ff(f)?;
+    if !factor_fits(&lff, 1, opts.factor_budget_bytes, &mut SolverReport::new())? {
+        return Ok(LowerBound::unproven(estimate));
+    }
+    proven_lower_bound(&lff.to_csr(), 1, estimate)
 }
 
 /// The level under which a computed `lambda_min(B_ff)` counts as zero: `1e-12` times

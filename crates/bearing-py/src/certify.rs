@@ -28,7 +28,11 @@ pub fn certificate_to_py<'py>(py: Python<'py>, c: &Certificate) -> PyResult<Boun
     d.set_item("safety_distance", c.safety_distance)?;
     d.set_item("n", c.n)?;
     d.set_item("lambda_min_bff", c.lambda_min_bff)?;
+    d.set_item("lambda_min_bff_estimate", c.lambda_min_bff_estimate)?;
+    d.set_item("lambda_min_bff_bound", c.lambda_min_bff_bound)?;
     d.set_item("lambda_min_lff", c.lambda_min_lff)?;
+    d.set_item("lambda_min_lff_estimate", c.lambda_min_lff_estimate)?;
+    d.set_item("lambda_min_lff_bound", c.lambda_min_lff_bound)?;
     d.set_item("lambda_min_pf", c.lambda_min_pf)?;
     d.set_item("V1_0", c.v1_0)?;
     d.set_item("V2_0", c.v2_0)?;

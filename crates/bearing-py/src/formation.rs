@@ -1,10 +1,11 @@
 //! `bearingrs._core.Formation`: the formation and its matrices.
 
-use crate::convert::{edges, flat2, indices, shaped2, to_py2};
+use crate::convert::{edges, flat2, indices, shaped2};
 use crate::errors::run;
 use bearing_core::laplacian::{
-    bearing_laplacian_dense, bearing_laplacian_triplets, laplacian_dense, laplacian_triplets, Block,
+    try_bearing_laplacian_triplets, try_dense_row_major, try_laplacian_triplets, Block,
 };
+use bearing_core::memory::try_with_capacity;
 use bearing_core::{target, CoreError, Formation};
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyReadonlyArray2};
@@ -31,10 +32,22 @@ fn block(name: &str) -> bearing_core::Result<Block> {
 
 type Triplets<'py> = (Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>);
 
-fn triplets_to_py(py: Python<'_>, t: Vec<(usize, usize, f64)>) -> Triplets<'_> {
-    let rows: Vec<i64> = t.iter().map(|e| e.0 as i64).collect();
-    let cols: Vec<i64> = t.iter().map(|e| e.1 as i64).collect();
-    let vals: Vec<f64> = t.iter().map(|e| e.2).collect();
+/// Rows, columns and values of a triplet list as three arrays, reserved fallibly.
+type TripletArrays = (Vec<i64>, Vec<i64>, Vec<f64>);
+
+fn triplet_arrays(t: Vec<(usize, usize, f64)>) -> bearing_core::Result<TripletArrays> {
+    let mut rows = try_with_capacity(t.len(), "edges")?;
+    let mut cols = try_with_capacity(t.len(), "edges")?;
+    let mut vals = try_with_capacity(t.len(), "edges")?;
+    for (r, c, v) in t {
+        rows.push(r as i64);
+        cols.push(c as i64);
+        vals.push(v);
+    }
+    Ok((rows, cols, vals))
+}
+
+fn triplets_to_py(py: Python<'_>, (rows, cols, vals): TripletArrays) -> Triplets<'_> {
     (
         Array1::from(rows).into_pyarray(py).into_any(),
         Array1::from(cols).into_pyarray(py).into_any(),
@@ -137,10 +150,10 @@ impl PyFormation {
     ) -> PyResult<Bound<'py, PyAny>> {
         let f = &self.inner;
         let (r, c) = (rows.to_string(), cols.to_string());
-        let m = run(py, move || {
-            Ok(bearing_laplacian_dense(f, block(&r)?, block(&c)?))
+        let (m, nr, nc) = run(py, move || {
+            try_dense_row_major(f, block(&r)?, block(&c)?, true)
         })?;
-        Ok(to_py2(py, &m))
+        Ok(shaped2(py, m, nr, nc))
     }
 
     /// Triplets `(rows, cols, values)` of a block of the bearing Laplacian.
@@ -153,7 +166,8 @@ impl PyFormation {
         let f = &self.inner;
         let (r, c) = (rows.to_string(), cols.to_string());
         let t = run(py, move || {
-            Ok(bearing_laplacian_triplets(f, block(&r)?, block(&c)?))
+            let t = try_bearing_laplacian_triplets(f, block(&r)?, block(&c)?)?;
+            triplet_arrays(t)
         })?;
         Ok(triplets_to_py(py, t))
     }
@@ -167,8 +181,10 @@ impl PyFormation {
     ) -> PyResult<Bound<'py, PyAny>> {
         let f = &self.inner;
         let (r, c) = (rows.to_string(), cols.to_string());
-        let m = run(py, move || Ok(laplacian_dense(f, block(&r)?, block(&c)?)))?;
-        Ok(to_py2(py, &m))
+        let (m, nr, nc) = run(py, move || {
+            try_dense_row_major(f, block(&r)?, block(&c)?, false)
+        })?;
+        Ok(shaped2(py, m, nr, nc))
     }
 
     /// Triplets of a block of the graph Laplacian.
@@ -181,7 +197,8 @@ impl PyFormation {
         let f = &self.inner;
         let (r, c) = (rows.to_string(), cols.to_string());
         let t = run(py, move || {
-            Ok(laplacian_triplets(f, block(&r)?, block(&c)?))
+            let t = try_laplacian_triplets(f, block(&r)?, block(&c)?)?;
+            triplet_arrays(t)
         })?;
         Ok(triplets_to_py(py, t))
     }

@@ -37,7 +37,7 @@ impl PyModel {
         let m = &self.inner;
         let out = run(py, move || {
             let vals = vals.into_iter().collect::<bearing_core::Result<Vec<_>>>()?;
-            let mut out = vec![0.0; d * cols];
+            let mut out = bearing_core::memory::try_filled(d * cols, 0.0, "dim")?;
             f(m, &vals, &mut out);
             Ok(out)
         })?;

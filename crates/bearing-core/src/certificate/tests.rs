@@ -45,12 +45,37 @@ fn large_path_keeps_exact_terms_and_bounds_the_observer_terms() {
         let hurwitz = |c: &Certificate| {
             c.premises
                 .iter()
-                .find(|p| p.name.starts_with("S_f Hurwitz"))
+                .find(|p| p.name.starts_with("Lemma 3: S_f Hurwitz"))
                 .unwrap()
                 .holds
         };
         assert!(!hurwitz(&large) || hurwitz(&dense));
         assert!(hurwitz(&large), "{:?}", large.premises);
+        // both paths prove their lambda_min bounds: under the dense eigen-solver's value (to
+        // its rounding), within 1e-6 of it, and what every formula uses
+        use crate::laplacian::{bearing_laplacian_dense, laplacian_dense, Block};
+        let fm = &sc.formation;
+        let truth_b = bearing_laplacian_dense(fm, Block::Followers, Block::Followers)
+            .symmetric_eigenvalues()
+            .min();
+        let truth_l = laplacian_dense(fm, Block::Followers, Block::Followers)
+            .symmetric_eigenvalues()
+            .min();
+        for c in [&dense, &large] {
+            for (bound, estimate, truth) in [
+                (c.lambda_min_bff_bound, c.lambda_min_bff_estimate, truth_b),
+                (c.lambda_min_lff_bound, c.lambda_min_lff_estimate, truth_l),
+            ] {
+                let slack = 1e-13 * (1.0 + truth);
+                assert!(
+                    bound <= truth + slack && truth <= estimate + slack,
+                    "{bound} {truth}"
+                );
+                assert!(truth - bound <= 1e-6 * truth, "{bound} vs {truth}");
+            }
+            assert_eq!(c.lambda_min_bff, c.lambda_min_bff_bound);
+            assert_eq!(c.lambda_min_lff, c.lambda_min_lff_bound);
+        }
     }
 }
 

@@ -1,6 +1,7 @@
 //! A point mass with linear damping in any dimension: the simplest Euler-Lagrange agent.
 
 use super::{check_damping, ElModel};
+use crate::closed_loop::MAX_DIM;
 use crate::error::{CoreError, Result};
 
 /// `M = m I`, `C = 0`, `D = c I` in dimension `d`; `theta = (m, c)` and
@@ -14,8 +15,11 @@ pub struct PointMass {
 impl PointMass {
     /// Builds a point mass of mass `mass > 0` and damping `damping >= 0` in `R^dim`.
     pub fn new(dim: usize, mass: f64, damping: f64) -> Result<Self> {
-        if dim == 0 {
-            return Err(CoreError::invalid("dim", "dimension 0; expected >= 1"));
+        if !(1..=MAX_DIM).contains(&dim) {
+            return Err(CoreError::invalid(
+                "dim",
+                format!("dimension {dim}; expected 1 <= dim <= {MAX_DIM} (the engine's limit)"),
+            ));
         }
         if !(mass.is_finite() && mass > 0.0) {
             return Err(CoreError::invalid(
