@@ -334,3 +334,40 @@ def test_plot_draws_the_figures_when_the_certificate_fails(tmp_path, monkeypatch
     (tmp_path / "afile").write_text("")
     argv[3] = str(tmp_path / "afile" / "figs")
     assert cli.main(argv) == cli.EXIT_OUTPUT
+
+
+# the child restores Python's SIGINT handler: a suite started as a background job leaves
+# SIGINT ignored in every child (see test_interrupt.py)
+CHILD = r"""
+import signal, sys
+signal.signal(signal.SIGINT, signal.default_int_handler)
+from bearingrs.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_ctrl_c_on_a_run_exits_130_with_its_partial_result(tmp_path):
+    import signal
+    import time
+
+    argv = ["run", CERTIFIED_TOML, "--out", tmp_path, "--t-final", "1e4", "--dt", "1e-4"]
+    argv += ["--sample-every", "10000", "--no-figures", "--quiet"]
+    p = subprocess.Popen(
+        [sys.executable, "-c", CHILD, *map(str, argv)], stderr=subprocess.PIPE, text=True
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not (tmp_path / "certificate.txt").exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(1.0)  # into the run
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:  # a run that ignored the signal would go on for hours
+            p.kill()
+            p.communicate()
+    assert p.returncode == cli.EXIT_INTERRUPTED, err
+    assert "interrupted" in one_line(err).lower()
+    partial = br.Result.load(tmp_path / "result.npz")
+    assert 0 < partial.t[-1] < 1e4
+    assert "SimulationInterrupted" in (tmp_path / "error.txt").read_text()
