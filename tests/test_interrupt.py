@@ -16,17 +16,21 @@ import signal, sys, time
 signal.signal(signal.SIGINT, signal.default_int_handler)
 import bearingrs as br
 sc = eval(sys.argv[1])
+calls = []
+progress = (lambda step, total: calls.append(step)) if sys.argv[2] == "callback" else False
 print("ready", flush=True)
 start = time.monotonic()
 try:
-    sc.simulate(1e5, 1e-4, 10**7, progress=False)
+    sc.simulate(1e5, 1e-4, 10**7, progress=progress)
 except br.SimulationInterrupted as exc:
+    assert exc.__cause__ is None and (progress is False or calls)
     print("interrupted", exc.time, len(exc.result), round(time.monotonic() - start, 3), flush=True)
     sys.exit(0)
 sys.exit(1)
 """
 
 
+@pytest.mark.parametrize("progress", ["none", "callback"])
 @pytest.mark.parametrize(
     "scenario",
     [
@@ -36,9 +40,11 @@ sys.exit(1)
         "br.scenarios.planar_lattice(33, 32)",
     ],
 )
-def test_sigint_interrupts_a_long_run(scenario):
+def test_sigint_interrupts_a_long_run(scenario, progress):
+    # with a progress callback too: Ctrl-C is SimulationInterrupted with the samples, while an
+    # exception of the callback's own propagates as itself (tests/test_error_causes.py)
     p = subprocess.Popen(
-        [sys.executable, "-c", SCRIPT, scenario], stdout=subprocess.PIPE, text=True
+        [sys.executable, "-c", SCRIPT, scenario, progress], stdout=subprocess.PIPE, text=True
     )
     try:
         assert p.stdout.readline().strip() == "ready"
