@@ -420,3 +420,26 @@ def test_a_progress_bar_whose_terminal_is_gone_does_not_stop_the_run():
     # 2e6 steps (about a second): the bar is asked several times before the end
     res = sc.simulate(200.0, 1e-4, 10_000, progress=bar)
     assert not bar.enabled and len(res.t) == 201
+
+
+@pytest.mark.parametrize("n_followers", [None, 4, 3, 5, -1, True, 2**70, "4", 4.0])
+def test_a_file_of_the_older_layout_loads_or_names_its_follower_count(saved, tmp_path, n_followers):
+    _, members, res = saved
+    legacy = {k: v for k, v in members.items() if k not in ("theta_hat_stacked", "n_params")}
+    for i, th in enumerate(res.theta_hat):
+        legacy[f"theta_hat_{i}"] = np.asarray(th)
+    meta = json.loads(str(members["metadata"]))
+    if n_followers is None:
+        del meta["n_followers"]
+    else:
+        meta["n_followers"] = n_followers
+    legacy["metadata"] = np.array(json.dumps(meta))
+    path = tmp_path / "legacy.npz"
+    write_npz(path, legacy)
+    if n_followers == 4 and not isinstance(n_followers, (bool, float)):
+        assert br.Result.load(path) == res
+    elif n_followers in (3, 5):
+        # one estimate left over, or one missing: named
+        expect_invalid(path, member="theta_hat_3" if n_followers == 3 else "theta_hat_4")
+    else:
+        expect_invalid(path, member="metadata", match="n_followers")
