@@ -91,7 +91,7 @@ pub trait ElModel {
     fn acceleration(&self, q: &[f64], qdot: &[f64], tau: &[f64], out: &mut [f64]) {
         self.acceleration_with(self.configuration_terms(q), q, qdot, tau, out)
     }
-    /// `inf_q lambda_min(M(q))`, the `m_i` of the paper's Remark 1 (exact for these models).
+    /// `inf_q lambda_min(M(q))`, the `m_i` of the paper's Remark 3 (exact for these models).
     fn inertia_lower_bound(&self) -> f64;
 }
 
