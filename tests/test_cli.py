@@ -371,3 +371,23 @@ def test_ctrl_c_on_a_run_exits_130_with_its_partial_result(tmp_path):
     partial = br.Result.load(tmp_path / "result.npz")
     assert 0 < partial.t[-1] < 1e4
     assert "SimulationInterrupted" in (tmp_path / "error.txt").read_text()
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
+def test_a_sweep_that_cannot_write_its_table_writes_the_rest_and_exits_4(tmp_path):
+    pytest.importorskip("pandas")
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(
+        f"[sweep]\nbase = {json.dumps(str(CERTIFIED_TOML))}\nseed = 1\nruns = 1\n"
+        "t_final = 0.1\nsafety_distance = 2.0\n\n"
+        '[grid]\n"controller.observer_gain" = [1.0, 2.0]\n'
+    )
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "runs.csv").symlink_to("/dev/full")
+    p = run("sweep", sweep, "--out", out, "--quiet", "--workers", "1")
+    assert p.returncode == 4, p.stderr
+    assert str(out / "runs.csv") in one_line(p.stderr)
+    records = (out / "runs.jsonl").read_text().splitlines()
+    assert sum('"status": "ok"' in line for line in records) == 2  # every run recorded
+    assert (out / "summary.md").stat().st_size > 0

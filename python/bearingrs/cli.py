@@ -150,12 +150,19 @@ class _Outputs:
             _warn(f"{self.label}: {line}")
 
 
-def _write(path: pathlib.Path, text: str) -> pathlib.Path:
+def _into(path: pathlib.Path, write: Callable[[pathlib.Path], Any]) -> pathlib.Path:
+    """``write(path)``, its OSError naming ``path`` (a full disk names no file)."""
     try:
-        path.write_text(text)
-    except OSError as exc:  # a full disk reports no file name
+        write(path)
+    except OSError as exc:
+        if exc.filename is not None or exc.errno is None:
+            raise
         raise OSError(exc.errno, exc.strerror, str(path)) from None
     return path
+
+
+def _write(path: pathlib.Path, text: str) -> pathlib.Path:
+    return _into(path, lambda p: p.write_text(text))
 
 
 def _spectral(scenario, log: _Outputs) -> dict[str, Any]:
@@ -545,7 +552,7 @@ def _sweep(args: argparse.Namespace) -> int:
             client.close()
     wall = time.perf_counter() - start
     log = _Outputs(str(args.sweep))
-    log.attempt("runs.csv", frame.to_csv, out / "runs.csv", index=False)
+    log.attempt("runs.csv", _into, out / "runs.csv", lambda p: frame.to_csv(p, index=False))
     counts = frame["status"].value_counts().to_dict()
     _say(
         args,
