@@ -308,8 +308,8 @@ def test_an_output_that_is_a_folder_named_like_a_file_is_an_output_error(tmp_pat
 
 def test_ctrl_c_keeps_every_finished_run_and_a_resume_gives_the_same_numbers(tmp_path):
     out = tmp_path / "runs.jsonl"
-    # runs of about 0.2 s on two threads: Ctrl-C lands with runs in flight
-    p = child(out, 24, 100.0)
+    # runs of a tenth of a second or more on two threads: Ctrl-C lands with runs in flight
+    p = child(out, 30, 60.0)
     try:
         assert p.stdout.readline().strip() == "first"
         time.sleep(0.5)
@@ -323,10 +323,10 @@ def test_ctrl_c_keeps_every_finished_run_and_a_resume_gives_the_same_numbers(tmp
     on_disk = {r["key"] for r in lines[1:]}
     # every run whose task returned a record is on disk; none is on disk twice
     assert returned == on_disk and len(on_disk) == len(lines) - 1
-    assert 1 <= len(on_disk) < 24
-    c = the_same_campaign(24, 100.0)
+    assert 1 <= len(on_disk) < 30
+    c = the_same_campaign(30, 60.0)
     resumed = execute(c, out=out, progress=False)
-    assert len(lines_of(out)) == 1 + 24
+    assert len(lines_of(out)) == 1 + 30
     direct = execute(c, progress=False)
     pd.testing.assert_frame_equal(reproducible(resumed), reproducible(direct), check_exact=True)
 
