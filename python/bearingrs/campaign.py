@@ -762,6 +762,8 @@ def execute(
     rerun does them), every run that finished is written, and the exception propagates as
     it was raised.
     """
+    if not isinstance(campaign, Campaign):
+        raise InvalidInput(f"campaign: {type(campaign).__name__}; expected a Campaign")
     if workers is not None and (
         isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1
     ):
