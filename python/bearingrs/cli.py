@@ -369,16 +369,10 @@ def _demo(args: argparse.Namespace) -> int:
     ]
     if args.printed_only:
         runs = runs[:1]
-    _say(
-        args,
-        "bearingrs demo: the seed paper's example as printed (its check fails by design), "
-        "corrected"
-        + (
-            ", and third an example Proposition 1 certifies for gamma = 2"
-            if not args.printed_only
-            else " variants skipped"
-        ),
-    )
+    intro = "bearingrs demo: the seed paper's example as printed (its check fails by design)"
+    if not args.printed_only:
+        intro += ", corrected, and third an example Proposition 1 certifies for gamma = 2"
+    _say(args, intro)
     code = EXIT_OK
     for make, folder, label in runs:
         status = _execute(args, make(), settings, folder, label)
@@ -581,6 +575,15 @@ def _sweep(args: argparse.Namespace) -> int:
     return log.code()
 
 
+class _Formatter(argparse.HelpFormatter):
+    """argparse's, with the table of exit codes kept as written."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if text.startswith("exit status:"):
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with its usage errors on one line (exit status 2, as argparse's)."""
 
@@ -618,15 +621,13 @@ def _parser() -> argparse.ArgumentParser:
         description="Simulate and certify collision-free bearing-driven formation tracking of "
         "Euler-Lagrange agents.",
         epilog=_epilog(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=_Formatter,
     )
     parser.add_argument("--version", action="version", version=f"bearingrs {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def command(name: str, **kw) -> argparse.ArgumentParser:
-        return sub.add_parser(
-            name, epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter, **kw
-        )
+        return sub.add_parser(name, epilog=_epilog(), formatter_class=_Formatter, **kw)
 
     def run_options(p, defaults_note):
         p.add_argument(
