@@ -910,6 +910,37 @@ mod tests {
     }
 
     #[test]
+    fn lower_bounds_are_proven_where_a_factor_is_affordable_and_zero_beyond() {
+        let g = crate::generators::lattice_2d(14, 11, 1.0).unwrap();
+        let f = g.formation().unwrap();
+        let truth_b = bearing_laplacian_dense(&f, Block::Followers, Block::Followers)
+            .symmetric_eigenvalues()
+            .min();
+        let truth_l = laplacian_dense(&f, Block::Followers, Block::Followers)
+            .symmetric_eigenvalues()
+            .min();
+        let est_b = lambda_min_bearing_ff_opts(&f, &factor_only()).unwrap();
+        let est_l = lambda_min_laplacian_ff_report(&f, &factor_only())
+            .unwrap()
+            .0;
+        let dense = SolverOptions::with_dense_limit(usize::MAX);
+        for opts in [factor_only(), dense] {
+            let b = bearing_ff_lower_bound(&f, est_b, &opts).unwrap();
+            let l = laplacian_ff_lower_bound(&f, est_l, &opts).unwrap();
+            for (x, truth) in [(b, truth_b), (l, truth_l)] {
+                assert!(x.proven() && x.bound <= truth, "{x:?} {truth}");
+                assert!(truth - x.bound <= 1e-8 * truth, "{x:?} {truth}");
+            }
+        }
+        // the multigrid path affords no factor: nothing is proven, the bound is 0
+        let b = bearing_ff_lower_bound(&f, est_b, &multigrid_only()).unwrap();
+        let l = laplacian_ff_lower_bound(&f, est_l, &multigrid_only()).unwrap();
+        for x in [b, l] {
+            assert!(!x.proven() && x.bound == 0.0 && x.attempts == 0, "{x:?}");
+        }
+    }
+
+    #[test]
     fn multigrid_path_refuses_singular_bff_and_names_the_free_motion() {
         // follower 2 slides along x (the coarsest level alone, factorised with a shift)
         let p = [0.0, 0.0, 0.0, 1.0, 1.0, 0.0];
