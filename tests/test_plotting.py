@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import math
 
+import matplotlib
+
+matplotlib.use("Agg")
+
 import matplotlib.colors
 import matplotlib.image
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
@@ -22,6 +27,16 @@ FIGURES = (
     "min_distance",
     "lyapunov",
 )
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    """Figures are made through pyplot: close them after each test (and leave the setting
+    as the test found it)."""
+    enabled = plotting._USE_PYPLOT
+    yield
+    plt.close("all")
+    plotting._USE_PYPLOT = enabled
 
 
 @pytest.fixture(scope="module")
@@ -281,8 +296,10 @@ def test_every_function_draws_into_given_axes(lattice_run):
     assert plotting.plot_min_distance(res, certificate=cert, ax=distance_ax) is fig
     assert plotting.plot_lyapunov(res, ax=lyapunov_ax) is fig
     assert len(lyapunov_ax.lines) == 2 and lyapunov_ax.get_yscale() == "log"
-    assert plotting.plot_observer_states(res, axes=observer_axes) is fig
+    assert plotting.plot_observer_states(res, ax=observer_axes) is fig
     with pytest.raises(ValueError, match="components"):
-        plotting.plot_observer_states(res, axes=observer_axes[:2])
+        plotting.plot_observer_states(res, ax=observer_axes[:2])
+    with pytest.raises(ValueError, match="components"):
+        plotting.plot_observer_states(res, ax=observer_axes[0])
     assert len(fig.axes) == 8
     fig.draw_without_rendering()  # lays out and draws everything: no warning may arise

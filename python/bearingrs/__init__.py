@@ -48,8 +48,18 @@ __all__ = [
     "errors",
     "formations",
     "models",
+    "plotting",
     "reference",
     "scenarios",
     "simulate",
     "sweep",
 ]
+
+
+def __getattr__(name: str):
+    # bearingrs.plotting (and so matplotlib) is imported on first use, not by `import bearingrs`
+    if name == "plotting":
+        import importlib
+
+        return importlib.import_module(".plotting", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

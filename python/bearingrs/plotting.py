@@ -1,19 +1,34 @@
-"""Figures (communication graph, formation profile, observer, errors, safety) and a GIF."""
+"""Figures (communication graph, formation profile, observer, errors, safety) and the
+formation's animation.
+
+Figures are made through pyplot (``plt.figure``), so that ``plt.show()``, ``plt.savefig``
+and a notebook's inline backend work as with any matplotlib figure; ``use_pyplot(False)``
+makes plain :class:`~matplotlib.figure.Figure` objects that pyplot does not hold (servers,
+threads, batch jobs). Importing this module imports neither pyplot nor a backend; pyplot
+is imported when the first figure is made through it. Every plot function draws into a
+given ``ax=`` and forwards its ``**kwargs`` to its main artists.
+"""
 
 from __future__ import annotations
 
+import contextvars
 import math
 import pathlib
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
+from matplotlib import cbook
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from ._animation import MAX_FRAMES, FormationAnimation
+
 __all__ = [
     "FOLLOWER_COLOR",
     "LEADER_COLOR",
+    "MAX_FRAMES",
+    "FormationAnimation",
     "animate",
     "plot_formation_profile",
     "plot_graph",
@@ -22,6 +37,7 @@ __all__ = [
     "plot_observer_states",
     "plot_position_errors",
     "save_figures",
+    "use_pyplot",
 ]
 
 LEADER_COLOR = "#d62728"
@@ -43,7 +59,97 @@ _FIGURE_NAMES = (
 )
 
 
+# --------------------------------------------------------------------------- pyplot or not
+
+_USE_PYPLOT = True
+# set by save_figures for the figures it writes and releases, whatever the setting
+_OFF_PYPLOT: contextvars.ContextVar[bool] = contextvars.ContextVar(
+    "bearingrs_plotting_off_pyplot", default=False
+)
+
+
+class use_pyplot:
+    """Whether the plot functions make their figures through pyplot.
+
+    ``use_pyplot(True)`` (the default state) makes every new figure with ``plt.figure``:
+    it shows with ``plt.show()``, inline in a notebook, and stays open in pyplot until
+    ``plt.close(fig)``. ``use_pyplot(False)`` makes plain ``Figure`` objects that pyplot
+    does not know (no backend chosen, nothing to close; save them with ``fig.savefig``),
+    for servers and batch jobs. Called, it changes the setting for the process; used in a
+    ``with`` block, it restores the previous setting at the end::
+
+        br.plotting.use_pyplot(False)            # from now on
+        with br.plotting.use_pyplot(False):      # only inside the block
+            fig = br.plotting.plot_lyapunov(res)
+
+    Figures drawn into a given ``ax=`` belong to that axes' figure either way.
+    :func:`save_figures` and animations never use pyplot.
+    """
+
+    def __init__(self, enabled: bool):
+        if not isinstance(enabled, (bool, np.bool_)):
+            from .errors import InvalidInput
+
+            raise InvalidInput(f"enabled: {enabled!r}; expected True or False")
+        global _USE_PYPLOT
+        self.previous = _USE_PYPLOT
+        self.enabled = bool(enabled)
+        _USE_PYPLOT = self.enabled
+
+    def __enter__(self) -> use_pyplot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        global _USE_PYPLOT
+        _USE_PYPLOT = self.previous
+
+    def __repr__(self) -> str:
+        return f"use_pyplot({self.enabled})"
+
+
+def _new_figure(figsize: tuple[float, float], layout: str | None = "constrained") -> Figure:
+    """A new figure, through pyplot unless :class:`use_pyplot` or :func:`save_figures`
+    says otherwise."""
+    if _USE_PYPLOT and not _OFF_PYPLOT.get():
+        import matplotlib.pyplot as plt
+
+        return plt.figure(figsize=figsize, layout=layout)
+    return Figure(figsize=figsize, layout=layout)
+
+
 # --------------------------------------------------------------------------- helpers
+
+
+def _line_kw(defaults: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
+    """``defaults`` updated by the user's ``Line2D`` keywords (aliases such as ``lw``,
+    ``c``, ``ls`` included)."""
+    return {**cbook.normalize_kwargs(defaults, Line2D), **cbook.normalize_kwargs(user, Line2D)}
+
+
+_COLLECTION_ALIASES = {
+    "colors": "color",
+    "c": "color",
+    "edgecolors": "edgecolor",
+    "ec": "edgecolor",
+    "linewidths": "linewidth",
+    "lw": "linewidth",
+    "lws": "linewidth",
+    "linestyles": "linestyle",
+    "ls": "linestyle",
+    "dashes": "linestyle",
+    "antialiaseds": "antialiased",
+    "aa": "antialiased",
+}
+
+
+def _collection_kw(defaults: dict[str, Any], user: dict[str, Any]) -> dict[str, Any]:
+    """``defaults`` updated by the user's ``LineCollection`` keywords (aliases included)."""
+    user = {_COLLECTION_ALIASES.get(k, k): v for k, v in user.items()}
+    out = dict(defaults)
+    if "edgecolor" in user:
+        out.pop("color", None)
+    out.update(user)
+    return out
 
 
 def _root_figure(ax: Any) -> Figure:
@@ -60,7 +166,7 @@ def _is_3d(ax: Any) -> bool:
 def _figure_and_axes(ax: Any, figsize: tuple[float, float], projection: str | None = None):
     if ax is not None:
         return _root_figure(ax), ax
-    fig = Figure(figsize=figsize, layout="constrained")
+    fig = _new_figure(figsize)
     return fig, fig.add_subplot(projection=projection)
 
 
@@ -286,7 +392,7 @@ def _role_handles(marker_size: float = 7.0) -> list[Line2D]:
 # --------------------------------------------------------------------------- figures
 
 
-def plot_graph(formation: Any, positions: Any = None, ax: Any = None) -> Figure:
+def plot_graph(formation: Any, positions: Any = None, ax: Any = None, **kwargs: Any) -> Figure:
     """Draw the communication graph: leaders red, followers blue, edges, agent numbers.
 
     Parameters
@@ -300,7 +406,11 @@ def plot_graph(formation: Any, positions: Any = None, ax: Any = None) -> Figure:
         deterministic force-directed layout) or ``"circular"``. Physical positions keep
         their axes (equal scale); a layout hides them.
     ax : matplotlib Axes, optional
-        Axes to draw into (3-D axes for 3-D positions); a new Figure is made when None.
+        Axes to draw into (3-D axes for 3-D positions); a new figure is made when None.
+    **kwargs
+        Passed to the edges' :class:`~matplotlib.collections.LineCollection` (e.g.
+        ``color``, ``linewidth``, ``linestyle``, ``alpha``); the agents keep their roles'
+        colours.
 
     Returns
     -------
@@ -341,7 +451,8 @@ def plot_graph(formation: Any, positions: Any = None, ax: Any = None) -> Figure:
         height = float(np.clip(width * (hi[1] - lo[1]) / (hi[0] - lo[0]), 2.4, 6.0))
         size = (width + 0.8, height + (1.5 if physical else 1.0))
     fig, ax = _figure_and_axes(ax, size, "3d" if dim == 3 else None)
-    _edge_collection(ax, _segments(pos, edges), colors=_EDGE_COLOR, linewidths=1.2, zorder=1)
+    edge_kw = _collection_kw({"color": _EDGE_COLOR, "linewidth": 1.2, "zorder": 1}, kwargs)
+    _edge_collection(ax, _segments(pos, edges), **edge_kw)
     node = 380 if n <= 12 else 260 if n <= 30 else 120
     font = 10 if n <= 12 else 8
     colors = [LEADER_COLOR if i in leaders else FOLLOWER_COLOR for i in range(n)]
@@ -375,22 +486,38 @@ def plot_graph(formation: Any, positions: Any = None, ax: Any = None) -> Figure:
     return fig
 
 
-def plot_formation_profile(result: Any, snapshots: int = 5, ax: Any = None) -> Figure:
+def plot_formation_profile(
+    result: Any,
+    snapshots: int | None = None,
+    ax: Any = None,
+    *,
+    labels: bool | None = None,
+    **kwargs: Any,
+) -> Figure:
     """Draw the trajectories of all agents with formation snapshots and the target shape.
 
     Each snapshot shows the agents (leaders red, followers blue) joined by the graph's edges
-    (solid) and, at the same time, the target formation ``q*`` (hollow markers, dashed
-    edges), labelled with its time. Agent numbers are written at the last snapshot. 3-D
-    formations are drawn in 3-D axes; the scale is equal on every axis.
+    (solid) and, at the same time, the target formation ``q*`` (hollow markers; in 2-D also
+    its edges, dashed), labelled with its time. Agent numbers are written at the last
+    snapshot. 3-D formations are drawn in 3-D axes; the scale is equal on every axis.
 
     Parameters
     ----------
     result : Result
         A simulation result (its scenario supplies the edges and the roles).
     snapshots : int, optional
-        Number of snapshots, evenly spaced in time from the first sample to the last.
+        Number of snapshots, evenly spaced in time from the first sample to the last. By
+        default 5 in 2-D; in 3-D as many (2 to 4) as the formation's travel leaves apart,
+        one formation size from the next, so that the snapshots do not overlap.
     ax : matplotlib Axes, optional
-        Axes to draw into (3-D axes for a 3-D result, else only ``x, y`` are drawn).
+        Axes to draw into (3-D axes for a 3-D result, else only ``x, y`` are drawn); a new
+        figure is made when None.
+    labels : bool, optional
+        Write the agent numbers at the last snapshot; by default when there are at most
+        30 agents.
+    **kwargs
+        Passed to every agent's trajectory line (:class:`~matplotlib.lines.Line2D`: e.g.
+        ``linewidth``, ``alpha``, ``color``, ``linestyle``).
 
     Returns
     -------
@@ -405,6 +532,12 @@ def plot_formation_profile(result: Any, snapshots: int = 5, ax: Any = None) -> F
     projected = ax is not None and dim == 3 and not _is_3d(ax)
     if projected:
         q, tgt, dim = q[..., :2], tgt[..., :2], 2
+    if snapshots is None:
+        snapshots = 5 if dim == 2 else _snapshots_apart(q, tgt, 2, 4)
+    if isinstance(snapshots, bool) or not isinstance(snapshots, (int, np.integer)) or snapshots < 1:
+        raise ValueError(f"snapshots: {snapshots!r}; expected an integer >= 1")
+    if labels is None:
+        labels = n <= 30
     idx = _snapshot_indices(len(t), snapshots)
     lo, hi = _padded_limits(np.concatenate([q, tgt], axis=0), pad=0.05)
     span = hi - lo
@@ -419,16 +552,22 @@ def plot_formation_profile(result: Any, snapshots: int = 5, ax: Any = None) -> F
     fig, ax = _figure_and_axes(ax, size, "3d" if dim == 3 else None)
     role_color = {i: LEADER_COLOR for i in leaders} | {i: FOLLOWER_COLOR for i in followers}
     for i in range(n):
-        _curve(ax, q[:, i], color=role_color.get(i, "0.3"), lw=0.9, alpha=0.55, zorder=1)
+        style = {"color": role_color.get(i, "0.3"), "linewidth": 0.9, "alpha": 0.55, "zorder": 1}
+        _curve(ax, q[:, i], **_line_kw(style, kwargs))
     anchor = int(np.nanargmax(np.nanmean(q[idx, :, -1], axis=0)))  # the highest agent
     label_box = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8}
     for m, k in enumerate(idx):
         alpha = 0.45 + 0.55 * (m + 1) / len(idx)
+        if dim == 2:  # in 3-D the target's edges would double the lines: markers only
+            _edge_collection(
+                ax, _segments(tgt[k], edges), colors=_TARGET_COLOR, linewidths=1.0, linestyles="--"
+            )
         _edge_collection(
-            ax, _segments(tgt[k], edges), colors=_TARGET_COLOR, linewidths=1.0, linestyles="--"
-        )
-        _edge_collection(
-            ax, _segments(q[k], edges), colors=_EDGE_COLOR, linewidths=1.0, alpha=0.8 * alpha
+            ax,
+            _segments(q[k], edges),
+            colors=_EDGE_COLOR,
+            linewidths=1.0 if dim == 2 else 0.8,
+            alpha=(0.8 if dim == 2 else 0.6) * alpha,
         )
         for group, color in ((leaders, LEADER_COLOR), (followers, FOLLOWER_COLOR)):
             if not group:
@@ -450,10 +589,11 @@ def plot_formation_profile(result: Any, snapshots: int = 5, ax: Any = None) -> F
                 zorder=5,
             )
         else:
-            mid = np.nanmean(q[k], axis=0)
+            mid = np.nanmean(pts, axis=0)
             where = (mid[0], mid[1], np.nanmax(pts[:, 2]) + 0.06 * span.max())
-            ax.text(*where, label, ha="center", va="bottom", fontsize=9, bbox=label_box)
-    _label_agents(ax, q[idx[-1]], role_color, span)
+            ax.text(*where, label, ha="center", va="bottom", fontsize=9, bbox=label_box, zorder=7)
+    if labels:
+        _label_agents(ax, q[idx[-1]], role_color, span)
     if dim == 3:
         hi[2] += 0.08 * span.max()
         _set_equal(ax, lo, hi)
@@ -464,22 +604,45 @@ def plot_formation_profile(result: Any, snapshots: int = 5, ax: Any = None) -> F
     times = ", ".join(f"{t[k]:.3g}" for k in idx)
     note = ", projected on x-y" if projected else ""
     ax.set_title(f"Formation profile (snapshots at t = {times} s{note})")
+    target_style = {"ls": "--"} if dim == 2 else {"ls": "none"}
     handles = [
         *_role_handles(6.0),
         Line2D([], [], color="0.4", lw=0.9, alpha=0.7, label="trajectory"),
         Line2D([], [], color=_EDGE_COLOR, lw=1.1, label="formation (edges)"),
         Line2D(
-            [], [], color=_TARGET_COLOR, lw=1.0, ls="--", marker="o", mfc="none", label="target"
+            [],
+            [],
+            color=_TARGET_COLOR,
+            lw=1.0,
+            marker="o",
+            mfc="none",
+            label="target",
+            **target_style,
         ),
     ]
     ax.legend(
         handles=handles,
         loc="upper center",
-        bbox_to_anchor=(0.5, -0.09 if dim == 2 else 0.02),
+        # in 2-D below the tick labels and the axis label, whatever the axes' height
+        bbox_to_anchor=(0.5, 0.0 if dim == 2 else 0.02),
+        borderaxespad=3.0 if dim == 2 else 0.5,
         ncol=len(handles),
         frameon=False,
     )
     return fig
+
+
+def _snapshots_apart(q: np.ndarray, tgt: np.ndarray, least: int, most: int) -> int:
+    """How many snapshots, from ``least`` to ``most``, the formation's travel leaves one
+    formation size apart (the size: the target's bounding-box diagonal)."""
+    centre = np.nanmean(q, axis=1)
+    steps = np.linalg.norm(np.diff(centre, axis=0), axis=1)
+    travel = float(np.nansum(steps)) if steps.size else 0.0
+    first = tgt[0][np.all(np.isfinite(tgt[0]), axis=1)]
+    size = float(np.linalg.norm(np.ptp(first, axis=0))) if len(first) else 0.0
+    if not (size > 0 and math.isfinite(travel)):
+        return least
+    return int(np.clip(1 + math.floor(travel / size), least, most))
 
 
 def _label_agents(ax: Any, pos: np.ndarray, role_color: dict[int, str], span: np.ndarray) -> None:
@@ -487,7 +650,7 @@ def _label_agents(ax: Any, pos: np.ndarray, role_color: dict[int, str], span: np
     tol = 0.01 * float(np.max(span))
     done: set[int] = set()
     offset = np.zeros(pos.shape[1])
-    offset[0] = 0.012 * float(np.max(span))
+    offset[0] = (0.012 if len(offset) == 2 else 0.025) * float(np.max(span))
     for i in range(len(pos)):
         if i in done:
             continue
@@ -514,10 +677,10 @@ def _orient_3d(ax: Any, q: np.ndarray) -> None:
         axis.set_major_locator(MaxNLocator(max(2, round(6 * span / spans.max()))))
     ax.xaxis.labelpad = 10
     if spans.max() > 3.0 * spans.min():  # a long box: use more of the square 3-D axes
-        ax.set_box_aspect(tuple(float(x) for x in spans), zoom=1.2)
+        ax.set_box_aspect(tuple(float(x) for x in spans), zoom=1.1)
 
 
-def plot_observer_states(result: Any, axes: Sequence[Any] | None = None) -> Figure:
+def plot_observer_states(result: Any, ax: Any = None, **kwargs: Any) -> Figure:
     """Draw the followers' observer states against the leader system's state.
 
     One panel per component ``k`` of ``eta``: every follower's ``eta_hat_{i,k}`` (thin
@@ -529,8 +692,13 @@ def plot_observer_states(result: Any, axes: Sequence[Any] | None = None) -> Figu
     ----------
     result : Result
         A simulation result.
-    axes : sequence of matplotlib Axes, optional
-        One Axes per component of ``eta`` to draw into; a new Figure is made when None.
+    ax : matplotlib Axes or sequence of Axes, optional
+        One Axes per component of ``eta`` to draw into (a single Axes when ``eta`` has one
+        component); a new figure with one panel per component is made when None.
+    **kwargs
+        Passed to every follower's ``eta_hat`` line (:class:`~matplotlib.lines.Line2D`:
+        e.g. ``linewidth``, ``alpha``, ``color``); the leader system's ``eta`` keeps its
+        style.
 
     Returns
     -------
@@ -543,21 +711,24 @@ def plot_observer_states(result: Any, axes: Sequence[Any] | None = None) -> Figu
     w = eta.shape[1]
     ids = _follower_ids(result)
     colors = _series_colors(len(ids))
-    if axes is None:
-        fig = Figure(figsize=(9.0, 1.2 + 1.9 * w), layout="constrained")
+    if ax is None:
+        fig = _new_figure((9.0, 1.2 + 1.9 * w))
         axes = list(np.atleast_1d(fig.subplots(w, 1, sharex=True, squeeze=False)[:, 0]))
     else:
-        axes = list(axes)
+        axes = [ax] if hasattr(ax, "plot") else list(np.ravel(np.asarray(ax, dtype=object)))
         if len(axes) != w:
-            raise ValueError(f"axes: {len(axes)} given for {w} components of eta")
+            raise ValueError(
+                f"ax: {len(axes)} Axes given for {w} components of eta; expected {w} Axes"
+            )
         fig = _root_figure(axes[0])
-    for k, ax in enumerate(axes):
+    for k, a in enumerate(axes):
         for m, i in enumerate(ids):
-            ax.plot(t, eta_hat[:, m, k], color=colors[m], lw=1.0, label=rf"$\hat\eta_{{{i},k}}$")
-        ax.plot(t, eta[:, k], color="k", lw=2.4, ls="--", label=r"$\eta_k$ (leader system)")
-        ax.set_ylabel(rf"$\eta_{{{k + 1}}}$, $\hat\eta_{{i,{k + 1}}}$")
-        ax.grid(True, alpha=0.3)
-        ax.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
+            style = {"color": colors[m], "linewidth": 1.0, "label": rf"$\hat\eta_{{{i},k}}$"}
+            a.plot(t, eta_hat[:, m, k], **_line_kw(style, kwargs))
+        a.plot(t, eta[:, k], color="k", lw=2.4, ls="--", label=r"$\eta_k$ (leader system)")
+        a.set_ylabel(rf"$\eta_{{{k + 1}}}$, $\hat\eta_{{i,{k + 1}}}$")
+        a.grid(True, alpha=0.3)
+        a.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1.0)
     axes[-1].set_xlabel("$t$ [s]")
     axes[0].set_title("States of the distributed observer")
     handles, labels = axes[0].get_legend_handles_labels()
@@ -575,7 +746,9 @@ def plot_observer_states(result: Any, axes: Sequence[Any] | None = None) -> Figu
     return fig
 
 
-def plot_position_errors(result: Any, ax: Any = None, log: bool | None = None) -> Figure:
+def plot_position_errors(
+    result: Any, ax: Any = None, log: bool | None = None, **kwargs: Any
+) -> Figure:
     """Draw every follower's position error ``|q_i - q_i^*|`` over time.
 
     Parameters
@@ -583,10 +756,13 @@ def plot_position_errors(result: Any, ax: Any = None, log: bool | None = None) -
     result : Result
         A simulation result.
     ax : matplotlib Axes, optional
-        Axes to draw into; a new Figure is made when None.
+        Axes to draw into; a new figure is made when None.
     log : bool, optional
         Logarithmic y-axis. By default it is used when the positive errors span more than
         two decades. Zero and non-finite errors are left out of a log axis.
+    **kwargs
+        Passed to every follower's line (:class:`~matplotlib.lines.Line2D`: e.g.
+        ``linewidth``, ``alpha``, ``color``, ``marker``).
 
     Returns
     -------
@@ -606,7 +782,8 @@ def plot_position_errors(result: Any, ax: Any = None, log: bool | None = None) -
         log = False
     data = pos if log else np.where(np.isfinite(err), err, np.nan)
     for m, i in enumerate(ids):
-        ax.plot(t, data[:, m], color=colors[m], lw=1.2, label=rf"$|q_{{{i}}} - q_{{{i}}}^*|$")
+        style = {"color": colors[m], "linewidth": 1.2, "label": rf"$|q_{{{i}}} - q_{{{i}}}^*|$"}
+        ax.plot(t, data[:, m], **_line_kw(style, kwargs))
     if log and limits is not None:
         ax.set_yscale("log")
         ax.set_ylim(*limits)
@@ -634,6 +811,7 @@ def plot_min_distance(
     safety_distance: float | None = None,
     certificate: Any = None,
     ax: Any = None,
+    **kwargs: Any,
 ) -> Figure:
     """Draw the least inter-agent distance over time with the safety distance and bounds.
 
@@ -655,7 +833,10 @@ def plot_min_distance(
     certificate : Certificate, optional
         Proposition 1 for the result's scenario.
     ax : matplotlib Axes, optional
-        Axes to draw into; a new Figure is made when None.
+        Axes to draw into; a new figure is made when None.
+    **kwargs
+        Passed to the simulated distance's line (:class:`~matplotlib.lines.Line2D`: e.g.
+        ``color``, ``linewidth``, ``marker``); the bounds keep their styles.
 
     Returns
     -------
@@ -667,14 +848,13 @@ def plot_min_distance(
     fig, ax = _figure_and_axes(ax, (9.0, 5.2))
     floor = 0.0
     tops = [_finite_max(dist)]
-    ax.plot(
-        t,
-        dist,
-        color="k",
-        lw=1.8,
-        label=r"simulated $\min_{i \neq j}\,|q_i(t) - q_j(t)|$",
-        gid="min_distance",
-    )
+    style = {
+        "color": "k",
+        "linewidth": 1.8,
+        "label": r"simulated $\min_{i \neq j}\,|q_i(t) - q_j(t)|$",
+        "gid": "min_distance",
+    }
+    ax.plot(t, dist, **_line_kw(style, kwargs))
     gamma = safety_distance
     if gamma is None and certificate is not None:
         gamma = certificate.safety_distance
@@ -771,20 +951,31 @@ def plot_min_distance(
     return fig
 
 
-def plot_lyapunov(result: Any, ax: Any = None) -> Figure:
-    """Draw the paper's Lyapunov functions ``V1`` and ``V2`` over time on log axes.
+def plot_lyapunov(result: Any, ax: Any = None, log: bool | None = None, **kwargs: Any) -> Figure:
+    """Draw the paper's Lyapunov functions ``V1`` and ``V2`` over time.
 
     ``V1 = s_f^T M_f s_f + theta~_f^T Lambda_theta^{-1} theta~_f`` (sliding variables and
-    parameter errors) and ``V2 = eta~_f^T P_f eta~_f`` (observer errors). Zero, negative
-    and NaN samples (``V2`` is NaN where ``P_f`` is not available) are left out.
+    parameter errors) and ``V2 = eta~_f^T P_f eta~_f`` (observer errors). A function with
+    positive samples is drawn on a log axis, its zero, negative and NaN samples left out
+    (``V2`` is NaN where ``P_f`` is not available). A function that is zero at every
+    sample, or zero to rounding (its states ``s_f``, ``theta~_f``, resp. ``eta~_f`` below
+    ``1e-10`` of the states' scale), is drawn as the flat line it is, on a linear axis,
+    with a note saying so; on a log axis shared with the other function it is named in the
+    legend only.
 
     Parameters
     ----------
     result : Result
         A simulation result.
     ax : matplotlib Axes, optional
-        A single Axes to draw both curves into; by default a new Figure with one panel for
+        A single Axes to draw both curves into; by default a new figure with one panel for
         each function.
+    log : bool, optional
+        Log axes for functions with positive samples (the default); ``False`` draws every
+        function on a linear axis.
+    **kwargs
+        Passed to both functions' lines (:class:`~matplotlib.lines.Line2D`: e.g.
+        ``linewidth``, ``marker``, ``color``); their gids are ``"V1"`` and ``"V2"``.
 
     Returns
     -------
@@ -807,22 +998,25 @@ def plot_lyapunov(result: Any, ax: Any = None) -> Figure:
         ),
     ]
     if ax is None:
-        fig = Figure(figsize=(9.0, 6.0), layout="constrained")
+        fig = _new_figure((9.0, 6.0))
         axes = list(fig.subplots(2, 1, sharex=True))
     else:
         fig, axes = _root_figure(ax), [ax, ax]
     single = axes[0] is axes[1]
+    log = True if log is None else bool(log)
     xmax = t[-1] if t[-1] > t[0] else t[0] + 1.0
+    kinds = [_lyapunov_kind(result, name, v) for name, v, _, _ in series]
+    shared_log = single and log and "positive" in kinds
     drawn = []
-    for (name, v, label, color), a in zip(series, axes):
-        pos = _positive(v)
-        limits = _log_limits(pos)
-        if limits is None:
+    for (name, v, label, color), kind, a in zip(series, kinds, axes):
+        gid = name.replace("_", "")
+        style = {"color": color, "linewidth": 1.6, "label": label, "gid": gid}
+        if kind == "missing":
             if not single:
                 a.text(
                     0.5,
                     0.5,
-                    f"${name}$ not available (no positive finite samples)",
+                    f"${name}$ not available (no finite samples)",
                     transform=a.transAxes,
                     ha="center",
                     va="center",
@@ -831,19 +1025,51 @@ def plot_lyapunov(result: Any, ax: Any = None) -> Figure:
                 a.set_ylim(0.0, 1.0)
                 a.set_ylabel(f"${name}$")
             continue
-        a.plot(t, pos, color=color, lw=1.6, label=label)
-        drawn.append(limits)
+        if kind in ("zero", "rounding"):
+            finite = v[np.isfinite(v)]
+            largest = float(np.abs(finite).max())
+            what = "at every sample" if kind == "zero" else "to rounding"
+            note = f"${name} = 0$ {what}"
+            if kind == "rounding":
+                note += f" (largest |sample| {_tex_num(largest)})"
+            if shared_log:  # a log axis cannot show 0: name it in the legend
+                style["label"] = f"{label}: {note}, not on a log axis"
+                a.plot([], [], **_line_kw(style, kwargs))
+                continue
+            style["label"] = f"{label} $\\equiv 0$"
+            a.plot(t, np.where(np.isfinite(v), v, np.nan), **_line_kw(style, kwargs))
+            drawn.append(("flat", 0.0, 0.0))
+            if not single:
+                a.text(0.5, 0.62, note, transform=a.transAxes, ha="center", va="center")
+                a.set_ylim(-1.0, 1.0)
+                a.set_ylabel(f"${name}$")
+                a.legend(loc="upper right", fontsize=9, framealpha=0.9)
+            a.grid(True, which="major", alpha=0.3)
+            a.set_xlim(t[0], xmax)
+            continue
+        limits = _log_limits(_positive(v)) if log else None
+        data = _positive(v) if limits is not None else np.where(np.isfinite(v), v, np.nan)
+        a.plot(t, data, **_line_kw(style, kwargs))
+        if limits is not None:
+            drawn.append(("log", *limits))
+        else:
+            drawn.append(("linear", float(np.nanmin(data)), float(np.nanmax(data))))
         if not single:
-            a.set_yscale("log")
-            a.set_ylim(*limits)
+            if limits is not None:
+                a.set_yscale("log")
+                a.set_ylim(*limits)
             a.set_ylabel(f"${name}$")
             a.legend(loc="upper right", fontsize=9, framealpha=0.9)
         a.grid(True, which="major", alpha=0.3)
         a.set_xlim(t[0], xmax)
     if single:
-        if drawn:
+        logs = [(lo, hi) for scale, lo, hi in drawn if scale == "log"]
+        if shared_log and logs:
             ax.set_yscale("log")
-            ax.set_ylim(min(lo for lo, _ in drawn), max(hi for _, hi in drawn))
+            ax.set_ylim(min(lo for lo, _ in logs), max(hi for _, hi in logs))
+        elif drawn and all(scale == "flat" for scale, _, _ in drawn):
+            ax.set_ylim(-1.0, 1.0)
+        if ax.lines:
             ax.legend(loc="upper right", fontsize=9, framealpha=0.9)
         ax.set_ylabel("$V_1$, $V_2$")
         ax.set_xlim(t[0], xmax)
@@ -852,155 +1078,85 @@ def plot_lyapunov(result: Any, ax: Any = None) -> Figure:
     return fig
 
 
+_ROUNDING = 1e-10
+
+
+def _lyapunov_kind(result: Any, name: str, v: np.ndarray) -> str:
+    """``"missing"`` (no finite sample), ``"zero"`` (every finite sample 0), ``"rounding"``
+    (the function's states are zero to rounding at every sample), ``"positive"`` (some
+    sample > 0) or ``"nonpositive"``."""
+    finite = v[np.isfinite(v)]
+    if finite.size == 0:
+        return "missing"
+    if np.all(finite == 0):
+        return "zero"
+    try:
+        if name == "V_2":
+            eta = np.asarray(result.eta, dtype=float)
+            tilde = np.asarray(result.eta_hat, dtype=float) - eta[:, None, :]
+            scale = float(np.max(np.abs(eta), initial=0.0))
+            small = float(np.max(np.abs(tilde), initial=0.0)) <= _ROUNDING * max(scale, 1e-300)
+        else:
+            s = np.asarray(result.s, dtype=float)
+            qdot = np.asarray(result.qdot, dtype=float)
+            scale = float(np.max(np.abs(qdot), initial=0.0))
+            small = float(np.max(np.abs(s), initial=0.0)) <= _ROUNDING * max(scale, 1e-300)
+            if small:  # theta~ needs the models: without a scenario, not known to be small
+                thetas = [np.asarray(m.theta, dtype=float) for m in result.scenario.model_list()]
+                stacked = np.asarray(result.theta_hat.stacked, dtype=float)
+                theta = np.concatenate(thetas) if thetas else np.zeros(0)
+                scale = float(np.max(np.abs(theta), initial=1.0))
+                small = float(np.max(np.abs(stacked - theta), initial=0.0)) <= _ROUNDING * scale
+    except (AttributeError, TypeError, ValueError):
+        small = False
+    if small:
+        return "rounding"
+    return "positive" if np.any(finite > 0) else "nonpositive"
+
+
 # --------------------------------------------------------------------------- animation
-
-
-def _frame_indices(k: int, max_frames: int) -> np.ndarray:
-    return _snapshot_indices(k, max(1, int(max_frames)))
 
 
 def animate(
     result: Any,
-    path: Any,
-    fps: int = 20,
-    max_frames: int = 150,
-    dpi: int = 80,
-) -> pathlib.Path:
-    """Write an animated GIF of the formation with :class:`matplotlib.animation.PillowWriter`.
+    path: Any = None,
+    fps: float = 20,
+    max_frames: int = 100,
+    dpi: float = 80,
+) -> Any:
+    """The formation over time as an animation (a :class:`FormationAnimation`).
 
+    The returned object plays inline when it is the last value of a notebook cell
+    (HTML5/JavaScript), and writes files with ``.save("formation.gif")`` (Pillow),
+    ``.save("formation.mp4")`` (ffmpeg, where installed) or ``.save("formation.html")``.
     Every frame shows the agents (leaders red, followers blue), the graph's edges, the
     trails travelled so far, the target formation (hollow markers, dashed edges) and the
-    time in the title. The view is fixed and of equal scale; 3-D results are drawn in 3-D.
-    No display is needed.
+    time; the view is fixed and of equal scale, 3-D results are drawn in 3-D. No display
+    and no pyplot are needed.
 
     Parameters
     ----------
     result : Result
         A simulation result.
-    path : str or os.PathLike
-        Where to write the GIF.
-    fps : int, optional
-        Frames per second of the GIF.
+    path : str or os.PathLike, optional
+        When given, the animation is written there at once (the suffix chooses the format,
+        as in :meth:`FormationAnimation.save`) and the path is returned.
+    fps : float, optional
+        Frames per second.
     max_frames : int, optional
-        At most this many frames, evenly subsampled from the result's samples.
-    dpi : int, optional
+        At most this many frames (at most :data:`MAX_FRAMES`), evenly subsampled from the
+        result's samples: the cost of drawing, and the size of what is embedded inline, is
+        bounded by it.
+    dpi : float, optional
         Resolution of the frames.
 
     Returns
     -------
-    pathlib.Path
-        ``path``.
+    FormationAnimation or pathlib.Path
+        The animation; with ``path``, the file written.
     """
-    from matplotlib.animation import PillowWriter
-
-    path = pathlib.Path(path)
-    q = np.asarray(result.q, dtype=float)
-    tgt = np.asarray(result.target, dtype=float)
-    t = np.asarray(result.t, dtype=float)
-    _, n, dim = q.shape
-    leaders, followers, edges = _roles(result)
-    lo, hi = _padded_limits(np.concatenate([q, tgt], axis=0), pad=0.05)
-    # a fixed layout (no layout engine): the frames do not jitter and each is drawn once
-    if dim == 3:
-        fig = _fixed_figure((6.4, 6.0))
-        ax = fig.add_subplot(projection="3d")
-        fig.subplots_adjust(left=0.0, right=0.95, bottom=0.02, top=0.95)
-    else:
-        span = hi - lo
-        width = 6.0
-        height = float(np.clip(width * span[1] / span[0], 2.0, 6.0))
-        margins = (0.8, 0.25, 0.55, 0.4)  # left, right, bottom, top, inches
-        fw, fh = width + margins[0] + margins[1], height + margins[2] + margins[3]
-        fig = _fixed_figure((fw, fh))
-        ax = fig.add_subplot()
-        fig.subplots_adjust(
-            left=margins[0] / fw,
-            right=1 - margins[1] / fw,
-            bottom=margins[2] / fh,
-            top=1 - margins[3] / fh,
-        )
-    _set_equal(ax, lo, hi)
-    if dim == 3:
-        _orient_3d(ax, q)
-    _axis_labels(ax, dim)
-    color = {i: LEADER_COLOR for i in leaders} | {i: FOLLOWER_COLOR for i in followers}
-    trails = [_curve(ax, q[:1, i], color=color.get(i, "0.3"), lw=0.9, alpha=0.5) for i in range(n)]
-    target_edges = _edge_collection(
-        ax, _segments(tgt[0], edges), colors=_TARGET_COLOR, linewidths=1.0, linestyles="--"
-    )
-    formation_edges = _edge_collection(
-        ax, _segments(q[0], edges), colors=_EDGE_COLOR, linewidths=1.2
-    )
-    groups = [(g, c) for g, c in ((leaders, LEADER_COLOR), (followers, FOLLOWER_COLOR)) if g]
-    target_marks = [
-        _points(ax, tgt[0, g], marker="o", ms=8, mfc="none", mec=c, mew=1.0) for g, c in groups
-    ]
-    agent_marks = [_points(ax, q[0, g], marker="o", ms=6.5, color=c) for g, c in groups]
-    legend = ax.legend(
-        handles=[
-            *_role_handles(6.0),
-            Line2D([], [], color=_EDGE_COLOR, lw=1.2, label="formation"),
-            Line2D([], [], color=_TARGET_COLOR, ls="--", marker="o", mfc="none", label="target"),
-        ],
-        loc="upper left",
-        fontsize=8,
-        framealpha=0.85,
-    )
-    title = ax.set_title("")
-    dynamic = [*trails, target_edges, formation_edges, *target_marks, *agent_marks]
-    if dim == 3:
-        legend.set_zorder(10)
-
-    # the axes, ticks and legend do not change: render them once as a background image and
-    # draw only the moving artists (and the title) in every frame
-    _freeze_background(fig, ax, dynamic, [legend], dpi)
-
-    def draw(k: int) -> None:
-        for i, line in enumerate(trails):
-            _set_curve(line, q[: k + 1, i])
-        target_edges.set_segments(list(_segments(tgt[k], edges)))
-        formation_edges.set_segments(list(_segments(q[k], edges)))
-        for (g, _), tm, am in zip(groups, target_marks, agent_marks):
-            _set_curve(tm, tgt[k, g])
-            _set_curve(am, q[k, g])
-        title.set_text(f"Formation at t = {t[k]:.2f} s")
-
-    writer = PillowWriter(fps=fps)
-    with writer.saving(fig, str(path), dpi):
-        for k in _frame_indices(len(t), max_frames):
-            draw(int(k))
-            writer.grab_frame()
-    fig.clear()
-    return path
-
-
-def _fixed_figure(size: tuple[float, float]) -> Figure:
-    fig = Figure(figsize=size)
-    if fig.get_layout_engine() is not None:  # rcParams asked for one
-        fig.set_layout_engine("none")
-    return fig
-
-
-def _freeze_background(fig: Figure, ax: Any, dynamic: list[Any], static: list[Any], dpi: float):
-    """Render ``fig`` without ``dynamic`` at ``dpi`` into an image placed behind the figure's
-    artists, then hide what the image shows (the axes' decorations and ``static``)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    for a in dynamic:
-        a.set_visible(False)
-    canvas = FigureCanvasAgg(fig)
-    old_dpi = fig.dpi
-    fig.dpi = dpi
-    canvas.draw()
-    background = np.asarray(canvas.buffer_rgba()).copy()
-    fig.dpi = old_dpi
-    for a in dynamic:
-        a.set_visible(True)
-    for a in static:
-        a.set_visible(False)
-    ax.set_axis_off()
-    ax.patch.set_visible(False)  # 3-D axes draw their patch even with the axis off
-    fig.figimage(background, xo=0, yo=0, origin="upper", zorder=-1)
+    anim = FormationAnimation(result, fps=fps, max_frames=max_frames, dpi=dpi)
+    return anim if path is None else anim.save(path)
 
 
 # --------------------------------------------------------------------------- all at once
@@ -1029,7 +1185,8 @@ def save_figures(
     ``observer_states.png``, ``position_errors.png``, ``min_distance.png``,
     ``lyapunov.png`` and ``formation.gif``. The graph is drawn at the initial target when
     its agents are apart, else with a force-directed layout; it is left out when the result
-    carries no scenario (no edges known). Every figure is released after writing.
+    carries no scenario (no edges known). The figures are made off pyplot, whatever
+    :class:`use_pyplot` says, and released after writing: none is left open.
 
     Parameters
     ----------
@@ -1067,7 +1224,11 @@ def save_figures(
     for name in _FIGURE_NAMES:
         if name not in makers:
             continue
-        fig = makers[name]()
+        token = _OFF_PYPLOT.set(True)
+        try:
+            fig = makers[name]()
+        finally:
+            _OFF_PYPLOT.reset(token)
         try:
             p = out / f"{name}.png"
             fig.savefig(p, dpi=150)

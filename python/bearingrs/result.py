@@ -169,6 +169,15 @@ class Result:
         fewer parameters); units and descriptions in each variable's ``attrs``."""
         return to_xarray(self)
 
+    def animate(self, **kwargs: Any):
+        """The formation over time as a :class:`~bearingrs.plotting.FormationAnimation`:
+        it plays inline as a notebook cell's value and saves with ``.save("x.gif")`` (or
+        ``.mp4`` where ffmpeg is installed, or ``.html``). Keywords (``fps``,
+        ``max_frames``, ``dpi``, ``path``) are those of :func:`bearingrs.plotting.animate`."""
+        from . import plotting
+
+        return plotting.animate(self, **kwargs)
+
     def to_dataframe(self):
         """The result as a tidy ``pandas.DataFrame`` (optional dependency pandas): one row
         per sample time and agent, with ``t``, ``agent`` (label), ``index``, ``role``,
