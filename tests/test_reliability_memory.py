@@ -38,6 +38,14 @@ def attempt(case):
         fm = br.Formation([(0, 1), (1, 2), (2, 0)], g, leaders=[0])
         fm.bearing_laplacian()
         return "ok"
+    if kind == "formation_edges":
+        # a path of `size` edges: the input arrays fit, the core's copies may not
+        edges = np.stack([np.arange(size), np.arange(1, size + 1)], axis=1)
+        bearings = np.zeros((size, 2))
+        bearings[:, 0] = 1.0
+        fm = br.Formation(edges, bearings, leaders=[0])
+        assert fm.n == size + 1
+        return "ok"
     if kind in ("dense_bearing", "dense_graph", "sparse_bearing"):
         fm, _ = br.formations.lattice_2d(size, size)
         if kind == "dense_bearing":
@@ -91,15 +99,19 @@ def test_the_issue_examples_raise_instead_of_aborting():
             ["dense_bearing", 100],
             # 3 x 10^6 samples of the seed example: about 2.6 GB, within the 8 GiB budget
             ["samples", 3_000_000],
+            # 2.5 x 10^7 edges: 0.8 GB of input arrays, more than that again in copies
+            ["formation_edges", 25_000_000],
         ]
     )
-    (_, pm), (_, fd), (_, dense), (_, samples) = rows
+    (_, pm), (_, fd), (_, dense), (_, samples), (_, big) = rows
     # dimensions above the engine's limit (16) are refused where they are given
     assert pm[:2] == ["InvalidInput", "dim"] and "16" in pm[2]
     assert fd[:2] == ["InvalidInput", "dim"] and "16" in fd[2]
     # sizes the engine allows but the memory does not: MemoryError, naming the knob
     assert dense[:2] == ["OutOfMemory", "n"], dense
     assert samples[:2] == ["OutOfMemory", "sample_every"], samples
+    # built if it fits, else refused (by numpy or by the core), the process alive
+    assert big[0] in ("ok", "OutOfMemory", "MemoryError"), big
 
 
 sizes = st.one_of(
@@ -107,6 +119,7 @@ sizes = st.one_of(
     st.tuples(st.just("formation_dim"), st.integers(17, 10**6)),
     st.tuples(st.sampled_from(["dense_bearing", "dense_graph"]), st.integers(40, 400)),
     st.tuples(st.just("sparse_bearing"), st.integers(100, 700)),
+    st.tuples(st.just("formation_edges"), st.integers(10**6, 6 * 10**7)),
     st.tuples(st.just("samples"), st.integers(2_500_000, 40_000_000)),
 )
 

@@ -2,6 +2,7 @@
 
 use crate::closed_loop::MAX_DIM;
 use crate::error::{CoreError, Result};
+use crate::memory::{try_filled, try_with_capacity};
 
 /// Relative tolerance within which a bearing vector is accepted as unit and normalised.
 /// Beyond it the vector is refused: a bearing of length 0.9 is far more likely a wrong entry
@@ -31,18 +32,21 @@ pub struct Formation {
 /// The first edge (in input order) that repeats an earlier undirected edge, with the index
 /// of that earlier one. Sorting the `(min, max, index)` keys finds every repeat in
 /// `O(m log m)` with 24 bytes an edge (a hash map needs several times that at 10^6 agents).
-fn first_repeated_edge(edges: &[(usize, usize)]) -> Option<(usize, usize)> {
-    let mut keys: Vec<(usize, usize, usize)> = edges
-        .iter()
-        .enumerate()
-        .map(|(k, &(i, j))| (i.min(j), i.max(j), k))
-        .collect();
+fn first_repeated_edge(edges: &[(usize, usize)]) -> Result<Option<(usize, usize)>> {
+    let mut keys: Vec<(usize, usize, usize)> = try_with_capacity(edges.len(), "edges")?;
+    keys.extend(
+        edges
+            .iter()
+            .enumerate()
+            .map(|(k, &(i, j))| (i.min(j), i.max(j), k)),
+    );
     keys.sort_unstable();
-    keys.windows(2)
+    Ok(keys
+        .windows(2)
         .filter(|w| (w[0].0, w[0].1) == (w[1].0, w[1].1))
         // within equal keys the indices ascend, so w[0].2 is the earlier of the pair
         .map(|w| (w[1].2, w[0].2))
-        .min()
+        .min())
 }
 
 /// The error for edge `k` repeating edge `first`: a bearing that contradicts the first one
@@ -149,12 +153,13 @@ impl Formation {
                 ));
             }
         }
-        if let Some((k, first)) = first_repeated_edge(edges) {
+        if let Some((k, first)) = first_repeated_edge(edges)? {
             return Err(repeated_edge(edges, bearings, dim, first, k));
         }
         // The agents that lie on an edge, found without an n-sized buffer: an absurd n (say
         // one more than a stray huge index) must be refused here, not sized into memory.
-        let mut touched: Vec<usize> = edges.iter().flat_map(|&(i, j)| [i, j]).collect();
+        let mut touched: Vec<usize> = try_with_capacity(2 * edges.len(), "edges")?;
+        touched.extend(edges.iter().flat_map(|&(i, j)| [i, j]));
         touched.sort_unstable();
         touched.dedup();
         if touched.len() < n {
@@ -168,7 +173,8 @@ impl Formation {
                 format!("agent {a} lies on no edge; every agent needs a neighbour"),
             ));
         }
-        let mut unit = bearings.to_vec();
+        let mut unit = try_with_capacity(bearings.len(), "bearings")?;
+        unit.extend_from_slice(bearings);
         for (k, g) in unit.chunks_exact_mut(dim).enumerate() {
             let (i, j) = edges[k];
             if g.iter().any(|x| !x.is_finite()) {
@@ -194,7 +200,8 @@ impl Formation {
                 g.iter_mut().for_each(|x| *x /= norm);
             }
         }
-        let mut leader_list = leaders.to_vec();
+        let mut leader_list = try_with_capacity(leaders.len(), "leaders")?;
+        leader_list.extend_from_slice(leaders);
         leader_list.sort_unstable();
         for (k, &l) in leaders.iter().enumerate() {
             if l >= n {
@@ -222,19 +229,23 @@ impl Formation {
                 "every agent is a leader; at least one follower is needed",
             ));
         }
-        let mut leader_slot = vec![None; n];
+        // n <= 2 m here (every agent lies on an edge), so these are the size of the input
+        let mut leader_slot = try_filled(n, None, "n")?;
         for (k, &l) in leader_list.iter().enumerate() {
             leader_slot[l] = Some(k);
         }
-        let followers: Vec<usize> = (0..n).filter(|a| leader_slot[*a].is_none()).collect();
-        let mut follower_slot = vec![None; n];
+        let mut followers: Vec<usize> = try_with_capacity(n - leader_list.len(), "n")?;
+        followers.extend((0..n).filter(|a| leader_slot[*a].is_none()));
+        let mut follower_slot = try_filled(n, None, "n")?;
+        let mut edge_list = try_with_capacity(edges.len(), "edges")?;
+        edge_list.extend_from_slice(edges);
         for (k, &f) in followers.iter().enumerate() {
             follower_slot[f] = Some(k);
         }
         Ok(Formation {
             n,
             dim,
-            edges: edges.to_vec(),
+            edges: edge_list,
             bearings: unit,
             leaders: leader_list,
             followers,
@@ -276,7 +287,7 @@ impl Formation {
                 "position is not finite",
             ));
         }
-        let mut bearings = Vec::with_capacity(edges.len() * dim);
+        let mut bearings = try_with_capacity(edges.len().saturating_mul(dim), "edges")?;
         for (k, &(i, j)) in edges.iter().enumerate() {
             if i >= n || j >= n {
                 return Err(CoreError::invalid(

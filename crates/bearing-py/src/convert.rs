@@ -1,5 +1,6 @@
 //! Conversions between numpy arrays and the core's flat row-major buffers.
 
+use bearing_core::memory::try_with_capacity;
 use bearing_core::{CoreError, Trajectory};
 use nalgebra::DMatrix;
 use numpy::ndarray::{Array1, Array2, Array3};
@@ -25,7 +26,41 @@ pub fn matrix(a: &PyReadonlyArray2<'_, f64>) -> DMatrix<f64> {
     DMatrix::from_row_slice(r, c, &v)
 }
 
-/// An `(m, 2)` integer array of edges, refusing negative indices.
+/// [`flat2`] with the copy reserved fallibly: `OutOfMemory` naming `field` instead of an
+/// abort when the process cannot hold a second copy of the array.
+pub fn try_flat2(
+    field: &str,
+    a: &PyReadonlyArray2<'_, f64>,
+) -> bearing_core::Result<(Vec<f64>, usize, usize)> {
+    let v = a.as_array();
+    let (r, c) = v.dim();
+    let mut out = try_with_capacity(r.saturating_mul(c), field)?;
+    out.extend(v.iter().copied());
+    Ok((out, r, c))
+}
+
+/// [`flat1`] with the copy reserved fallibly.
+pub fn try_flat1(field: &str, a: &PyReadonlyArray1<'_, f64>) -> bearing_core::Result<Vec<f64>> {
+    let v = a.as_array();
+    let mut out = try_with_capacity(v.len(), field)?;
+    out.extend(v.iter().copied());
+    Ok(out)
+}
+
+/// [`matrix`] with the copy reserved fallibly (one copy, filled by columns).
+pub fn try_matrix(
+    field: &str,
+    a: &PyReadonlyArray2<'_, f64>,
+) -> bearing_core::Result<DMatrix<f64>> {
+    let v = a.as_array();
+    let (r, c) = v.dim();
+    let mut out = try_with_capacity(r.saturating_mul(c), field)?;
+    out.extend(v.t().iter().copied());
+    Ok(DMatrix::from_vec(r, c, out))
+}
+
+/// An `(m, 2)` integer array of edges, refusing negative indices; the list is reserved
+/// fallibly.
 pub fn edges(a: &PyReadonlyArray2<'_, i64>) -> bearing_core::Result<Vec<(usize, usize)>> {
     let v = a.as_array();
     if v.ncols() != 2 {
@@ -34,21 +69,18 @@ pub fn edges(a: &PyReadonlyArray2<'_, i64>) -> bearing_core::Result<Vec<(usize, 
             format!("shape ({}, {}); expected (m, 2)", v.nrows(), v.ncols()),
         ));
     }
-    v.rows()
-        .into_iter()
-        .enumerate()
-        .map(|(k, row)| {
-            let (i, j) = (row[0], row[1]);
-            if i < 0 || j < 0 {
-                Err(CoreError::invalid(
-                    format!("edges[{k}]"),
-                    format!("edge ({i}, {j}) has a negative agent index"),
-                ))
-            } else {
-                Ok((i as usize, j as usize))
-            }
-        })
-        .collect()
+    let mut out = try_with_capacity(v.nrows(), "edges")?;
+    for (k, row) in v.rows().into_iter().enumerate() {
+        let (i, j) = (row[0], row[1]);
+        if i < 0 || j < 0 {
+            return Err(CoreError::invalid(
+                format!("edges[{k}]"),
+                format!("edge ({i}, {j}) has a negative agent index"),
+            ));
+        }
+        out.push((i as usize, j as usize));
+    }
+    Ok(out)
 }
 
 /// Agent indices, refusing negative ones.

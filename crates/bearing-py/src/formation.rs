@@ -1,6 +1,6 @@
 //! `bearingrs._core.Formation`: the formation and its matrices.
 
-use crate::convert::{edges, flat2, indices, shaped2};
+use crate::convert::{edges, indices, shaped2, try_flat2};
 use crate::errors::run;
 use bearing_core::laplacian::{
     try_bearing_laplacian_triplets, try_dense_row_major, try_laplacian_triplets, Block,
@@ -66,9 +66,10 @@ impl PyFormation {
         bearings: PyReadonlyArray2<'_, f64>,
         leaders: Vec<i64>,
     ) -> PyResult<Self> {
-        let (g, m, d) = flat2(&bearings);
+        let g = try_flat2("bearings", &bearings);
         let e = edges(&edge_array);
         run(py, move || {
+            let (g, m, d) = g?;
             let e = e?;
             if m != e.len() {
                 return Err(CoreError::invalid(
@@ -95,9 +96,10 @@ impl PyFormation {
         edge_array: PyReadonlyArray2<'_, i64>,
         leaders: Vec<i64>,
     ) -> PyResult<Self> {
-        let (p, _, d) = flat2(&positions);
+        let p = try_flat2("positions", &positions);
         let e = edges(&edge_array);
         run(py, move || {
+            let (p, _, d) = p?;
             let l = indices("leaders", &leaders)?;
             Formation::from_positions(&p, d, &e?, &l)
         })
@@ -209,9 +211,9 @@ impl PyFormation {
         py: Python<'py>,
         leader_positions: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (lp, _, _) = flat2(&leader_positions);
+        let lp = try_flat2("leader_positions", &leader_positions);
         let f = &self.inner;
-        let t = run(py, move || target::target(f, &lp))?;
+        let t = run(py, move || target::target(f, &lp?.0))?;
         Ok(shaped2(py, t, f.n(), f.dim()))
     }
 

@@ -1,6 +1,6 @@
 //! `bearingrs._core.LeaderSystem`: the leader exosystem and its Riccati gain.
 
-use crate::convert::{flat1, matrix, to_py2};
+use crate::convert::{to_py2, try_flat1, try_matrix};
 use crate::errors::run;
 use bearing_core::riccati::is_detectable;
 use bearing_core::LeaderSystem;
@@ -25,8 +25,13 @@ impl PyLeaderSystem {
         f: PyReadonlyArray2<'_, f64>,
         eta0: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Self> {
-        let (s, f, e) = (matrix(&s), matrix(&f), DVector::from_vec(flat1(&eta0)));
-        run(py, move || LeaderSystem::new(s, f, e)).map(|inner| PyLeaderSystem { inner })
+        let (s, f, e) = (
+            try_matrix("S", &s),
+            try_matrix("F", &f),
+            try_flat1("eta0", &eta0),
+        );
+        run(py, move || LeaderSystem::new(s?, f?, DVector::from_vec(e?)))
+            .map(|inner| PyLeaderSystem { inner })
     }
 
     /// Riccati solution as a dict: `P`, `residual`, `closed_loop_abscissa`, `iterations` (sign

@@ -1,6 +1,6 @@
 //! `bearingrs._core.Model`: one follower's Euler-Lagrange model, evaluated by the core.
 
-use crate::convert::{flat1, shaped2};
+use crate::convert::{shaped2, try_flat1};
 use crate::errors::run;
 use bearing_core::{CoreError, ElModel, Model};
 use numpy::PyReadonlyArray1;
@@ -13,14 +13,15 @@ pub struct PyModel {
 }
 
 fn vector(field: &str, v: &PyReadonlyArray1<'_, f64>, d: usize) -> bearing_core::Result<Vec<f64>> {
-    let x = flat1(v);
-    if x.len() != d {
+    // the length first: a wrong one is refused before anything is copied
+    let len = v.as_array().len();
+    if len != d {
         return Err(CoreError::invalid(
             field,
-            format!("length {}; expected {d} (the model's dimension)", x.len()),
+            format!("length {len}; expected {d} (the model's dimension)"),
         ));
     }
-    Ok(x)
+    try_flat1(field, v)
 }
 
 impl PyModel {
