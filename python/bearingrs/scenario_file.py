@@ -79,7 +79,7 @@ def _get(table: dict, key: str, path: str, section: str, required: bool = True):
 def _draw(spec: dict, shape: tuple[int, ...], rng: np.random.Generator, path: str, key: str):
     kind = spec.get("distribution")
     parameters = {"uniform": ("low", "high"), "normal": ("mean", "std")}
-    if kind not in parameters:
+    if not isinstance(kind, str) or kind not in parameters:
         raise _fail(path, key, f"unknown distribution {kind!r}; expected 'uniform' or 'normal'")
     allowed = {"distribution", *parameters[kind]}
     if key.endswith("follower_positions"):
