@@ -120,3 +120,22 @@ def test_animate_with_a_path_writes_it(seed_run, tmp_path):
     assert path == tmp_path / "a.gif" and path.read_bytes()[:4] == b"GIF8"
     same = plotting.animate(seed_run, tmp_path / "b.gif", max_frames=3, dpi=40)
     assert same.read_bytes() == path.read_bytes()  # the same frames, drawn the same way
+
+
+def test_3d_frames_keep_their_axis_labels_inside_the_figure():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from bearingrs import _animation
+
+    fig = Figure(figsize=(4.0, 4.0))
+    ax = fig.add_subplot(projection="3d")
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=1.0)
+    ax.set_box_aspect((4.0, 1.0, 1.0), zoom=1.2)
+    ax.set_zlabel("$z$ (position)")
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    box = ax.get_tightbbox(renderer)
+    assert box.x0 < 0 or box.x1 > fig.bbox.width  # sticks out as laid out
+    _animation._fit_inside(fig, ax)
+    box = ax.get_tightbbox(renderer)
+    assert 0 <= box.x0 and box.x1 <= fig.bbox.width

@@ -221,6 +221,8 @@ def _render(result: Any, frames: np.ndarray, writer: Any, path: pathlib.Path, dp
     if dim == 3:
         _orient_3d(ax, q)
     _axis_labels(ax, dim)
+    if dim == 3:
+        _fit_inside(fig, ax)
     color = {i: LEADER_COLOR for i in leaders} | {i: FOLLOWER_COLOR for i in followers}
     trails = [_curve(ax, q[:1, i], color=color.get(i, "0.3"), lw=0.9, alpha=0.5) for i in range(n)]
     target_edges = _edge_collection(
@@ -270,6 +272,23 @@ def _render(result: Any, frames: np.ndarray, writer: Any, path: pathlib.Path, dp
                 writer.grab_frame()
     finally:
         fig.clear()
+
+
+def _fit_inside(fig: Figure, ax: Any, margin: float = 4.0) -> None:
+    """Narrow ``ax`` until its labels lie inside the figure (3-D axes keep their aspect, so
+    their labels may stick out of a fixed layout)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    width = fig.bbox.width
+    for _ in range(3):
+        box = ax.get_tightbbox(renderer)
+        left = max(0.0, margin - box.x0) / width
+        right = max(0.0, box.x1 - (width - margin)) / width
+        if left == 0 and right == 0:
+            return
+        pos = ax.get_position()
+        fig.subplots_adjust(left=pos.x0 + left, right=pos.x1 - right)
 
 
 def _fixed_figure(size: tuple[float, float]) -> Figure:
