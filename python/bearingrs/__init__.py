@@ -10,6 +10,9 @@ Euler-Lagrange multi-agent systems, with a Rust core.
 
 from __future__ import annotations
 
+from types import ModuleType
+from typing import TYPE_CHECKING
+
 from . import errors, formations, models, reference, scenarios
 from ._core import __version__
 from .campaign import sweep
@@ -56,7 +59,11 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
+if TYPE_CHECKING:  # type checkers see the module; `import bearingrs` does not import it
+    from . import plotting
+
+
+def __getattr__(name: str) -> ModuleType:
     # bearingrs.plotting (and so matplotlib) is imported on first use, not by `import bearingrs`
     if name == "plotting":
         import importlib
