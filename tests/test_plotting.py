@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 import bearingrs as br
-from bearingrs import plotting
+from bearingrs import _drawing, plotting
 
 FIGURES = (
     "graph",
@@ -33,10 +33,10 @@ FIGURES = (
 def close_figures():
     """Figures are made through pyplot: close them after each test (and leave the setting
     as the test found it)."""
-    enabled = plotting._USE_PYPLOT
+    enabled = _drawing._USE_PYPLOT
     yield
     plt.close("all")
-    plotting._USE_PYPLOT = enabled
+    _drawing._USE_PYPLOT = enabled
 
 
 @pytest.fixture(scope="module")

@@ -19,15 +19,15 @@ import pytest
 from matplotlib.figure import Figure
 
 import bearingrs as br
-from bearingrs import plotting
+from bearingrs import _drawing, plotting
 
 
 @pytest.fixture(autouse=True)
 def close_figures():
-    enabled = plotting._USE_PYPLOT
+    enabled = _drawing._USE_PYPLOT
     yield
     plt.close("all")
-    plotting._USE_PYPLOT = enabled
+    _drawing._USE_PYPLOT = enabled
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +143,7 @@ def test_use_pyplot_false_keeps_figures_off_pyplot(seed_run):
 
 def test_save_figures_opens_nothing_in_pyplot_and_resets_the_setting(seed_run, tmp_path):
     sc, res = seed_run
-    assert plotting._USE_PYPLOT
+    assert _drawing._USE_PYPLOT
     paths = plotting.save_figures(res, tmp_path, certificate=sc.certificate(2.0), gif=False)
     assert len(paths) == 6 and plt.get_fignums() == []
     fig = plotting.plot_lyapunov(res)

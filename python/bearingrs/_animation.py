@@ -17,6 +17,25 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from ._drawing import (
+    _EDGE_COLOR,
+    _TARGET_COLOR,
+    FOLLOWER_COLOR,
+    LEADER_COLOR,
+    _axis_labels,
+    _curve,
+    _edge_collection,
+    _orient_3d,
+    _padded_limits,
+    _points,
+    _role_handles,
+    _roles,
+    _segments,
+    _set_curve,
+    _set_equal,
+    _snapshot_indices,
+)
+
 MAX_FRAMES = 1000
 """The most frames an animation may have (each is drawn and, inline, embedded as an
 image)."""
@@ -72,8 +91,6 @@ class FormationAnimation:
     """
 
     def __init__(self, result: Any, *, fps: float = 20, max_frames: int = 100, dpi: float = 80):
-        from .plotting import _snapshot_indices
-
         self.result = result
         self.fps = _positive_number("fps", fps)
         self.dpi = _positive_number("dpi", dpi)
@@ -174,24 +191,6 @@ class FormationAnimation:
 
 def _render(result: Any, frames: np.ndarray, writer: Any, path: pathlib.Path, dpi: float) -> None:
     """Draw ``frames`` (sample indices) of ``result`` with ``writer`` into ``path``."""
-    from .plotting import (
-        _EDGE_COLOR,
-        _TARGET_COLOR,
-        FOLLOWER_COLOR,
-        LEADER_COLOR,
-        _axis_labels,
-        _curve,
-        _edge_collection,
-        _orient_3d,
-        _padded_limits,
-        _points,
-        _role_handles,
-        _roles,
-        _segments,
-        _set_curve,
-        _set_equal,
-    )
-
     q = np.asarray(result.q, dtype=float)
     tgt = np.asarray(result.target, dtype=float)
     t = np.asarray(result.t, dtype=float)
