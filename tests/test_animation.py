@@ -139,3 +139,11 @@ def test_3d_frames_keep_their_axis_labels_inside_the_figure():
     _animation._fit_inside(fig, ax)
     box = ax.get_tightbbox(renderer)
     assert 0 <= box.x0 and box.x1 <= fig.bbox.width
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".html"])
+def test_an_unwritable_path_is_an_output_error_naming_it(seed_run, tmp_path, suffix):
+    target = tmp_path / "missing" / f"formation{suffix}"
+    with pytest.raises(br.errors.OutputError, match="cannot be written") as info:
+        seed_run.animate(max_frames=2, dpi=20).save(target)
+    assert info.value.path == str(target)
