@@ -164,6 +164,48 @@ def test_the_commands_figures_leave_pyplot_empty(tmp_path):
     assert plt.get_fignums() == []
 
 
+INLINE_SESSION = """
+from IPython.core.interactiveshell import InteractiveShell
+
+shell = InteractiveShell.instance()
+shown = []
+shell.display_pub.publish = lambda data, metadata=None, **kw: shown.append(sorted(data))
+shell.enable_gui = lambda gui=None: None  # no event loop to hook: inline needs none
+shell.run_line_magic("matplotlib", "inline")
+
+def run(code):
+    result = shell.run_cell(code)
+    if not result.success:
+        error = result.error_in_exec or result.error_before_exec
+        raise SystemExit(f"cell failed: {code!r}: {error!r}")
+
+run("import bearingrs as br")
+run("res = br.scenarios.seed_example().simulate(1.0, 1e-3, 100, progress=False)")
+shown.clear()
+run("fig = br.plotting.plot_lyapunov(res)")
+assert shown == [["image/png", "text/plain"]], shown  # the inline backend showed it
+shown.clear()
+run("with br.plotting.use_pyplot(False):\\n    fig = br.plotting.plot_lyapunov(res)")
+assert shown == [], shown  # off pyplot: nothing shown
+run("anim = res.animate(max_frames=3, dpi=30)")
+data, _ = shell.display_formatter.format(shell.user_ns["anim"])
+assert "<script" in data["text/html"], sorted(data)
+assert shown == [], shown  # the animation's figure is not a pyplot figure
+print("ok")
+"""
+
+
+def test_an_ipython_session_with_the_inline_backend_shows_the_figures():
+    """What a notebook does: IPython's inline backend shows every pyplot figure made in a
+    cell, none made off pyplot, and an animation displays as HTML with its script."""
+    pytest.importorskip("IPython")
+    pytest.importorskip("matplotlib_inline")
+    done = subprocess.run(
+        [sys.executable, "-c", INLINE_SESSION], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]
+
+
 # --------------------------------------------------------------------------- kwargs
 
 
