@@ -16,30 +16,78 @@ pub fn closest_pair(points: &[f64], dim: usize, order: &mut Vec<usize>) -> (f64,
     order.clear();
     order.extend(0..n);
     order.sort_unstable_by(|&a, &b| points[a * dim].total_cmp(&points[b * dim]));
+    // Squared distances overflow beyond 1e154 and underflow below 1e-154: the points are
+    // scaled by a power of two that brings the largest coordinate near 1 (exact, and
+    // commuting with the square root, so ordinary magnitudes give the same bits as no
+    // scaling at all).
+    let scale = power_of_two_scale(points);
     let mut best2 = f64::INFINITY;
     let mut pair = (0, 0);
     for a in 0..n {
         let pa = &points[order[a] * dim..(order[a] + 1) * dim];
         for &ob in &order[a + 1..] {
             let pb = &points[ob * dim..(ob + 1) * dim];
-            let gap = pb[0] - pa[0];
+            let gap = pb[0] * scale - pa[0] * scale;
             if gap * gap >= best2 {
                 break;
             }
-            let d2: f64 = pa.iter().zip(pb).map(|(x, y)| (x - y) * (x - y)).sum();
+            let d2: f64 = pa
+                .iter()
+                .zip(pb)
+                .map(|(x, y)| (x * scale - y * scale) * (x * scale - y * scale))
+                .sum();
             if d2 < best2 {
                 best2 = d2;
                 pair = (order[a].min(ob), order[a].max(ob));
             }
         }
     }
-    (best2.sqrt(), pair.0, pair.1)
+    (best2.sqrt() / scale, pair.0, pair.1)
+}
+
+/// `4^k` (an even power of two, so that it commutes exactly with a square root) bringing
+/// the largest finite magnitude of `values` into `[2^-100, 2^100]`; 1 when it already is
+/// (or there is nothing finite), so ordinary inputs are not touched at all.
+pub fn power_of_two_scale(values: &[f64]) -> f64 {
+    let big = values
+        .iter()
+        .filter(|x| x.is_finite())
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    if big == 0.0 || (2f64.powi(-100)..=2f64.powi(100)).contains(&big) {
+        return 1.0;
+    }
+    // exponent of big, made even; the scale is 2^-e, exact for every normal exponent
+    let e = (big.log2().floor() as i32).clamp(-1022, 1022);
+    let e = e - e.rem_euclid(2);
+    2f64.powi(-e)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::testing::Rng;
+
+    #[test]
+    fn extreme_magnitudes_scale_exactly() {
+        // the same configuration scaled by 2^k: its least distance scales by exactly 2^k,
+        // from subnormal-adjacent magnitudes to near the overflow threshold
+        let mut rng = Rng::new(5);
+        let base: Vec<f64> = rng.vec(3 * 40, 1.0);
+        let mut order = Vec::new();
+        let (d0, i0, j0) = closest_pair(&base, 3, &mut order);
+        for k in [-1000, -600, -300, -160, -90, 0, 90, 160, 300, 600, 1000] {
+            let s = 2f64.powi(k);
+            let pts: Vec<f64> = base.iter().map(|x| x * s).collect();
+            let (d, i, j) = closest_pair(&pts, 3, &mut order);
+            assert_eq!((i, j), (i0, j0), "k = {k}");
+            assert_eq!(d, d0 * s, "k = {k}");
+        }
+        // two points 1e154 and 1e-300 apart are that far apart, not infinitely or 0
+        let (d, _, _) = closest_pair(&[0.0, 0.0, 3e154, 4e154], 2, &mut order);
+        assert!((d / 5e154 - 1.0).abs() < 1e-15, "{d}");
+        let (d, _, _) = closest_pair(&[1e-300, 0.0, 4e-300, 4e-300], 2, &mut order);
+        assert!((d / 5e-300 - 1.0).abs() < 1e-15, "{d}");
+    }
 
     #[test]
     fn matches_brute_force() {

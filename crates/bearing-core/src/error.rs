@@ -30,8 +30,9 @@ pub enum CoreError {
     },
     /// A state became non-finite during a simulation; `partial` holds the samples so far.
     #[error(
-        "simulation diverged at t = {time}: the state of follower {follower} is not finite; \
-         a step of dt <= {suggested_dt:.3e} should be stable"
+        "simulation diverged at t = {}: the state of follower {follower} is not finite; \
+         a step of dt <= {suggested_dt:.3e} should be stable",
+        significant(*time)
     )]
     Diverged {
         /// Time of the step at which the state stopped being finite.
@@ -44,7 +45,7 @@ pub enum CoreError {
         partial: Box<Trajectory>,
     },
     /// The caller asked the simulation to stop (e.g. Ctrl-C); `partial` holds the samples.
-    #[error("simulation interrupted at t = {time}")]
+    #[error("simulation interrupted at t = {}", significant(*time))]
     Interrupted {
         /// Time reached.
         time: f64,
@@ -106,3 +107,51 @@ impl CoreError {
 
 /// Result alias of the core.
 pub type Result<T> = std::result::Result<T, CoreError>;
+
+/// `x` with 6 significant digits, as C's `%.6g` (a time such as `12.345000000000001` reads
+/// `12.345`).
+pub fn significant(x: f64) -> String {
+    if !x.is_finite() || x == 0.0 {
+        return format!("{x}");
+    }
+    let exponent = x.abs().log10().floor() as i32;
+    if (-4..6).contains(&exponent) {
+        let decimals = (5 - exponent).max(0) as usize;
+        let text = format!("{x:.decimals$}");
+        let text = if text.contains('.') {
+            text.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            text
+        };
+        return text;
+    }
+    let text = format!("{x:.5e}");
+    let (mantissa, exp) = text.split_once('e').unwrap_or((&text, "0"));
+    let mantissa = if mantissa.contains('.') {
+        mantissa.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        mantissa
+    };
+    format!("{mantissa}e{exp}")
+}
+
+#[cfg(test)]
+mod significant_tests {
+    use super::significant;
+
+    #[test]
+    fn six_significant_digits_as_printf_g() {
+        for (x, want) in [
+            (1.0 / 3.0, "0.333333"),
+            (0.1 + 0.2, "0.3"),
+            (1234567.0, "1.23457e6"),
+            (0.000012345678, "1.23457e-5"),
+            (0.00012345678, "0.000123457"),
+            (100.0, "100"),
+            (-2.5, "-2.5"),
+            (0.0, "0"),
+        ] {
+            assert_eq!(significant(x), want, "{x}");
+        }
+    }
+}

@@ -297,14 +297,22 @@ impl Formation {
             }
             let pi = &positions[i * dim..(i + 1) * dim];
             let pj = &positions[j * dim..(j + 1) * dim];
-            let norm = pi
+            // scaled by a power of two, so that coordinates near 1e154 do not overflow the
+            // squares and coordinates near 1e-300 do not underflow them (exact, and a no-op
+            // for ordinary magnitudes)
+            let pair = [pi, pj].concat();
+            let s = crate::distance::power_of_two_scale(&pair);
+            let scaled_norm = pi
                 .iter()
                 .zip(pj)
-                .map(|(a, b)| (a - b) * (a - b))
+                .map(|(a, b)| (a * s - b * s) * (a * s - b * s))
                 .sum::<f64>()
                 .sqrt();
+            let norm = scaled_norm / s;
+            // coincident relative to the pair's own magnitude: a formation drawn at the
+            // scale of 1e-300 is as good as one at the scale of 1
             let scale = pi.iter().chain(pj).fold(0.0f64, |m, x| m.max(x.abs()));
-            if i != j && norm <= 1e-12 * scale.max(1.0) {
+            if i != j && norm <= 1e-12 * scale {
                 return Err(CoreError::invalid(
                     format!("positions[{i}]"),
                     format!(
@@ -313,8 +321,12 @@ impl Formation {
                     ),
                 ));
             }
-            let inv = if norm > 0.0 { 1.0 / norm } else { 0.0 };
-            bearings.extend(pi.iter().zip(pj).map(|(a, b)| (a - b) * inv));
+            let inv = if scaled_norm > 0.0 {
+                1.0 / scaled_norm
+            } else {
+                0.0
+            };
+            bearings.extend(pi.iter().zip(pj).map(|(a, b)| (a * s - b * s) * inv));
         }
         Formation::new(n, dim, edges, &bearings, leaders)
     }
@@ -494,6 +506,24 @@ mod tests {
         let err = Formation::new(3, 2, &e, &g, &[0]).unwrap_err();
         assert!(err.to_string().contains("bearings[0]"), "{err}");
         assert!(err.to_string().contains("length 0.000000"), "{err}");
+    }
+
+    #[test]
+    fn extreme_magnitudes_give_the_bearings_of_ordinary_ones() {
+        // a triangle at scale 2^k has the bearings of the same triangle at scale 1, from
+        // near the underflow to near the overflow threshold; none is "coincident"
+        let base = [0.0, 0.0, 3.0, 0.0, 1.0, 2.0];
+        let e = vec![(0, 1), (1, 2), (2, 0)];
+        let want = Formation::from_positions(&base, 2, &e, &[0]).unwrap();
+        for k in [-1000, -520, -200, 0, 200, 512, 1000] {
+            let p: Vec<f64> = base.iter().map(|x| x * 2f64.powi(k)).collect();
+            let f = Formation::from_positions(&p, 2, &e, &[0]).unwrap();
+            for b in 0..3 {
+                assert_eq!(f.bearing(b), want.bearing(b), "k = {k}, edge {b}");
+            }
+        }
+        let coincident = [1.0, 1.0, 1.0 + 1e-14, 1.0, 0.0, 2.0];
+        assert!(Formation::from_positions(&coincident, 2, &e, &[0]).is_err());
     }
 
     #[test]

@@ -140,13 +140,29 @@ fn record(
         traj.qdot[base + a * d..base + (a + 1) * d]
             .copy_from_slice(&y[l.qd + i * d..l.qd + (i + 1) * d]);
         let mut err2 = 0.0;
+        let mut biggest = 0.0f64;
         for p in 0..d {
             // The target translates rigidly with the leaders: q*_f(t) = q*_f(0) + delta(t).
             let tp = rec.target0[i * d + p] + delta[p];
             traj.target[base + a * d + p] = tp;
             err2 += (qi[p] - tp) * (qi[p] - tp);
+            biggest = biggest.max((qi[p] - tp).abs());
         }
-        traj.position_error.push(err2.sqrt());
+        // Beyond 1e154 (or below 1e-154) the squares overflow (underflow): the error is
+        // then taken scaled by a power of two; ordinary errors keep the plain sum's bits.
+        let error = if (1e-150..=1e150).contains(&biggest) || biggest == 0.0 {
+            err2.sqrt()
+        } else {
+            let s = crate::distance::power_of_two_scale(&[biggest]);
+            let scaled: f64 = (0..d)
+                .map(|p| {
+                    let e = (qi[p] - traj.target[base + a * d + p]) * s;
+                    e * e
+                })
+                .sum();
+            scaled.sqrt() / s
+        };
+        traj.position_error.push(error);
     }
     traj.min_distance.push(min_pairwise_distance(
         &traj.q[base..base + n * d],
@@ -258,6 +274,18 @@ pub fn simulate(
     };
     reserve(&mut traj, k, n, nf, d, w, r_total)?;
     record(&mut traj, &mut rec, &mut sys, sc, &y, 0.0);
+    if let Some(slot) = traj.last_sample_non_finite() {
+        // nothing has run yet: the initial state is too large for float64's outputs
+        return Err(CoreError::invalid(
+            "initial",
+            format!(
+                "the outputs at t = 0 (tau, s, the position error, V1 or the least distance) \
+                 of follower {} are not finite: the initial state's magnitudes overflow \
+                 float64",
+                sc.formation.followers()[slot.min(nf.saturating_sub(1))]
+            ),
+        ));
+    }
     let n_steps = opts.n_steps();
     let report_every = (20_000 / nf.max(1)).max(1);
     let mut next = vec![0.0; y.len()];
@@ -288,6 +316,9 @@ pub fn simulate(
         std::mem::swap(&mut y, &mut next);
         if step % opts.sample_every == 0 || step == n_steps {
             record(&mut traj, &mut rec, &mut sys, sc, &y, t);
+            if let Some(slot) = traj.last_sample_non_finite() {
+                return Err(non_finite_outputs(sc, &p, opts, t, slot, traj));
+            }
         }
         if step % report_every == 0
             && !progress(Progress {
@@ -306,6 +337,27 @@ pub fn simulate(
         total: n_steps,
     });
     Ok(traj)
+}
+
+/// A state still finite whose outputs are not (`tau`, `s`, the target, the position error,
+/// the least distance or `V1` overflowing): the run has diverged as far as anything it reports
+/// goes, and stops like one whose state overflowed, keeping the samples before this one.
+fn non_finite_outputs(
+    sc: &Scenario,
+    p: &DMatrix<f64>,
+    opts: &SimOptions,
+    time: f64,
+    slot: usize,
+    mut traj: Trajectory,
+) -> CoreError {
+    traj.truncate(traj.len() - 1);
+    let followers = sc.formation.followers();
+    CoreError::Diverged {
+        time,
+        follower: followers[slot.min(followers.len() - 1)],
+        suggested_dt: suggested_step(sc, p).min(0.5 * opts.dt),
+        partial: Box::new(traj),
+    }
 }
 
 /// Reserves every sample buffer for `k` samples, fallibly: an allocation that fails is

@@ -50,6 +50,56 @@ impl Trajectory {
     pub fn is_empty(&self) -> bool {
         self.t.is_empty()
     }
+    /// Keeps the first `k` samples (a no-op when there are at most `k`).
+    pub fn truncate(&mut self, k: usize) {
+        let (n, d, nf, w) = (self.n, self.dim, self.n_followers, self.w);
+        let r: usize = self.n_params.iter().sum();
+        self.t.truncate(k);
+        self.q.truncate(k * n * d);
+        self.qdot.truncate(k * n * d);
+        self.target.truncate(k * n * d);
+        self.eta.truncate(k * w);
+        self.eta_hat.truncate(k * nf * w);
+        self.s.truncate(k * nf * d);
+        self.tau.truncate(k * nf * d);
+        self.theta_hat.truncate(k * r);
+        self.position_error.truncate(k * nf);
+        self.min_distance.truncate(k);
+        self.v1.truncate(k);
+        self.v2.truncate(k);
+    }
+
+    /// The first follower slot whose last recorded output (target, `s`, `tau`, position
+    /// error) is not finite, or `Some(0)` for a non-finite least distance or `V1`; `None`
+    /// when the last sample is finite. `V2` is left out: it is NaN by design where `P_f` is
+    /// not available.
+    pub fn last_sample_non_finite(&self) -> Option<usize> {
+        let k = self.len();
+        if k == 0 {
+            return None;
+        }
+        let (n, d, nf) = (self.n, self.dim, self.n_followers);
+        let bad = |v: &[f64], stride: usize| {
+            v[(k - 1) * stride..k * stride]
+                .iter()
+                .position(|x| !x.is_finite())
+                .map(|i| i / (stride / nf.max(1)).max(1))
+        };
+        if let Some(i) = bad(&self.s, nf * d)
+            .or_else(|| bad(&self.tau, nf * d))
+            .or_else(|| bad(&self.position_error, nf))
+        {
+            return Some(i);
+        }
+        let target_bad = self.target[(k - 1) * n * d..k * n * d]
+            .iter()
+            .any(|x| !x.is_finite());
+        if target_bad || !self.min_distance[k - 1].is_finite() || !self.v1[k - 1].is_finite() {
+            return Some(0);
+        }
+        None
+    }
+
     /// Bytes one sample takes in memory.
     pub fn bytes_per_sample(n: usize, nf: usize, d: usize, w: usize, r_total: usize) -> usize {
         8 * (1 + 3 * n * d + w + nf * w + 2 * nf * d + r_total + nf + 3)

@@ -228,10 +228,14 @@ proptest! {
                 assert_consistent(&f, n, dim);
                 // the bearings are those of the positions
                 for (k, &(i, j)) in f.edges().iter().enumerate() {
+                    // the unit vector by division by the largest component first, so that
+                    // positions near 1e300 do not overflow the reference itself
                     let diff: Vec<f64> = (0..dim).map(|c| p[i * dim + c] - p[j * dim + c]).collect();
-                    let norm = diff.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    let big = diff.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                    let unit: Vec<f64> = diff.iter().map(|x| x / big).collect();
+                    let norm = unit.iter().map(|x| x * x).sum::<f64>().sqrt();
                     for c in 0..dim {
-                        prop_assert!((f.bearing(k)[c] - diff[c] / norm).abs() < 1e-9);
+                        prop_assert!((f.bearing(k)[c] - unit[c] / norm).abs() < 1e-9);
                     }
                 }
             }
@@ -415,6 +419,8 @@ proptest! {
                 prop_assert!(suggested_dt > 0.0 && suggested_dt < dt);
                 prop_assert!(partial.q.iter().all(|x| x.is_finite()));
             }
+            // initial magnitudes whose outputs (V1, tau) overflow are refused before a step
+            Err(e @ CoreError::InvalidInput { .. }) => assert_names_a_field(&e),
             Err(other) => panic!("simulate: unexpected {other:?}"),
         }
     }
