@@ -87,9 +87,16 @@ def scenario_html(sc: Any) -> str:
 
 
 def _gain(value: Any) -> str:
+    if isinstance(value, tuple) and len(value) == 1:
+        value = value[0]  # a list holding one shared gain
     if isinstance(value, float):
         return f"{value:.6g} I"
     shape = getattr(value, "shape", None)
+    if shape is not None and len(shape) == 2 and shape[0] == shape[1]:
+        import numpy as np
+
+        if np.array_equal(value, np.diag(np.diag(value))):
+            return "diag(" + ", ".join(f"{x:.6g}" for x in np.diag(value)) + ")"
     return f"array {shape}" if shape is not None else f"list of {len(value)}"
 
 

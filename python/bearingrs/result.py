@@ -189,6 +189,16 @@ class Result:
     def __len__(self) -> int:
         return len(self.t)
 
+    def report(self, path: Any, **options: Any) -> Any:
+        """Writes one self-contained HTML page (offline, no external resources): the
+        scenario, the check of every assumption, the Proposition 1 certificate with every
+        term, this run's summary, every figure and the animation. ``options``:
+        ``safety_distance``, ``check``, ``certificate``, ``title``, ``animation``; see
+        :func:`bearingrs.html_report.write`."""
+        from . import html_report
+
+        return html_report.write(self, path, **options)
+
     def _repr_html_(self) -> str:
         from ._html import result_html
 
