@@ -479,6 +479,29 @@ def _run(args: argparse.Namespace) -> int:
     )
 
 
+def _report(args: argparse.Namespace) -> int:
+    from .errors import SimulationDiverged
+
+    scenario, file_settings = _load_scenario(args.scenario)
+    s = _settings(args, file_settings, str(args.scenario))
+    code = EXIT_OK
+    try:
+        result = scenario.simulate(
+            s["t_final"], s["dt"], s["sample_every"], progress=False if args.quiet else None
+        )
+    except SimulationDiverged as exc:
+        # the report of what was computed, and the status of a diverged run
+        if exc.result is None or len(exc.result.t) == 0:
+            raise
+        _warn(_line(exc))
+        result, code = exc.result, EXIT_DIVERGED
+    path = result.report(
+        pathlib.Path(args.out), safety_distance=s["safety_distance"], animation=not args.no_gif
+    )
+    _say(args, str(path))
+    return code
+
+
 def _check(args: argparse.Namespace) -> int:
     scenario, file_settings = _load_scenario(args.scenario)
     gamma = args.safety_distance
@@ -703,6 +726,33 @@ def _parser() -> argparse.ArgumentParser:
         "--samples", type=_COUNT, default=1000, help="random states for the model properties (1000)"
     )
     check.set_defaults(func=_check)
+
+    report = command(
+        "report",
+        help="run a scenario file and write one self-contained HTML report",
+        description="Simulates a TOML scenario file and writes one HTML file that opens "
+        "offline in any browser: the scenario, the check of every assumption, the Proposition "
+        "1 certificate with every term, the run's summary, every figure and the animation. A "
+        "run that diverges is reported up to where it stopped (exit status 3).",
+    )
+    report.add_argument("scenario", help="a TOML scenario file")
+    report.add_argument("--out", required=True, help="the HTML file to write")
+    report.add_argument(
+        "--t-final",
+        dest="t_final",
+        type=_POSITIVE,
+        help="final time (default: the file's, else 60)",
+    )
+    report.add_argument("--dt", type=_POSITIVE, help="RK4 step (default: the file's, else 1e-3)")
+    report.add_argument(
+        "--sample-every", dest="sample_every", type=_COUNT, help="record every k-th step"
+    )
+    report.add_argument(
+        "--safety-distance", dest="safety_distance", type=_NON_NEGATIVE, help="gamma"
+    )
+    report.add_argument("--no-gif", action="store_true", help="leave the animation out")
+    report.add_argument("--quiet", action="store_true", help="no progress bar")
+    report.set_defaults(func=_report)
 
     plot = command(
         "plot",
