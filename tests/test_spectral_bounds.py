@@ -92,6 +92,16 @@ def test_laplacian_extremes_converge_and_match_scipy(make):
     assert hi <= abs(lff).sum(axis=1).max()
 
 
+@pytest.mark.parametrize("side", [100, 200])
+def test_lambda_min_alone_on_large_lattices_matches_arpack(side):
+    # the binding that solves for lambda_min(L_ff) only (lambda_max of a large lattice is
+    # the expensive end): against ARPACK's shift-invert on the matrix built here
+    f, _ = fm.lattice_2d(side, side)
+    lff, _ = follower_blocks(f)
+    ref = sla.eigsh(lff, k=1, sigma=0, which="LM", tol=1e-14)[0][0]
+    assert f._core.lambda_min_laplacian_ff() == pytest.approx(ref, rel=1e-8)
+
+
 def test_lattice_scenario_of_900_agents_sets_the_gain_from_lambda_min():
     sc = fm.lattice_scenario(30)
     lff, _ = follower_blocks(sc.formation)

@@ -222,7 +222,8 @@ def lattice_scenario(
         raise InvalidInput(f"position_spread: {spread}; expected a finite number >= 0")
     if observer_gain is None:
         if formation.n_followers <= EXACT_GAIN_LIMIT:
-            observer_gain = GAIN_MARGIN / (2.0 * formation.lambda_min_laplacian_ff())
+            # lambda_min alone (the core's extremes would also solve for lambda_max)
+            observer_gain = GAIN_MARGIN / (2.0 * formation._core.lambda_min_laplacian_ff())
         else:
             observer_gain = LARGE_OBSERVER_GAIN
     rng = np.random.default_rng(_seed(seed))

@@ -42,6 +42,14 @@ pub const FACTOR_BUDGET_BYTES: usize = 512 << 20;
 /// Relative threshold below which `lambda_min(B_ff) / |B_ff|` counts as singular.
 const SINGULAR_RTOL: f64 = 1e-12;
 
+/// Relative Ritz residual at which `lambda_max(L_ff)` is accepted: the top of a large
+/// lattice's spectrum is as clustered as its bottom (eigenvalues `1e-7` apart, relative, at
+/// 600 x 600 agents) and, without a shift to invert near it, Lanczos resolves it to `1e-10`
+/// only in thousands of products. The Ritz value is a Rayleigh quotient, so at or below
+/// `lambda_max`, and within this of an eigenvalue; nothing in a verdict uses it (bounds on
+/// `lambda_max(L_ff)` come from [`laplacian_ff_upper_bound`]).
+pub const LAMBDA_MAX_TOL: f64 = 1e-8;
+
 fn lanczos_for(rows: usize) -> LanczosOptions {
     LanczosOptions {
         basis: basis_within(LANCZOS_BASIS_BYTES, rows),
@@ -607,7 +615,11 @@ pub fn laplacian_ff_extremes_opts(f: &Formation, opts: &SolverOptions) -> Result
         return Ok((ev.min(), ev.max()));
     }
     let (lo, lff) = lff_lambda_min(f, opts, &mut SolverReport::new())?;
-    let hi = lambda_max(&lff, &lanczos_for(rows), "lambda_max(L_ff)")?.value;
+    let opts_max = LanczosOptions {
+        tol: LAMBDA_MAX_TOL,
+        ..lanczos_for(rows)
+    };
+    let hi = lambda_max(&lff, &opts_max, "lambda_max(L_ff)")?.value;
     Ok((lo, hi))
 }
 

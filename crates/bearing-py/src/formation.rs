@@ -223,6 +223,15 @@ impl PyFormation {
         run(py, move || target::lambda_min_bearing_ff(f))
     }
 
+    /// `lambda_min(L_ff)` alone: no `lambda_max` solve, which on a large lattice costs
+    /// thousands of Lanczos products.
+    fn lambda_min_laplacian_ff(&self, py: Python<'_>) -> PyResult<f64> {
+        let f = &self.inner;
+        run(py, move || {
+            target::lambda_min_laplacian_ff_with(f, target::DENSE_LIMIT)
+        })
+    }
+
     /// `(lambda_min(L_ff), lambda_max(L_ff))`.
     fn laplacian_ff_extremes(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
         let f = &self.inner;
