@@ -248,7 +248,9 @@ def test_nan_and_inf_anywhere_are_refused_with_their_index(sc, make, field, bad)
 
 def test_zero_bearing_is_refused_naming_edge_and_length():
     g = _spoil(BEARINGS, 1, 0.0)
-    with refused(br.InvalidInput, "bearings[1]", r"edge \(1, 2\)", "length 0.000000", "unit"):
+    with refused(
+        br.InvalidInput, "bearings[1]", r"edge \(1, 2\)", "norm 0.000000", r"unit vector \(norm 1"
+    ):
         br.Formation(EDGES, g, [0])
 
 

@@ -188,8 +188,8 @@ impl Formation {
                 return Err(CoreError::invalid(
                     format!("bearings[{k}]"),
                     format!(
-                        "bearing for edge ({i}, {j}) has length {norm:.6}; expected a unit \
-                         vector of length {dim} (within {BEARING_UNIT_TOLERANCE:e})"
+                        "bearing for edge ({i}, {j}) has norm {norm:.6}; expected a unit \
+                         vector (norm 1, within {BEARING_UNIT_TOLERANCE:e}) with {dim} entries"
                     ),
                 ));
             }
@@ -505,7 +505,8 @@ mod tests {
         g[0] = 0.0;
         let err = Formation::new(3, 2, &e, &g, &[0]).unwrap_err();
         assert!(err.to_string().contains("bearings[0]"), "{err}");
-        assert!(err.to_string().contains("length 0.000000"), "{err}");
+        assert!(err.to_string().contains("norm 0.000000"), "{err}");
+        assert!(err.to_string().contains("unit vector (norm 1"), "{err}");
     }
 
     #[test]
