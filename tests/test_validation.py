@@ -258,7 +258,7 @@ def test_zero_bearing_is_refused_naming_edge_and_length():
 def test_non_unit_bearing_beyond_the_tolerance_is_refused(length):
     g = np.array(BEARINGS)
     g[3] *= length
-    with refused(br.InvalidInput, "bearings[3]", r"edge \(2, 3\)", f"length {length:.6f}"):
+    with refused(br.InvalidInput, "bearings[3]", r"edge \(2, 3\)", f"norm {length:.6f}"):
         br.Formation(EDGES, g, [0])
 
 
