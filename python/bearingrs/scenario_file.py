@@ -113,9 +113,42 @@ def _check_keys(table: dict, allowed: set[str], path: str, section: str) -> None
 
 
 def from_document(doc: dict, path: str = "<document>"):
-    """Builds ``(Scenario, RunSettings)`` from a parsed scenario document."""
+    """Builds ``(Scenario, Settings)`` from a parsed scenario document.
+
+    Every problem is a :class:`ScenarioFileError` naming the file and the section or key:
+    the checks below name what they can, and whatever a damaged document trips further in
+    (a table where a list belongs, a string where a number does) is reported with the
+    section being read, never as a raw ``TypeError``."""
+    where = {"section": "top level"}
+    try:
+        return _from_document(doc, path, where)
+    except BearingError:
+        raise
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError, OverflowError) as exc:
+        raise _fail(
+            path, f"[{where['section']}]", f"malformed ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def _tables(doc: dict, path: str) -> None:
+    """Each section a table (``[[models]]`` a table or an array of tables)."""
+    if not isinstance(doc, dict):
+        raise _fail(path, "top level", f"a {type(doc).__name__}; expected a table")
+    for section in ("formation", "leader", "controller", "initial", "simulation", "certificate"):
+        if section in doc and not isinstance(doc[section], dict):
+            raise _fail(path, f"[{section}]", f"a {type(doc[section]).__name__}; expected a table")
+    models = doc.get("models")
+    if models is not None and not (
+        isinstance(models, dict)
+        or (isinstance(models, list) and all(isinstance(m, dict) for m in models))
+    ):
+        raise _fail(path, "[[models]]", "expected an array of tables [[models]]")
+
+
+def _from_document(doc: dict, path: str, where: dict[str, str]):
     from .scenario import Controller, Initial, Scenario
 
+    _tables(doc, path)
     for section in ("formation", "leader", "models", "controller", "initial"):
         if section not in doc:
             raise _fail(path, f"[{section}]", "missing section")
@@ -125,6 +158,7 @@ def from_document(doc: dict, path: str = "<document>"):
         path,
         "top level",
     )
+    where["section"] = "formation"
     fm = doc["formation"]
     _check_keys(fm, {"n", "leaders", "edges", "bearings", "positions", "agents"}, path, "formation")
     try:
@@ -147,6 +181,7 @@ def from_document(doc: dict, path: str = "<document>"):
         raise
     except BearingError as exc:
         raise _fail(path, "[formation]", str(exc)) from None
+    where["section"] = "leader"
     ld = doc["leader"]
     _check_keys(ld, {"S", "F", "eta0"}, path, "leader")
     try:
@@ -161,6 +196,7 @@ def from_document(doc: dict, path: str = "<document>"):
         raise _fail(path, "[leader]", str(exc)) from None
     followers = formation.followers
     assigned: dict[int, Model] = {}
+    where["section"] = "[models]"
     entries = doc["models"]
     if isinstance(entries, dict):
         entries = [entries]
@@ -197,6 +233,7 @@ def from_document(doc: dict, path: str = "<document>"):
     if missing:
         raise _fail(path, "[[models]]", f"followers {missing} have no model")
     models = [assigned[a] for a in followers]
+    where["section"] = "controller"
     ct = doc["controller"]
     _check_keys(ct, {"observer_gain", "k_s", "k_theta"}, path, "controller")
     try:
@@ -210,6 +247,7 @@ def from_document(doc: dict, path: str = "<document>"):
         raise
     except BearingError as exc:
         raise _fail(path, "[controller]", str(exc)) from None
+    where["section"] = "initial"
     ini = dict(doc["initial"])
     _check_keys(ini, {"leader_positions", "seed", *_DRAWN}, path, "initial")
     try:
@@ -254,6 +292,7 @@ def from_document(doc: dict, path: str = "<document>"):
         initial = Initial(lp, values.pop("follower_positions"), **values)
     except BearingError as exc:
         raise _fail(path, "[initial]", str(exc)) from None
+    where["section"] = "simulation"
     sim = doc.get("simulation", {})
     cert = doc.get("certificate", {})
     for table, section in ((sim, "simulation"), (cert, "certificate")):
