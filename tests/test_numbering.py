@@ -13,7 +13,7 @@ import pytest
 import bearingrs as br
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SEED = ROOT / "seed" / "000_e354384da1ec35c2.txt"
+SEED = ROOT / "docs" / "paper" / "cheng-guay-wang-che.tex"
 
 
 def environments(kind: str) -> list[tuple[str, str]]:

@@ -352,7 +352,7 @@ class Formation(Value):
 
     def lambda_min_laplacian_ff(self) -> float:
         """``lambda_min(L_ff)``, which sets the least admissible observer gain."""
-        return self._core.laplacian_ff_extremes()[0]
+        return self._core.lambda_min_laplacian_ff()
 
     def __repr__(self) -> str:
         return (
