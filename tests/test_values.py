@@ -393,3 +393,15 @@ def test_look_alike_numbers_are_refused_with_the_field_named(field, how):
         dtype = {"complex": complex, "bool": bool, "string": str}[how]
         with pytest.raises(br.InvalidInput, match=field):
             NUMERIC_FIELDS[field](np.asarray(GOOD[field]).astype(dtype))
+
+
+def test_reports_and_certificates_pickle_and_copy_to_equal_objects():
+    sc = br.scenarios.seed_example_certified()
+    report, cert = sc.check(), sc.certificate(2.0)
+    assert any(np.isnan(i.value) for i in report.items), "a structural item has no value"
+    for obj in (report, cert):
+        assert pickle.loads(pickle.dumps(obj)) == obj
+        assert copy.deepcopy(obj) == obj
+    assert sc.certificate(1.0) != cert
+    with pytest.raises(AttributeError):
+        report.items[0].passed = False  # type: ignore[misc]

@@ -21,7 +21,18 @@ def _fmt(x: Any) -> str:
     return str(x)
 
 
-@dataclass
+def _same(a: Any, b: Any) -> bool:
+    """Equality where NaN (a structural condition's value, a term not computed) equals NaN."""
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return bool(a == b)
+
+
+@dataclass(frozen=True, eq=False)
 class CheckItem:
     """One condition: its number, the threshold it is compared with and the verdict."""
 
@@ -32,6 +43,14 @@ class CheckItem:
     threshold: float
     passed: bool
     detail: str = ""
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, CheckItem):
+            return NotImplemented
+        return _same(vars(self), vars(other))
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.condition, self.passed, self.detail))
 
 
 @dataclass
@@ -122,6 +141,14 @@ class Certificate:
             setattr(self, k, v)
         self.inertia_lower_bounds = list(data["inertia_lower_bounds"])
         self.premises = [tuple(p) for p in data["premises"]]
+
+    def __eq__(self, other: object) -> bool:
+        """Equal when every term, premise and verdict is (NaN equal to NaN)."""
+        if not isinstance(other, Certificate):
+            return NotImplemented
+        return _same(self._data, other._data)
+
+    __hash__ = None  # type: ignore[assignment]
 
     @property
     def paper_margin(self) -> float:
