@@ -40,3 +40,26 @@ def test_a_result_shows_its_summary_and_a_figure():
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     width, height = np.frombuffer(data[16:24], dtype=">u4")
     assert (width, height) == (360, 192)  # 4.5 x 2.4 inches at 80 dpi
+
+
+def test_reports_and_certificates_as_tables_text_and_html():
+    for sc in (br.scenarios.seed_example(), br.scenarios.seed_example_certified()):
+        report, cert = sc.check(), sc.certificate(2.0)
+        for text in (str(report), str(cert)):
+            assert max(len(line) for line in text.splitlines()) <= 100
+        frame = report.to_frame()
+        assert len(frame) == len(report.items)
+        assert list(frame["passed"]) == [i.passed for i in report.items]
+        assert list(frame["name"]) == [i.name for i in report.items]
+        page = report._repr_html_()
+        assert page.count("FAIL") == len(report.failures)
+        assert page.count("#c62828") == len(report.failures)
+        terms = cert.to_frame()
+        values = terms[terms["kind"] == "term"].set_index("term")["value"]
+        assert values["D_bar"] == cert.D_bar and values["paper_rhs"] == cert.paper_rhs
+        premises = terms[terms["kind"] == "premise"]
+        assert list(premises["value"]) == [bool(p[1]) for p in cert.premises]
+        html_page = cert._repr_html_()
+        assert ("paper condition" in html_page) and (
+            ("holds" if cert.paper_holds else "fails") in html_page
+        )

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import html
 import math
+import textwrap
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -78,24 +80,80 @@ class CheckReport:
         return {"passed": self.passed, "items": [vars(i).copy() for i in self.items]}
 
     def __str__(self) -> str:
-        rows = [("", "check", "value", "", "threshold", "detail")]
-        for i in self.items:
-            rows.append(
-                (
-                    "ok" if i.passed else "FAIL",
-                    f"{i.name}: {i.condition}",
-                    _fmt(i.value),
-                    i.relation if not math.isnan(i.threshold) else "",
-                    _fmt(i.threshold),
-                    i.detail,
-                )
+        """A table at most :data:`WIDTH` columns wide: one line per condition with its
+        verdict, number, value and threshold, then what it checks and the detail, wrapped."""
+        head = [
+            (
+                "ok" if i.passed else "FAIL",
+                i.name,
+                _fmt(i.value),
+                (f"{i.relation} {_fmt(i.threshold)}" if not math.isnan(i.threshold) else ""),
             )
-        widths = [max(len(r[k]) for r in rows) for k in range(5)]
-        lines = ["  ".join(r[k].ljust(widths[k]) for k in range(5)) + "  " + r[5] for r in rows]
+            for i in self.items
+        ]
+        widths = [max([len(r[k]) for r in head] + [0]) for k in range(3)]
+        lines = []
+        for item, row in zip(self.items, head):
+            first = "  ".join(row[k].ljust(widths[k]) for k in range(3)) + "  " + row[3]
+            lines.append(first.rstrip()[:WIDTH])
+            for text in (item.condition, item.detail):
+                if text:
+                    lines.extend(
+                        textwrap.wrap(
+                            text, WIDTH, initial_indent=" " * 6, subsequent_indent=" " * 8
+                        )
+                    )
         verdict = (
             "every assumption holds" if self.passed else (f"{len(self.failures)} condition(s) fail")
         )
         return "\n".join([*lines, "", verdict])
+
+    def to_frame(self) -> Any:
+        """The report as a ``pandas.DataFrame`` (optional dependency pandas): one row per
+        condition with ``name``, ``condition``, ``value``, ``relation``, ``threshold``,
+        ``passed`` and ``detail``."""
+        pd = _pandas("CheckReport.to_frame")
+        return pd.DataFrame([vars(i) for i in self.items], columns=list(CHECK_COLUMNS))
+
+    def _repr_html_(self) -> str:
+        rows = []
+        for i in self.items:
+            colour = "#1a7f37" if i.passed else "#c62828"
+            verdict = "ok" if i.passed else "FAIL"
+            threshold = "" if math.isnan(i.threshold) else f"{i.relation} {_fmt(i.threshold)}"
+            rows.append(
+                f'<tr><td style="color:{colour};font-weight:bold">{verdict}</td>'
+                + "".join(
+                    f"<td>{html.escape(x)}</td>"
+                    for x in (i.name, i.condition, _fmt(i.value), threshold, i.detail)
+                )
+                + "</tr>"
+            )
+        verdict = (
+            "every assumption holds" if self.passed else f"{len(self.failures)} condition(s) fail"
+        )
+        return (
+            '<table style="border-collapse:collapse;font-size:12px;text-align:left">'
+            "<tr><th></th><th>item</th><th>condition</th><th>value</th><th>threshold</th>"
+            "<th>detail</th></tr>" + "".join(rows) + f"</table><p>{html.escape(verdict)}</p>"
+        )
+
+
+#: Width of the text tables.
+WIDTH = 100
+
+#: Columns of :meth:`CheckReport.to_frame`.
+CHECK_COLUMNS = ("name", "condition", "value", "relation", "threshold", "passed", "detail")
+
+
+def _pandas(what: str) -> Any:
+    try:
+        import pandas as pd
+    except ImportError:
+        raise ImportError(
+            f"{what} needs pandas, an optional dependency: pip install 'bearingrs[sweep]'"
+        ) from None
+    return pd
 
 
 class Certificate:
@@ -207,7 +265,14 @@ class Certificate:
             lines.append(f"  {names[k].ljust(w)}  {_fmt(getattr(self, k))}")
         lines.append("  premises:")
         for name, ok, detail in self.premises:
-            lines.append(f"    [{'ok' if ok else 'FAIL'}] {name}: {detail}")
+            lines.extend(
+                textwrap.wrap(
+                    f"[{'ok' if ok else 'FAIL'}] {name}: {detail}",
+                    WIDTH,
+                    initial_indent="    ",
+                    subsequent_indent="        ",
+                )
+            )
         lines.append(
             f"  paper condition:   {'holds' if self.paper_holds else 'does not hold'} "
             f"(margin {_fmt(self.paper_margin)})"
@@ -224,6 +289,61 @@ class Certificate:
         if not self.valid:
             lines.append("  the premises fail, so neither condition is a guarantee here")
         return "\n".join(lines)
+
+    def to_frame(self) -> Any:
+        """Every term as a ``pandas.DataFrame`` (optional dependency pandas), one row per
+        term (``term``, ``value``), then every premise (``term`` its name, ``value``
+        whether it holds, ``detail``) and both verdicts with their margins."""
+        pd = _pandas("Certificate.to_frame")
+        rows = [
+            {"kind": "term", "term": k, "value": getattr(self, k), "detail": ""}
+            for k in self._TERMS
+        ]
+        rows += [
+            {"kind": "premise", "term": name, "value": bool(ok), "detail": detail}
+            for name, ok, detail in self.premises
+        ]
+        rows += [
+            {
+                "kind": "verdict",
+                "term": "paper condition",
+                "value": bool(self.paper_holds),
+                "detail": f"margin {_fmt(self.paper_margin)}",
+            },
+            {
+                "kind": "verdict",
+                "term": "sharper condition",
+                "value": bool(self.sharp_holds),
+                "detail": f"margin {_fmt(self.sharp_margin)}",
+            },
+        ]
+        return pd.DataFrame(rows, columns=["kind", "term", "value", "detail"])
+
+    def _repr_html_(self) -> str:
+        def verdict(ok: bool) -> str:
+            colour = "#1a7f37" if ok else "#c62828"
+            return (
+                f'<span style="color:{colour};font-weight:bold">{"holds" if ok else "fails"}</span>'
+            )
+
+        terms = "".join(
+            f"<tr><td>{html.escape(k)}</td><td>{html.escape(_fmt(getattr(self, k)))}</td></tr>"
+            for k in self._TERMS
+        )
+        premises = "".join(
+            f"<tr><td>{verdict(bool(ok))}</td><td>{html.escape(name)}</td>"
+            f"<td>{html.escape(detail)}</td></tr>"
+            for name, ok, detail in self.premises
+        )
+        table = '<table style="border-collapse:collapse;font-size:12px;text-align:left">'
+        return (
+            "<div><b>Proposition 1 (collision certificate)</b>"
+            f"<p>paper condition {verdict(bool(self.paper_holds))} (margin "
+            f"{html.escape(_fmt(self.paper_margin))}); sharper condition "
+            f"{verdict(bool(self.sharp_holds))} (margin {html.escape(_fmt(self.sharp_margin))})"
+            + ("" if self.valid else "; the premises fail, so neither is a guarantee")
+            + f"</p>{table}{terms}</table><p>premises</p>{table}{premises}</table></div>"
+        )
 
     def __repr__(self) -> str:
         return (
