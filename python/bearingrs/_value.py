@@ -74,6 +74,10 @@ def fingerprint(value: Any) -> Any:
     return value
 
 
+def _article(word: str) -> str:
+    return "an" if word[:1].lower() in "aeiou" else "a"
+
+
 def _rebuild(cls: type, arguments: dict[str, Any]) -> Any:
     return cls._from_arguments(arguments)
 
@@ -98,14 +102,14 @@ class Value:
     def __setattr__(self, name: str, value: Any) -> None:
         kind = type(self).__name__
         raise AttributeError(
-            f"{kind}.{name} cannot be assigned: a {kind} is immutable; "
+            f"{kind}.{name} cannot be assigned: {_article(kind)} {kind} is immutable; "
             f"use obj.replace({name}=...) for a changed, validated copy"
         )
 
     def __delattr__(self, name: str) -> None:
         kind = type(self).__name__
         raise AttributeError(
-            f"{kind}.{name} cannot be deleted: a {kind} is immutable; "
+            f"{kind}.{name} cannot be deleted: {_article(kind)} {kind} is immutable; "
             "use obj.replace(...) for a changed, validated copy"
         )
 
