@@ -443,3 +443,11 @@ def test_a_file_of_the_older_layout_loads_or_names_its_follower_count(saved, tmp
         expect_invalid(path, member="theta_hat_3" if n_followers == 3 else "theta_hat_4")
     else:
         expect_invalid(path, member="metadata", match="n_followers")
+
+
+def test_a_damaged_time_axis_is_named_as_such(saved, tmp_path):
+    # t with no samples, every other member with 11: t is the one named
+    members = {**saved[1], "t": np.zeros(0)}
+    path = tmp_path / "empty_t.npz"
+    write_npz(path, members)
+    expect_invalid(path, member="t")

@@ -173,19 +173,32 @@ def _metadata(path: Any, arrays: dict[str, np.ndarray]) -> dict:
 
 
 def _check_shapes(path: Any, arrays: dict[str, np.ndarray], sizes: dict[str, int]) -> None:
-    """Every float member against the sizes its axes share (the first to name one sets it)."""
+    """Every float member against the sizes its axes share. A size is the one most members
+    agree on (the first member's on a tie), so that the member named is the one that
+    differs: a damaged ``t`` is reported as ``t``, not as the ``q`` that follows it."""
     for name, axes in FLOAT_MEMBERS.items():
         arr = arrays[name]
         if arr.dtype.kind != "f" or arr.dtype.itemsize != 8:
             raise _fail(path, f"{arr.dtype}; expected float64", name)
         if arr.ndim != len(axes):
             raise _fail(path, f"shape {arr.shape}; expected axes ({', '.join(axes)})", name)
+    votes: dict[str, dict[int, int]] = {}
+    for name, axes in FLOAT_MEMBERS.items():
+        for axis, side in zip(axes, arrays[name].shape):
+            tally = votes.setdefault(axis, {})
+            tally[side] = tally.get(side, 0) + 1
+    for axis, tally in votes.items():
+        if axis not in sizes:
+            # dicts keep insertion order, so max() keeps the first of equal counts
+            sizes[axis] = max(tally, key=lambda side: tally[side])
+    for name, axes in FLOAT_MEMBERS.items():
+        arr = arrays[name]
         for axis, side in zip(axes, arr.shape):
-            if sizes.setdefault(axis, side) != side:
+            if sizes[axis] != side:
                 raise _fail(
                     path,
                     f"shape {arr.shape}; axis {axis} is {side} here and {sizes[axis]} in the "
-                    "members before it",
+                    "other members",
                     name,
                 )
         arrays[name] = arr.astype(np.float64, copy=False)
