@@ -1,10 +1,12 @@
-"""A dependency-free progress bar for long runs, shown only on a terminal."""
+"""Progress bars for long runs: a dependency-free one on a terminal, and in a Jupyter
+notebook tqdm's (``tqdm.auto``, the convention notebook users know) when tqdm is installed,
+else the text bar in the cell's output."""
 
 from __future__ import annotations
 
 import sys
 import time
-from typing import Callable, TextIO
+from typing import Any, Callable, TextIO
 
 
 class ProgressBar:
@@ -44,10 +46,55 @@ class ProgressBar:
             self.enabled = False
 
 
+def _in_notebook() -> bool:
+    """Whether this runs in a Jupyter kernel (IPython's ZMQ shell)."""
+    shell = sys.modules.get("IPython")
+    if shell is None:
+        return False
+    try:
+        ip = shell.get_ipython()  # type: ignore[attr-defined]
+    except Exception:  # pragma: no cover - an IPython without get_ipython
+        return False
+    return ip is not None and type(ip).__name__ == "ZMQInteractiveShell"
+
+
+class NotebookBar:
+    """tqdm's bar (``tqdm.auto``: a widget in a notebook), made once the work has taken
+    longer than ``delay`` seconds, closed at the end."""
+
+    def __init__(self, label: str, factory: Callable[..., Any], delay: float = 1.0):
+        self.label = label
+        self.factory = factory
+        self.delay = delay
+        self.start = time.monotonic()
+        self.bar: Any = None
+
+    def __call__(self, step: int, total: int) -> None:
+        if self.bar is None:
+            if time.monotonic() - self.start < self.delay or step >= total:
+                return
+            self.bar = self.factory(total=total, desc=self.label, leave=True)
+        self.bar.update(step - self.bar.n)
+        if step >= total:
+            self.bar.close()
+
+
+def _notebook(label: str) -> Any:
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        bar = ProgressBar(label)
+        bar.enabled = True  # the cell's output shows stderr, though it is not a terminal
+        return bar
+    return NotebookBar(label, tqdm)
+
+
 def resolve(progress: bool | Callable[[int, int], None] | None, label: str):
-    """``None``: a bar on a terminal; ``False``: nothing; ``True``: a bar; a callable:
-    called as ``progress(step, total)``."""
+    """``None``: a bar on a terminal or in a notebook; ``False``: nothing; ``True``: a bar;
+    a callable: called as ``progress(step, total)``."""
     if progress is None:
+        if _in_notebook():
+            return _notebook(label)
         return ProgressBar(label)
     if progress is False:
         return None
