@@ -47,14 +47,23 @@ def test_in_a_notebook_the_bar_is_tqdm_and_reaches_the_end(monkeypatch):
     _kernel(monkeypatch)
     bar = _progress.resolve(None, "simulating")
     assert isinstance(bar, _progress.NotebookBar)
-    # the simulation drives the bar to its total and closes it
+    # the bar follows the steps to the total and closes; work done by the first report
+    # shows no bar at all
     FakeBar.made.clear()
     bar = _progress.NotebookBar("simulating", FakeBar, delay=0.0)
-    sc = br.scenarios.seed_example_certified()
-    res = sc.simulate(0.5, 1e-5, 1000, progress=bar)
+    for step in (1000, 2500, 5000):
+        bar(step, 5000)
     (made,) = FakeBar.made
-    assert made.total == 50000 and made.n == 50000 and made.closed and made.desc == "simulating"
-    assert len(res.t) == 51
+    assert (made.total, made.n, made.closed, made.desc) == (5000, 5000, True, "simulating")
+    quick = _progress.NotebookBar("simulating", FakeBar, delay=0.0)
+    quick(5000, 5000)
+    assert len(FakeBar.made) == 1
+    # and a run reports to it like to any callable
+    seen = []
+    br.scenarios.seed_example_certified().simulate(
+        0.1, 1e-3, 10, progress=lambda s, t: seen.append((s, t))
+    )
+    assert seen[-1] == (100, 100)
 
 
 def test_without_tqdm_a_notebook_shows_the_text_bar(monkeypatch):
