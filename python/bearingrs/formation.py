@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any, Hashable, Sequence
+from typing import Any, Hashable, Iterable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 from ._arrays import float_array, index_array, integer
@@ -122,8 +123,8 @@ class Formation(Value):
 
     def __init__(
         self,
-        edges: Any,
-        bearings: Any,
+        edges: ArrayLike | Iterable[tuple[int, int]],
+        bearings: ArrayLike,
         leaders: Sequence[int],
         n: int | None = None,
         agents: Sequence[Hashable] | None = None,
@@ -145,8 +146,8 @@ class Formation(Value):
     @classmethod
     def from_positions(
         cls,
-        positions: Any,
-        edges: Any,
+        positions: ArrayLike,
+        edges: ArrayLike | Iterable[tuple[int, int]],
         leaders: Sequence[int],
         agents: Sequence[Hashable] | None = None,
     ) -> Formation:
@@ -333,7 +334,7 @@ class Formation(Value):
         """The graph Laplacian ``L`` (degree minus adjacency), as :meth:`bearing_laplacian`."""
         return self._matrix("laplacian", sparse, part)
 
-    def target(self, leader_positions: Any) -> np.ndarray:
+    def target(self, leader_positions: ArrayLike) -> NDArray[np.float64]:
         """Target positions ``(n, d)``, in agent order: leaders where given (row ``k`` of
         ``leader_positions`` is agent ``leaders[k]``), followers at
         ``q*_f = -B_ff^{-1} B_fl q_l``."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 from ._arrays import finite_scalar, float_array
@@ -25,7 +26,11 @@ class LeaderSystem(Value):
         ``eta(0)``.
     """
 
-    def __init__(self, S: Any, F: Any, eta0: Any) -> None:
+    S: NDArray[np.float64]
+    F: NDArray[np.float64]
+    eta0: NDArray[np.float64]
+
+    def __init__(self, S: ArrayLike, F: ArrayLike, eta0: ArrayLike) -> None:
         s = frozen_array(float_array("S", S, 2, names=("w", "w")))
         f = frozen_array(float_array("F", F, 2, names=("d", "w")))
         e = frozen_array(float_array("eta0", eta0, 1, at_least_1d=True, names=("w",)))

@@ -171,6 +171,39 @@ class Certificate:
     bounds). See docs/certificate.md, "Proven spectral bounds".
     """
 
+    # every term, as the core computes it (see the class docstring)
+    safety_distance: float
+    n: int
+    lambda_min_bff: float
+    lambda_min_bff_estimate: float
+    lambda_min_bff_bound: float
+    lambda_min_lff: float
+    lambda_min_lff_estimate: float
+    lambda_min_lff_bound: float
+    lambda_min_pf: float
+    V1_0: float
+    V2_0: float
+    inertia_lower_bounds: list[float]
+    min_inertia_lower_bound: float
+    F_norm: float
+    D_s: float
+    D_v: float
+    D_bar: float
+    q_tilde0: float
+    target_min_distance: float
+    paper_rhs: float
+    sharp_rhs: float
+    envelope: float
+    #: Whether every premise of Proposition 1 holds.
+    valid: bool
+    #: Whether the paper's condition holds (a guarantee only when ``valid``).
+    paper_holds: bool
+    #: Whether the sharper condition holds (a guarantee only when ``valid``).
+    sharp_holds: bool
+    observer_terms_bounded: bool
+    #: ``(name, holds, detail)`` of every premise.
+    premises: list[tuple[str, bool, str]]
+
     _TERMS = (
         "safety_distance",
         "n",

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from typing import Any, overload
 
 import numpy as np
+from numpy.typing import NDArray
 
 
 class ParameterEstimates(Sequence):
@@ -81,6 +82,22 @@ class Result:
     scenario : Scenario or None
         The scenario that produced it.
     """
+
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    qdot: NDArray[np.float64]
+    target: NDArray[np.float64]
+    eta: NDArray[np.float64]
+    eta_hat: NDArray[np.float64]
+    s: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    position_error: NDArray[np.float64]
+    min_distance: NDArray[np.float64]
+    V1: NDArray[np.float64]
+    V2: NDArray[np.float64]
+    theta_hat: ParameterEstimates
+    scenario: Any
+    metadata: dict[str, Any]
 
     _ARRAYS = (
         "t",

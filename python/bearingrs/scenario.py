@@ -6,6 +6,7 @@ import math
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _core, _progress
 from ._arrays import as_float, finite_scalar, float_array, integer, positive_scalar
@@ -162,12 +163,18 @@ class Controller(Value):
     :meth:`replace` gives a changed, validated copy.
     """
 
+    observer_gain: float
+    #: As spelled: a float, a read-only array, or a tuple (a Python list's entries).
+    k_s: Any
+    k_theta: Any
+    per_follower: tuple[dict[str, Any], ...] | None
+
     def __init__(
         self,
         observer_gain: float,
-        k_s: Any = 1.0,
-        k_theta: Any = 1.0,
-        per_follower: Sequence[Mapping[str, Any]] | None = None,
+        k_s: ArrayLike = 1.0,
+        k_theta: ArrayLike = 1.0,
+        per_follower: Sequence[Mapping[str, ArrayLike]] | None = None,
     ) -> None:
         self._set("observer_gain", positive_scalar("observer_gain", observer_gain))
         self._set("k_s", _spelled_gain("k_s", k_s))
@@ -305,16 +312,26 @@ class Initial(Value):
         "theta_tilde",
     )
 
+    leader_positions: NDArray[np.float64]
+    follower_positions: NDArray[np.float64]
+    follower_velocities: NDArray[np.float64] | None
+    s: NDArray[np.float64] | None
+    eta_hat: NDArray[np.float64] | None
+    eta_tilde: NDArray[np.float64] | None
+    #: One ``(n_f, r)`` array when every follower has ``r`` parameters, else a tuple.
+    theta_hat: Any
+    theta_tilde: Any
+
     def __init__(
         self,
-        leader_positions: Any,
-        follower_positions: Any,
-        follower_velocities: Any = None,
-        s: Any = None,
-        eta_hat: Any = None,
-        eta_tilde: Any = None,
-        theta_hat: Sequence[Any] | None = None,
-        theta_tilde: Sequence[Any] | None = None,
+        leader_positions: ArrayLike,
+        follower_positions: ArrayLike,
+        follower_velocities: ArrayLike | None = None,
+        s: ArrayLike | None = None,
+        eta_hat: ArrayLike | None = None,
+        eta_tilde: ArrayLike | None = None,
+        theta_hat: Sequence[ArrayLike] | ArrayLike | None = None,
+        theta_tilde: Sequence[ArrayLike] | ArrayLike | None = None,
     ) -> None:
         given = locals()
         for a, b in (
@@ -365,6 +382,11 @@ class Settings(Value):
     distance of Proposition 1 (``None``: none given). ``Scenario.simulate()`` and
     ``Scenario.certificate()`` use them where no argument is given; scenario files carry
     them in ``[simulation]`` and ``[certificate]``."""
+
+    t_final: float
+    dt: float
+    sample_every: int
+    safety_distance: float | None
 
     def __init__(
         self,
@@ -441,6 +463,14 @@ class Scenario(Value):
     validated copy (``sc.replace(controller=br.Controller(2.0, k_s=3.0))``). What a scenario
     reports is exactly what it runs.
     """
+
+    formation: Formation
+    leader: LeaderSystem
+    #: One model shared by every follower, or one per follower (ascending).
+    models: Model | tuple[Model, ...]
+    controller: Controller
+    initial: Initial
+    settings: Settings | None
 
     def __init__(
         self,
