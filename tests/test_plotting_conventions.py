@@ -439,3 +439,17 @@ def test_2d_profile_keeps_five_snapshots_and_labels_follow_the_option(seed_run):
     for bad in (0, 2.5, True):
         with pytest.raises(ValueError, match="snapshots"):
             plotting.plot_formation_profile(res, snapshots=bad)
+
+
+def test_many_followers_get_a_group_legend_and_the_largest_error():
+    res = br.formations.lattice_scenario(8).simulate(0.02, 1e-3, 5, progress=False)
+    n_f = res.position_error.shape[1]
+    assert n_f > br.plotting.LEGEND_LIMIT
+    with br.plotting.use_pyplot(False):
+        fig = br.plotting.plot_position_errors(res)
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[0] == f"each of the {n_f} followers" and len(labels) == 2
+    largest = [line for line in ax.get_lines() if line.get_label().startswith("largest")]
+    assert np.array_equal(largest[0].get_ydata(), res.position_error.max(axis=1))
+    assert len(ax.get_lines()) == n_f + 2  # every follower, the legend's sample, the largest

@@ -297,12 +297,22 @@ def _axis_labels(ax: Any, dim: int) -> None:
         ax.set_zlabel("$z$ (position)")
 
 
+#: Above this many agents a graph without positions is drawn on a circle (a force-directed
+#: layout would need ``n^2`` memory per iteration).
+SPRING_LIMIT = 2000
+
+
 def _spring_layout(n: int, edges: np.ndarray, iterations: int = 400) -> np.ndarray:
-    """A deterministic Fruchterman-Reingold layout in ``[-1, 1]^2`` started on a circle."""
+    """A deterministic Fruchterman-Reingold layout in ``[-1, 1]^2`` started on a circle.
+
+    Each iteration costs ``n^2`` in time and memory: the iterations are cut to a budget of
+    about ``4e7 / n^2`` (at least 30), and beyond :data:`SPRING_LIMIT` agents the circle is
+    kept as it is."""
     ang = 2.0 * np.pi * np.arange(n) / max(n, 1) + np.pi / 2.0
     pos = np.c_[np.cos(ang), np.sin(ang)]
-    if n <= 2:
+    if n <= 2 or n > SPRING_LIMIT:
         return pos
+    iterations = min(iterations, max(30, int(4e7 / n**2)))
     adj = np.zeros((n, n))
     for i, j in edges:
         if i != j:

@@ -157,7 +157,8 @@ def plot_graph(formation: Any, positions: Any = None, ax: Any = None, **kwargs: 
     coords = [pos[:, k] for k in range(dim)]
     kw: dict[str, Any] = {"depthshade": False} if dim == 3 else {}
     ax.scatter(*coords, s=node, c=colors, edgecolors="white", linewidths=1.2, zorder=3, **kw)
-    for i in range(n):
+    # agent numbers where they can be read (and typeset in reasonable time)
+    for i in range(n if n <= NUMBERED_AGENTS else 0):
         ax.text(
             *pos[i],
             str(i),
@@ -371,10 +372,15 @@ def plot_observer_states(result: Any, ax: Any = None, **kwargs: Any) -> Figure:
                 f"ax: {len(axes)} Axes given for {w} components of eta; expected {w} Axes"
             )
         fig = _root_figure(axes[0])
+    many = len(ids) > LEGEND_LIMIT
     for k, a in enumerate(axes):
         for m, i in enumerate(ids):
-            style = {"color": colors[m], "linewidth": 1.0, "label": rf"$\hat\eta_{{{i},k}}$"}
+            style = {"color": colors[m], "linewidth": 0.6 if many else 1.0}
+            if not many:
+                style["label"] = rf"$\hat\eta_{{{i},k}}$"
             a.plot(t, eta_hat[:, m, k], **_line_kw(style, kwargs))
+        if many:
+            a.plot([], [], color="0.5", lw=0.6, label=f"each of the {len(ids)} followers")
         a.plot(t, eta[:, k], color="k", lw=2.4, ls="--", label=r"$\eta_k$ (leader system)")
         a.set_ylabel(rf"$\eta_{{{k + 1}}}$, $\hat\eta_{{i,{k + 1}}}$")
         a.grid(True, alpha=0.3)
@@ -394,6 +400,13 @@ def plot_observer_states(result: Any, ax: Any = None, **kwargs: Any) -> Figure:
         fontsize=9,
     )
     return fig
+
+
+#: Above this many followers a figure's legend names the group, not each follower.
+LEGEND_LIMIT = 24
+
+#: Up to this many agents the graph writes each agent's number on its node.
+NUMBERED_AGENTS = 100
 
 
 def plot_position_errors(
@@ -431,9 +444,18 @@ def plot_position_errors(
     if limits is None:  # no positive error: a log axis has nothing to show
         log = False
     data = pos if log else np.where(np.isfinite(err), err, np.nan)
+    many = len(ids) > LEGEND_LIMIT
     for m, i in enumerate(ids):
-        style = {"color": colors[m], "linewidth": 1.2, "label": rf"$|q_{{{i}}} - q_{{{i}}}^*|$"}
+        style = {"color": colors[m], "linewidth": 0.6 if many else 1.2}
+        if not many:
+            style["label"] = rf"$|q_{{{i}}} - q_{{{i}}}^*|$"
         ax.plot(t, data[:, m], **_line_kw(style, kwargs))
+    if many:
+        # a legend of hundreds of entries says nothing and takes minutes to typeset: one
+        # entry for the followers, and the largest error over them drawn on top
+        ax.plot([], [], color="0.5", lw=0.6, label=f"each of the {len(ids)} followers")
+        largest = np.nanmax(np.where(np.isfinite(data), data, np.nan), axis=1)
+        ax.plot(t, largest, color="k", lw=2.0, label=r"largest, $\max_i |q_i - q_i^*|$")
     if log and limits is not None:
         ax.set_yscale("log")
         ax.set_ylim(*limits)
@@ -448,7 +470,7 @@ def plot_position_errors(
     ax.legend(
         loc="upper left",
         bbox_to_anchor=(1.01, 1.0),
-        ncol=_legend_columns(len(ids)),
+        ncol=1 if many else _legend_columns(len(ids)),
         frameon=False,
         borderaxespad=0.0,
         fontsize=9,
