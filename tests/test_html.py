@@ -16,13 +16,20 @@ def _cells(page: str) -> list[str]:
 
 
 def test_a_scenario_shows_its_parts():
+    import matplotlib.pyplot as plt
+
     sc = br.scenarios.seed_example_certified()
+    before = plt.get_fignums()
     page = sc._repr_html_()
     cells = _cells(page)
     assert cells[cells.index("agents") + 1] == str(sc.formation.n)
     assert cells[cells.index("observer gain mu") + 1] == f"{sc.controller.observer_gain:.6g}"
     assert cells[cells.index("leaders (in order)") + 1] == ", ".join(map(str, sc.formation.leaders))
     assert page.count("<tr>") == len(cells) // 2
+    # and the graph, as a PNG
+    png = re.search(r'src="data:image/png;base64,([^"]+)"', page)
+    assert png is not None and base64.b64decode(png.group(1))[:4] == b"\x89PNG"
+    assert plt.get_fignums() == before  # drawn off pyplot: nothing left for plt.show()
 
 
 def test_a_result_shows_its_summary_and_a_figure():

@@ -9,6 +9,8 @@ import io
 import math
 from typing import Any, Iterable
 
+import numpy as np
+
 STYLE = "border-collapse:collapse;font-family:monospace;font-size:12px;margin:4px 0;text-align:left"
 CELL = "padding:2px 8px;border-bottom:1px solid #ddd"
 
@@ -83,7 +85,20 @@ def scenario_html(sc: Any) -> str:
         rows.append(("settings", f"t_final={s.t_final:.6g}, dt={s.dt:.6g}, every {s.sample_every}"))
         if s.safety_distance is not None:
             rows.append(("safety distance", s.safety_distance))
-    return heading("bearingrs Scenario") + table(rows)
+    out = heading("bearingrs Scenario") + table(rows)
+    if f.n <= GRAPH_AGENTS:
+        from . import plotting
+
+        # the graph at the target of the initial leader positions, drawn off pyplot
+        with plotting.use_pyplot(False):
+            fig = plotting.plot_graph(f, np.asarray(f.target(sc.initial.leader_positions)))
+        fig.set_size_inches(4.0, 3.2)
+        out += figure_png(fig)
+    return out
+
+
+#: Up to this many agents a scenario's HTML shows its graph.
+GRAPH_AGENTS = 200
 
 
 def _gain(value: Any) -> str:
