@@ -281,6 +281,9 @@ def _vectors(name: str, value: Any, count: int) -> Any:
         raise InvalidInput(f"{name}: {type(value).__name__}; expected one vector per follower")
     if len(value) != count:
         raise InvalidInput(f"{name}: {len(value)} vectors for {count} followers")
+    if isinstance(value, np.ndarray) and value.ndim == 2:
+        # one (n_f, r) array: checked as a whole, not row by row (10^6 followers)
+        return frozen_array(float_array(name, value, 2, names=("n_followers", "r")))
     rows = [float_array(f"{name}[{i}]", x, 1, at_least_1d=True) for i, x in enumerate(value)]
     if rows and len({len(r) for r in rows}) == 1:
         return frozen_array(np.array(rows, dtype=np.float64).reshape(count, len(rows[0])))
