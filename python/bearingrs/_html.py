@@ -60,8 +60,9 @@ def heading(text: str) -> str:
     return f'<div style="font-weight:bold;margin-top:4px">{html.escape(text)}</div>'
 
 
-def scenario_html(sc: Any) -> str:
-    """A scenario: formation, leader system, models, gains and settings."""
+def scenario_html(sc: Any, graph: bool = True) -> str:
+    """A scenario: formation, leader system, models, gains and settings, and (``graph``,
+    up to :data:`GRAPH_AGENTS` agents) its graph."""
     f = sc.formation
     models = sc.model_list()
     kinds: dict[str, int] = {}
@@ -86,7 +87,7 @@ def scenario_html(sc: Any) -> str:
         if s.safety_distance is not None:
             rows.append(("safety distance", s.safety_distance))
     out = heading("bearingrs Scenario") + table(rows)
-    if f.n <= GRAPH_AGENTS:
+    if graph and f.n <= GRAPH_AGENTS:
         from . import plotting
 
         # the graph at the target of the initial leader positions, drawn off pyplot

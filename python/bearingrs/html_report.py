@@ -124,7 +124,7 @@ def write(
     title = title or f"bearingrs report: {sc.formation.n} agents"
     parts = [
         "<h2>Scenario</h2>",
-        scenario_html(sc),
+        scenario_html(sc, graph=False),  # the graph is among the figures below
         "<h2>Assumptions of the paper</h2>",
         _check_html(check),
         "<h2>Proposition 1 certificate</h2>",
