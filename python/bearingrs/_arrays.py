@@ -103,11 +103,13 @@ def float_array(
     shape: tuple[int | None, ...] | None = None,
     at_least_1d: bool = False,
     names: tuple[str, ...] | None = None,
+    frozen: bool = False,
 ):
     """``value`` as a C-contiguous float64 array of ``ndim`` dimensions (copying only when
     needed), checked for finiteness and, where given, for ``shape`` (``None`` = any).
     ``at_least_1d`` reads a scalar as a vector of one; ``names`` names the axes in
-    messages (``(n_edges, d)``)."""
+    messages (``(n_edges, d)``). ``frozen``: a read-only array sharing no memory with
+    ``value`` (copied once at most: a list's new array is kept as it is)."""
     arr = as_float(name, value)
     if at_least_1d and arr.ndim == 0:
         arr = arr.reshape(1)
@@ -127,6 +129,15 @@ def float_array(
         bad = np.argwhere(~np.isfinite(arr))[0]
         where = ", ".join(str(int(i)) for i in bad)
         raise InvalidInput(f"{name}[{where}]: is not finite ({arr[tuple(bad)]})")
+    if frozen:
+        # a new array from Python numbers is the caller's no longer; anything else (an
+        # array, or an array-like that may lend its buffer) is copied
+        fresh = isinstance(value, (list, tuple, int, float)) or (
+            isinstance(value, np.ndarray) and not np.may_share_memory(arr, value)
+        )
+        if not fresh:
+            arr = arr.copy()
+        arr.setflags(write=False)
     return arr
 
 

@@ -68,6 +68,8 @@ def scenario_html(sc: Any, graph: bool = True) -> str:
     kinds: dict[str, int] = {}
     for m in models:
         kinds[type(m).__name__] = kinds.get(type(m).__name__, 0) + 1
+    from .scenario import gain_text
+
     ctrl = sc.controller
     rows = [
         ("agents", f.n),
@@ -78,8 +80,8 @@ def scenario_html(sc: Any, graph: bool = True) -> str:
         ("leader system w", sc.leader.w),
         ("models", ", ".join(f"{k} x {v}" for k, v in kinds.items())),
         ("observer gain mu", ctrl.observer_gain),
-        ("k_s", _gain(ctrl.k_s) if ctrl.per_follower is None else "per follower"),
-        ("k_theta", _gain(ctrl.k_theta) if ctrl.per_follower is None else "per follower"),
+        ("k_s", gain_text(ctrl.k_s) if ctrl.per_follower is None else "per follower"),
+        ("k_theta", gain_text(ctrl.k_theta) if ctrl.per_follower is None else "per follower"),
     ]
     s = sc.settings
     if s is not None:
@@ -100,20 +102,6 @@ def scenario_html(sc: Any, graph: bool = True) -> str:
 
 #: Up to this many agents a scenario's HTML shows its graph.
 GRAPH_AGENTS = 200
-
-
-def _gain(value: Any) -> str:
-    if isinstance(value, tuple) and len(value) == 1:
-        value = value[0]  # a list holding one shared gain
-    if isinstance(value, float):
-        return f"{value:.6g} I"
-    shape = getattr(value, "shape", None)
-    if shape is not None and len(shape) == 2 and shape[0] == shape[1]:
-        import numpy as np
-
-        if np.array_equal(value, np.diag(np.diag(value))):
-            return "diag(" + ", ".join(f"{x:.6g}" for x in np.diag(value)) + ")"
-    return f"array {shape}" if shape is not None else f"list of {len(value)}"
 
 
 def result_html(result: Any) -> str:

@@ -99,12 +99,11 @@ def formation_graph(formation: Any, positions: Any) -> Any:
         if pos is not None:
             attrs["pos"] = tuple(float(x) for x in pos[k])
         graph.add_node(label, **attrs)
-    for i, j in formation.edges.tolist():
-        graph.add_edge(labels[i], labels[j])
-    # each bearing oriented as graph.edges lists its edge: g*_uv for the reported (u, v)
     bearings = {}
     for (i, j), g in zip(formation.edges.tolist(), formation.bearings):
+        graph.add_edge(labels[i], labels[j])
         bearings[(labels[i], labels[j])] = g
+    # each bearing oriented as graph.edges lists its edge: g*_uv for the reported (u, v)
     for u, v in graph.edges:
         g = bearings.get((u, v))
         g = -bearings[(v, u)] if g is None else g

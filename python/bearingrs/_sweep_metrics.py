@@ -102,7 +102,7 @@ def convergence_time(t: Any, position_error: Any, tolerance: float) -> float:
 
 
 def build_document(base: Mapping, overrides: Mapping[str, Any], seed: int, source: str = ""):
-    """``(Scenario, RunSettings, document)`` of one run: ``base`` with ``overrides`` and
+    """``(Scenario, Settings, document)`` of one run: ``base`` with ``overrides`` and
     ``[initial].seed = seed``, read by :func:`bearingrs.scenario_file.from_document`."""
     doc = copy.deepcopy(dict(base))
     for k, v in overrides.items():

@@ -19,15 +19,6 @@ import numpy as np
 from .errors import InvalidInput
 
 
-def frozen_array(value: np.ndarray) -> np.ndarray:
-    """A read-only copy of ``value`` (a read-only array that owns its data is kept)."""
-    if isinstance(value, np.ndarray) and not value.flags.writeable and value.base is None:
-        return value
-    out = np.array(value, dtype=np.float64, copy=True, order="C")
-    out.setflags(write=False)
-    return out
-
-
 def read_only(value: np.ndarray) -> np.ndarray:
     """``value`` marked read-only (for arrays made fresh for the caller)."""
     value.setflags(write=False)

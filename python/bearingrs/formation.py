@@ -9,7 +9,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 from ._arrays import float_array, index_array, integer
-from ._value import Value, frozen_array, read_only
+from ._value import Value, read_only
 from .errors import InvalidInput
 
 #: A bearing whose length is within this of 1 is normalised; any other is refused.
@@ -285,7 +285,7 @@ class Formation(Value):
     def bearings(self) -> np.ndarray:
         """``(m, d)`` unit bearings ``g*_ij`` (read-only)."""
         if self._bearings is None:
-            self._set("_bearings", frozen_array(self._core.bearings))
+            self._set("_bearings", read_only(np.asarray(self._core.bearings)))  # a new array
         return self._bearings
 
     def _matrix(self, kind: str, sparse: bool, part: str | None):

@@ -36,7 +36,6 @@ PAGE = """<!DOCTYPE html>
 body {{ font-family: sans-serif; margin: 24px; max-width: 1100px; color: #222; }}
 h1 {{ font-size: 22px; }} h2 {{ font-size: 17px; margin-top: 28px; }}
 pre {{ background: #f6f6f6; padding: 8px; overflow-x: auto; font-size: 12px; }}
-.ok {{ color: #1a7f37; }} .fail {{ color: #c62828; font-weight: bold; }}
 figure {{ margin: 12px 0; }} figcaption {{ font-size: 13px; color: #555; }}
 img {{ max-width: 100%; height: auto; border: 1px solid #eee; }}
 </style>
@@ -70,31 +69,6 @@ def _size(path: pathlib.Path) -> tuple[int, int]:
     raise InvalidInput(f"{path}: not a PNG or GIF image")
 
 
-def _check_html(report: Any) -> str:
-    rows = []
-    for item in report.items:
-        verdict = '<span class="ok">ok</span>' if item.passed else '<span class="fail">FAIL</span>'
-        rows.append(
-            "<tr>"
-            f"<td>{verdict}</td><td>{html.escape(item.name)}</td>"
-            f"<td>{html.escape(item.condition)}</td><td>{html.escape(_num(item.value))}</td>"
-            f"<td>{html.escape(item.relation)} {html.escape(_num(item.threshold))}</td>"
-            f"<td>{html.escape(item.detail)}</td></tr>"
-        )
-    verdict = "every assumption holds" if report.passed else f"{len(report.failures)} fail"
-    return (
-        '<table id="check" style="border-collapse:collapse;font-size:13px">'
-        "<tr><th></th><th>item</th><th>condition</th><th>value</th><th>threshold</th>"
-        "<th>detail</th></tr>" + "".join(rows) + f"</table><p>{html.escape(verdict)}</p>"
-    )
-
-
-def _num(x: Any) -> str:
-    if isinstance(x, float):
-        return "-" if x != x else f"{x:.6g}"
-    return str(x)
-
-
 def write(
     result: Any,
     path: Any,
@@ -126,7 +100,7 @@ def write(
         "<h2>Scenario</h2>",
         scenario_html(sc, graph=False),  # the graph is among the figures below
         "<h2>Assumptions of the paper</h2>",
-        _check_html(check),
+        check._repr_html_(),
         "<h2>Proposition 1 certificate</h2>",
         f'<pre id="certificate">{html.escape(str(certificate))}</pre>',
         "<h2>Run</h2>",

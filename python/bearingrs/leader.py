@@ -9,7 +9,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 from ._arrays import finite_scalar, float_array
-from ._value import Value, frozen_array, read_only
+from ._value import Value, read_only
 
 
 class LeaderSystem(Value):
@@ -31,9 +31,9 @@ class LeaderSystem(Value):
     eta0: NDArray[np.float64]
 
     def __init__(self, S: ArrayLike, F: ArrayLike, eta0: ArrayLike) -> None:
-        s = frozen_array(float_array("S", S, 2, names=("w", "w")))
-        f = frozen_array(float_array("F", F, 2, names=("d", "w")))
-        e = frozen_array(float_array("eta0", eta0, 1, at_least_1d=True, names=("w",)))
+        s = float_array("S", S, 2, names=("w", "w"), frozen=True)
+        f = float_array("F", F, 2, names=("d", "w"), frozen=True)
+        e = float_array("eta0", eta0, 1, at_least_1d=True, names=("w",), frozen=True)
         self._set("_core", _core.LeaderSystem(s, f, e))
         self._set("S", s)
         self._set("F", f)

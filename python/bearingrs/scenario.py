@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _core, _progress
 from ._arrays import as_float, finite_scalar, float_array, integer, positive_scalar
-from ._value import Value, frozen_array, same
+from ._value import Value, read_only, same
 from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
 from .formation import Formation
 from .leader import LeaderSystem
@@ -36,7 +36,7 @@ def _spelled_gain(name: str, value: Any) -> Any:
             entries.append(
                 finite_scalar(f"{name}[{i}]", arr)
                 if arr.ndim == 0
-                else frozen_array(float_array(f"{name}[{i}]", arr, arr.ndim))
+                else float_array(f"{name}[{i}]", arr, arr.ndim, frozen=True)
             )
         return tuple(entries)
     arr = as_float(name, value)
@@ -47,7 +47,7 @@ def _spelled_gain(name: str, value: Any) -> Any:
             f"{name}: has {arr.ndim} dimensions; expected {_GAIN_KINDS} or an (n_f, k, k) "
             "array of one matrix per follower"
         )
-    return frozen_array(float_array(name, arr, arr.ndim))
+    return float_array(name, arr, arr.ndim, frozen=True)
 
 
 def _stack(entries: tuple[Any, ...]) -> np.ndarray | None:
@@ -121,8 +121,10 @@ def _resolve(name: str, value: Any, sizes: list[int]) -> list[np.ndarray]:
             if len(value) == 1 and _fits(value[0], sizes[0]):
                 value = value[0]  # a list holding one shared gain
             elif len(value) == count and count > 1:
+                # one gain per follower, one of which does not fit: its own message
                 bad = next(i for i, (v, s) in enumerate(zip(value, sizes)) if not _fits(v, s))
-                return [_one_gain(f"{name}[{bad}]", value[bad], sizes[bad])]  # raises
+                _one_gain(f"{name}[{bad}]", value[bad], sizes[bad])
+                raise AssertionError("an entry that does not fit is refused by _one_gain")
             else:
                 raise InvalidInput(
                     f"{name}: a list of {len(value)} entries; expected {_GAIN_KINDS} with "
@@ -255,21 +257,28 @@ class Controller(Value):
     def __repr__(self) -> str:
         extra = "" if self.per_follower is None else f", per_follower=[{len(self.per_follower)}]"
         return (
-            f"Controller(observer_gain={self.observer_gain:.6g}, k_s={_gain_text(self.k_s)}, "
-            f"k_theta={_gain_text(self.k_theta)}{extra})"
+            f"Controller(observer_gain={self.observer_gain:.6g}, k_s={gain_text(self.k_s)}, "
+            f"k_theta={gain_text(self.k_theta)}{extra})"
         )
 
 
-def _gain_text(value: Any) -> str:
+def gain_text(value: Any) -> str:
+    """A gain as stored, in a few characters: ``2 I``, ``diag(1, 3)``, ``array(4, 2, 2)``,
+    ``list[2]``."""
+    if isinstance(value, tuple) and len(value) == 1:
+        value = value[0]  # a list holding one shared gain
     if isinstance(value, float):
-        return f"{value:.6g}"
-    if isinstance(value, np.ndarray):
-        return f"array{value.shape}"
-    return f"list[{len(value)}]"
+        return f"{value:.6g} I"
+    if not isinstance(value, np.ndarray):
+        return f"list[{len(value)}]"
+    if value.ndim == 2 and value.shape[0] == value.shape[1]:
+        if np.array_equal(value, np.diag(np.diag(value))):
+            return "diag(" + ", ".join(f"{x:.6g}" for x in np.diag(value)) + ")"
+    return "array(" + ", ".join(map(str, value.shape)) + ")"
 
 
 def _positions(name: str, value: Any, names: tuple[str, str]) -> np.ndarray:
-    return frozen_array(float_array(name, value, 2, names=names))
+    return float_array(name, value, 2, names=names, frozen=True)
 
 
 def _vectors(name: str, value: Any, count: int) -> Any:
@@ -283,11 +292,14 @@ def _vectors(name: str, value: Any, count: int) -> Any:
         raise InvalidInput(f"{name}: {len(value)} vectors for {count} followers")
     if isinstance(value, np.ndarray) and value.ndim == 2:
         # one (n_f, r) array: checked as a whole, not row by row (10^6 followers)
-        return frozen_array(float_array(name, value, 2, names=("n_followers", "r")))
-    rows = [float_array(f"{name}[{i}]", x, 1, at_least_1d=True) for i, x in enumerate(value)]
+        return float_array(name, value, 2, names=("n_followers", "r"), frozen=True)
+    rows = [
+        float_array(f"{name}[{i}]", x, 1, at_least_1d=True, frozen=True)
+        for i, x in enumerate(value)
+    ]
     if rows and len({len(r) for r in rows}) == 1:
-        return frozen_array(np.array(rows, dtype=np.float64).reshape(count, len(rows[0])))
-    return tuple(frozen_array(r) for r in rows)
+        return read_only(np.array(rows, dtype=np.float64).reshape(count, len(rows[0])))
+    return tuple(rows)
 
 
 class Initial(Value):
@@ -356,7 +368,7 @@ class Initial(Value):
             if v is None:
                 return None
             shape = (nf, cols)
-            return frozen_array(float_array(name, v, 2, shape, names=("n_followers", what)))
+            return float_array(name, v, 2, shape, names=("n_followers", what), frozen=True)
 
         self._set("follower_velocities", opt2("follower_velocities", follower_velocities, d))
         self._set("s", opt2("s", s, d))
@@ -577,9 +589,7 @@ class Scenario(Value):
         else:
             models = tuple(from_spec(kind, theta, dim) for kind, theta in parts["models"])
         k_s, k_theta = parts["k_s"], parts["k_theta"]
-        controller = Controller(
-            parts["observer_gain"], _core_gain(k_s), _core_gain(k_theta, per_follower=False)
-        )
+        controller = Controller(parts["observer_gain"], _core_gain(k_s), _core_gain(k_theta))
         if len(k_theta) > 1 and len({np.shape(m) for m in k_theta}) > 1:
             # matrices of different sizes do not stack: spelled one per follower
             controller = controller.replace(per_follower=[{"k_theta": m} for m in k_theta])
@@ -708,7 +718,7 @@ class Scenario(Value):
         return scenario_html(self)
 
 
-def _core_gain(matrices: list[Any], per_follower: bool = True) -> Any:
+def _core_gain(matrices: list[Any]) -> Any:
     """A gain list from the core (one shared matrix, or one per follower) in the spelling
     that reads back as the same: the matrix, or a 3-D array of equal-sized matrices."""
     if len(matrices) == 1:

@@ -32,31 +32,24 @@ from .errors import BearingError, InvalidInput
 from .formation import Formation
 from .leader import LeaderSystem
 from .models import Model, from_spec
+from .scenario import Initial, Settings
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python < 3.11
     import tomli as tomllib
 
-_DRAWN = (
-    "follower_positions",
-    "follower_velocities",
-    "s",
-    "eta_hat",
-    "eta_tilde",
-    "theta_hat",
-    "theta_tilde",
-)
+# every initial field but the leaders' positions may be drawn; the order fixes each field's
+# random stream (its index), so it is the constructor's and must not change
+_DRAWN = Initial._FIELDS[1:]
 
 
 #: Run settings of a file whose [simulation] table leaves some out.
 DEFAULT_SETTINGS = {"t_final": 60.0, "dt": 1e-3, "sample_every": 50}
 
 
-def RunSettings(**fields: Any):
+def _file_settings(**fields: Any):
     """:class:`bearingrs.Settings` with the file defaults for what is not given."""
-    from .scenario import Settings
-
     return Settings(**{**DEFAULT_SETTINGS, **fields})
 
 
@@ -146,7 +139,7 @@ def _tables(doc: dict, path: str) -> None:
 
 
 def _from_document(doc: dict, path: str, where: dict[str, str]):
-    from .scenario import Controller, Initial, Scenario
+    from .scenario import Controller, Scenario
 
     _tables(doc, path)
     for section in ("formation", "leader", "models", "controller", "initial"):
@@ -304,7 +297,7 @@ def _from_document(doc: dict, path: str, where: dict[str, str]):
     if "safety_distance" in cert:
         fields["safety_distance"] = cert["safety_distance"]
     try:
-        settings = RunSettings(**fields)
+        settings = _file_settings(**fields)
     except InvalidInput as exc:
         field = str(exc).split(":", 1)[0]
         section = "certificate" if field == "safety_distance" else "simulation"
@@ -378,7 +371,7 @@ def _default_theta(kind: str):
 
 
 def load(path: str | pathlib.Path):
-    """Reads a scenario file: ``(Scenario, RunSettings)``."""
+    """Reads a scenario file: ``(Scenario, Settings)``."""
     p = pathlib.Path(path)
     try:
         text = p.read_text()
