@@ -45,6 +45,25 @@ pub fn closest_pair(points: &[f64], dim: usize, order: &mut Vec<usize>) -> (f64,
     (best2.sqrt() / scale, pair.0, pair.1)
 }
 
+/// `|a - b|` and the power-of-two scale `s` it was taken at: the norm is `sqrt(sum ((a s -
+/// b s)^2)) / s`, so that coordinates near 1e154 do not overflow the squares nor near 1e-300
+/// underflow them. The scale is exact and 1 at ordinary magnitudes, where the result has the
+/// bits of the plain formula.
+pub fn difference_norm(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let big = a
+        .iter()
+        .chain(b)
+        .filter(|x| x.is_finite())
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    let s = power_of_two_scale(&[big]);
+    let scaled: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x * s - y * s) * (x * s - y * s))
+        .sum();
+    (scaled.sqrt() / s, s)
+}
+
 /// `4^k` (an even power of two, so that it commutes exactly with a square root) bringing
 /// the largest finite magnitude of `values` into `[2^-100, 2^100]`; 1 when it already is
 /// (or there is nothing finite), so ordinary inputs are not touched at all.

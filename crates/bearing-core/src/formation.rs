@@ -297,18 +297,8 @@ impl Formation {
             }
             let pi = &positions[i * dim..(i + 1) * dim];
             let pj = &positions[j * dim..(j + 1) * dim];
-            // scaled by a power of two, so that coordinates near 1e154 do not overflow the
-            // squares and coordinates near 1e-300 do not underflow them (exact, and a no-op
-            // for ordinary magnitudes)
-            let pair = [pi, pj].concat();
-            let s = crate::distance::power_of_two_scale(&pair);
-            let scaled_norm = pi
-                .iter()
-                .zip(pj)
-                .map(|(a, b)| (a * s - b * s) * (a * s - b * s))
-                .sum::<f64>()
-                .sqrt();
-            let norm = scaled_norm / s;
+            let (norm, s) = crate::distance::difference_norm(pi, pj);
+            let scaled_norm = norm * s;
             // coincident relative to the pair's own magnitude: a formation drawn at the
             // scale of 1e-300 is as good as one at the scale of 1
             let scale = pi.iter().chain(pj).fold(0.0f64, |m, x| m.max(x.abs()));

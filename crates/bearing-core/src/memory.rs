@@ -56,6 +56,15 @@ pub fn try_reserve<T>(v: &mut Vec<T>, additional: usize, field: &str) -> Result<
         .map_err(|_| out_of_memory(field, bytes, available_bytes()))
 }
 
+/// [`try_reserve`] for a caller that has already compared the total of several buffers with
+/// what the process can get ([`ensure_available`]): the allocation alone, fallibly.
+pub fn try_reserve_checked<T>(v: &mut Vec<T>, additional: usize, field: &str) -> Result<()> {
+    v.try_reserve_exact(additional).map_err(|_| {
+        let bytes = additional.saturating_mul(std::mem::size_of::<T>().max(1));
+        out_of_memory(field, bytes, available_bytes())
+    })
+}
+
 /// An empty vector with room for `n` elements, or the error naming `field`.
 pub fn try_with_capacity<T>(n: usize, field: &str) -> Result<Vec<T>> {
     let mut v = Vec::new();

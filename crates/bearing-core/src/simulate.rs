@@ -139,29 +139,12 @@ fn record(
         traj.q[base + a * d..base + (a + 1) * d].copy_from_slice(qi);
         traj.qdot[base + a * d..base + (a + 1) * d]
             .copy_from_slice(&y[l.qd + i * d..l.qd + (i + 1) * d]);
-        let mut err2 = 0.0;
-        let mut biggest = 0.0f64;
         for p in 0..d {
             // The target translates rigidly with the leaders: q*_f(t) = q*_f(0) + delta(t).
-            let tp = rec.target0[i * d + p] + delta[p];
-            traj.target[base + a * d + p] = tp;
-            err2 += (qi[p] - tp) * (qi[p] - tp);
-            biggest = biggest.max((qi[p] - tp).abs());
+            traj.target[base + a * d + p] = rec.target0[i * d + p] + delta[p];
         }
-        // Beyond 1e154 (or below 1e-154) the squares overflow (underflow): the error is
-        // then taken scaled by a power of two; ordinary errors keep the plain sum's bits.
-        let error = if (1e-150..=1e150).contains(&biggest) || biggest == 0.0 {
-            err2.sqrt()
-        } else {
-            let s = crate::distance::power_of_two_scale(&[biggest]);
-            let scaled: f64 = (0..d)
-                .map(|p| {
-                    let e = (qi[p] - traj.target[base + a * d + p]) * s;
-                    e * e
-                })
-                .sum();
-            scaled.sqrt() / s
-        };
+        let target = &traj.target[base + a * d..base + (a + 1) * d];
+        let (error, _) = crate::distance::difference_norm(qi, target);
         traj.position_error.push(error);
     }
     traj.min_distance.push(min_pairwise_distance(
@@ -371,7 +354,8 @@ fn reserve(
     w: usize,
     r: usize,
 ) -> Result<()> {
-    use crate::memory::try_reserve;
+    // the total was compared with the available memory once, before the set-up
+    use crate::memory::try_reserve_checked as try_reserve;
     let field = "sample_every";
     let per = |x: usize| k.saturating_mul(x);
     try_reserve(&mut traj.t, k, field)?;

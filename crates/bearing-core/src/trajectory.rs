@@ -79,15 +79,17 @@ impl Trajectory {
             return None;
         }
         let (n, d, nf) = (self.n, self.dim, self.n_followers);
-        let bad = |v: &[f64], stride: usize| {
-            v[(k - 1) * stride..k * stride]
+        // the follower slot of the last sample's first non-finite entry, `width` entries a
+        // follower
+        let bad = |v: &[f64], width: usize| {
+            v[(k - 1) * nf * width..k * nf * width]
                 .iter()
                 .position(|x| !x.is_finite())
-                .map(|i| i / (stride / nf.max(1)).max(1))
+                .map(|i| i / width)
         };
-        if let Some(i) = bad(&self.s, nf * d)
-            .or_else(|| bad(&self.tau, nf * d))
-            .or_else(|| bad(&self.position_error, nf))
+        if let Some(i) = bad(&self.s, d)
+            .or_else(|| bad(&self.tau, d))
+            .or_else(|| bad(&self.position_error, 1))
         {
             return Some(i);
         }
