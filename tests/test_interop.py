@@ -156,3 +156,23 @@ def test_a_networkx_edge_view_is_an_edge_list():
     pos = np.array([g.nodes[k]["pos"] for k in g.nodes])
     f = br.Formation.from_positions(pos, g.edges, [1, 0])
     assert np.array_equal(f.bearing_laplacian(), by_index().bearing_laplacian())
+
+
+def test_tuple_labels_stay_labels_in_tables():
+    # networkx's grid graphs label nodes by (row, column) tuples
+    g = nx.grid_2d_graph(3, 2)
+    g.add_edges_from([((0, 0), (1, 1)), ((1, 0), (2, 1))])
+    positions = {node: (3.0 * node[0], 3.0 * node[1]) for node in g.nodes}
+    f = br.Formation.from_networkx(g, leaders=[(0, 0), (0, 1)], positions=positions)
+    lp = np.array([positions[(0, 0)], positions[(0, 1)]])
+    sc = br.Scenario(
+        f,
+        br.LeaderSystem([[-1.0]], [[0.0], [0.0]], [1.0]),
+        br.models.PointMass(2, 1.0, 0.2),
+        br.Controller(2.0),
+        br.Initial(lp, f.target(lp)[f.followers] + 0.1),
+    )
+    res = sc.simulate(0.01, 1e-3, 5, progress=False)
+    frame = res.to_dataframe()
+    assert list(frame["agent"][: f.n]) == list(g.nodes)
+    assert list(res.to_xarray()["label"].values) == list(g.nodes)

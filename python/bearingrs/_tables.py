@@ -33,6 +33,16 @@ def _axes(d: int) -> list[str]:
     return list(AXES[:d]) if d <= len(AXES) else [f"x{k}" for k in range(d)]
 
 
+def _labels(result: Any) -> np.ndarray:
+    """The agents' labels as a 1-D object array (a label may itself be a tuple, as the nodes
+    of ``networkx.grid_2d_graph``, which ``np.asarray`` would turn into a second axis)."""
+    agents = result.agents
+    labels = np.empty(len(agents), dtype=object)
+    for k, label in enumerate(agents):
+        labels[k] = label
+    return labels
+
+
 def _roles(result: Any) -> list[str]:
     n = result.q.shape[1]
     if result.scenario is None:
@@ -55,7 +65,7 @@ def result_frame(result: Any) -> Any:
         ) from None
     k, n, d = result.q.shape
     names = _axes(d)
-    labels = np.asarray(result.agents, dtype=object)
+    labels = _labels(result)
     columns: dict[str, Any] = {
         "t": np.repeat(result.t, n),
         "agent": np.tile(labels, k),
@@ -107,7 +117,7 @@ def result_dataset(result: Any) -> Any:
     coords = {
         "time": ("time", np.asarray(result.t), {"units": "time", "long_name": "time t"}),
         "agent": ("agent", np.arange(n), {"long_name": "agent index"}),
-        "label": ("agent", np.asarray(result.agents, dtype=object), {"long_name": "agent label"}),
+        "label": ("agent", _labels(result), {"long_name": "agent label"}),
         "role": ("agent", np.asarray(_roles(result), dtype=object), {"long_name": "role"}),
         "follower": ("follower", np.asarray(followers), {"long_name": "agent index of follower"}),
         "axis": ("axis", np.asarray(_axes(d), dtype=object), {"long_name": "coordinate"}),
