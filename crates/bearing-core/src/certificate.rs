@@ -3,7 +3,6 @@
 
 use crate::closed_loop::ClosedLoop;
 use crate::distance::min_pairwise_distance;
-use crate::eigen::LowerBound;
 use crate::energy::{V1, V2, V2_FOLLOWER_LIMIT};
 use crate::error::{CoreError, Result};
 use crate::models::properties::check_properties;
@@ -14,6 +13,7 @@ use crate::target::{
     assemble, bearing_ff_lower_bound, lambda_min_and_target, lambda_min_laplacian_ff_with,
     laplacian_ff_lower_bound, laplacian_ff_upper_bound, SolverOptions, DENSE_LIMIT,
 };
+use bearing_linalg::eigen::LowerBound;
 
 /// Tolerance under which a property violation found at random states counts as rounding.
 pub const PROPERTY_TOLERANCE: f64 = 1e-9;
@@ -146,9 +146,9 @@ fn bound_detail(matrix: &str, b: &LowerBound) -> String {
     }
 }
 
-/// The largest singular value, within the bounded SVD of [`crate::spectral`].
+/// The largest singular value, within the bounded SVD of [`bearing_linalg::spectral`].
 fn spectral_norm(routine: &str, m: &nalgebra::DMatrix<f64>) -> Result<f64> {
-    Ok(crate::spectral::singular_values(routine, m.clone(), None)?.max())
+    Ok(bearing_linalg::spectral::singular_values(routine, m.clone(), None)?.max())
 }
 
 /// Computes Proposition 1 for `scenario` with safety distance `gamma`.
@@ -196,7 +196,7 @@ pub fn certificate_with(
         holds: true,
         detail: format!("Riccati residual {:.2e}", ric.residual),
     });
-    let abscissa = crate::lyapunov::spectral_abscissa(sc.leader.s());
+    let abscissa = bearing_linalg::lyapunov::spectral_abscissa(sc.leader.s());
     let s_norm = spectral_norm("certificate (|S|)", sc.leader.s())?.max(1.0);
     let (defect, _) = crate::check::imaginary_axis_defect(sc.leader.s());
     premises.push(Premise {

@@ -3,16 +3,16 @@
 
 use crate::distance::closest_pair;
 use crate::error::Result;
-use crate::lyapunov::{eigenvalues, spectral_abscissa};
 use crate::models::properties::check_properties_with;
 use crate::models::{ElModel, Model};
 use crate::realisability::{realisability, DENSE_LIMIT as REALISABILITY_LIMIT};
-use crate::riccati::is_detectable;
 use crate::scenario::Scenario;
 use crate::target::{
     assemble, bearing_ff_lower_bound, lambda_min_and_target, lambda_min_laplacian_ff_with,
     laplacian_ff_lower_bound, SolverOptions, DENSE_LIMIT,
 };
+use bearing_linalg::lyapunov::{eigenvalues, spectral_abscissa};
+use bearing_linalg::riccati::is_detectable;
 use nalgebra::{Complex, DMatrix};
 
 /// One checked condition.
@@ -86,10 +86,11 @@ pub(crate) fn imaginary_axis_defect(s: &DMatrix<f64>) -> (usize, Option<Complex<
         // An SVD that hits its bound counts against the check: the least geometric
         // multiplicity an eigenvalue can have, so the defect is over- rather than
         // under-reported.
-        let geometric = match crate::spectral::singular_values("imaginary_axis_defect", a, None) {
-            Ok(sv) => w - sv.iter().filter(|x| **x > 1e-6 * scale).count(),
-            Err(_) => 1,
-        };
+        let geometric =
+            match bearing_linalg::spectral::singular_values("imaginary_axis_defect", a, None) {
+                Ok(sv) => w - sv.iter().filter(|x| **x > 1e-6 * scale).count(),
+                Err(_) => 1,
+            };
         let defect = algebraic.saturating_sub(geometric);
         if defect > worst.0 {
             worst = (defect, Some(*z));
@@ -101,7 +102,7 @@ pub(crate) fn imaginary_axis_defect(s: &DMatrix<f64>) -> (usize, Option<Complex<
 /// The value a check item reports for `lambda_min` of `matrix` and its detail: the proven
 /// lower bound when a Cholesky factorisation gave one, else the estimate (above the factor
 /// budget, where the check can only report what the eigen-solver found).
-fn spectral_detail(matrix: &str, b: &crate::eigen::LowerBound) -> (f64, String) {
+fn spectral_detail(matrix: &str, b: &bearing_linalg::eigen::LowerBound) -> (f64, String) {
     if b.proven() {
         (
             b.bound,

@@ -1,7 +1,7 @@
 //! Controller gains: the observer gain `mu` and the adaptive law's `Lambda_s`, `Lambda_theta`.
 
-use crate::cholesky::factor_spd;
 use crate::error::{CoreError, Result};
+use bearing_linalg::cholesky::factor_spd;
 use nalgebra::DMatrix;
 
 /// Gains of the distributed control law: `Lambda_s` (`d x d`) and `Lambda_theta`
@@ -20,7 +20,8 @@ pub struct Controller {
 /// Symmetric positive definite check with a message naming the field: the factorisation of
 /// [`factor_spd`], whose factor the caller may keep.
 pub(crate) fn check_spd(field: &str, m: &DMatrix<f64>) -> Result<()> {
-    factor_spd(field, m).map(|_| ())
+    factor_spd(field, m)?;
+    Ok(())
 }
 
 impl Controller {
@@ -88,7 +89,7 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::Rng;
+    use bearing_linalg::Rng;
 
     /// `A A^T + jitter I` with `A` of `rank` columns, `n x n`.
     fn low_rank(rng: &mut Rng, n: usize, rank: usize, jitter: f64) -> DMatrix<f64> {

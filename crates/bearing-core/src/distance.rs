@@ -84,7 +84,7 @@ pub fn power_of_two_scale(values: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::Rng;
+    use bearing_linalg::Rng;
 
     #[test]
     fn extreme_magnitudes_scale_exactly() {

@@ -3,9 +3,9 @@
 
 use crate::error::Result;
 use crate::laplacian::{laplacian_dense, Block};
-use crate::lyapunov::{is_hurwitz, solve_continuous_lyapunov};
 use crate::models::{ElModel, Model};
 use crate::scenario::Scenario;
+use bearing_linalg::lyapunov::{is_hurwitz, solve_continuous_lyapunov};
 use nalgebra::DMatrix;
 
 /// Above this many followers `V2` is not evaluated (NaN): it needs the eigenvectors of
@@ -89,7 +89,11 @@ impl V2 {
             return Ok(None);
         }
         let lff = laplacian_dense(&sc.formation, Block::Followers, Block::Followers);
-        let eig = crate::spectral::symmetric_eigen_bounded("V2 (eigenbasis of L_ff)", lff, None)?;
+        let eig = bearing_linalg::spectral::symmetric_eigen_bounded(
+            "V2 (eigenbasis of L_ff)",
+            lff,
+            None,
+        )?;
         let f = sc.leader.f();
         let lf = p * f.transpose() * f;
         let w = sc.leader.w();
@@ -112,7 +116,10 @@ impl V2 {
     /// Least eigenvalue of `P_f` (the least over the blocks).
     pub fn lambda_min_pf(&self) -> Result<f64> {
         self.blocks.iter().try_fold(f64::INFINITY, |m, b| {
-            Ok(m.min(crate::spectral::symmetric_eigenvalues("lambda_min(P_f)", b.clone())?.min()))
+            Ok(m.min(
+                bearing_linalg::spectral::symmetric_eigenvalues("lambda_min(P_f)", b.clone())?
+                    .min(),
+            ))
         })
     }
 

@@ -105,6 +105,18 @@ impl CoreError {
     }
 }
 
+impl From<bearing_linalg::LinalgError> for CoreError {
+    /// Each numerical failure keeps its kind, field names and message.
+    fn from(e: bearing_linalg::LinalgError) -> Self {
+        use bearing_linalg::LinalgError as L;
+        match e {
+            L::InvalidInput { field, message } => CoreError::InvalidInput { field, message },
+            L::Riccati { message } => CoreError::Riccati { message },
+            L::Numerical { routine, message } => CoreError::Numerical { routine, message },
+        }
+    }
+}
+
 /// Result alias of the core.
 pub type Result<T> = std::result::Result<T, CoreError>;
 

@@ -520,7 +520,7 @@ mod tests {
     #[test]
     fn normalising_is_idempotent() {
         // a formation rebuilt from its own bearings keeps every bit of them, in any dimension
-        let mut rng = crate::testing::Rng::new(11);
+        let mut rng = bearing_linalg::Rng::new(11);
         for dim in 2..6 {
             let e = vec![(0, 1), (1, 2), (2, 0)];
             for _ in 0..200 {

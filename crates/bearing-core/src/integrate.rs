@@ -90,7 +90,7 @@ pub fn jacobian_spectral_radius<S: OdeSystem + ?Sized>(
     iterations: usize,
 ) -> f64 {
     let n = y.len();
-    let mut rng = crate::testing::Rng::new(17);
+    let mut rng = bearing_linalg::Rng::new(17);
     let mut v = rng.vec(n, 1.0);
     let norm = |x: &[f64]| x.iter().map(|a| a * a).sum::<f64>().sqrt();
     let scale = 1.0 + norm(y) / (n as f64).sqrt();

@@ -1,11 +1,11 @@
 //! The Laplacian and the bearing Laplacian (positive semidefinite convention) and their
 //! leader/follower partitions.
 
-use crate::amg::Csr;
 use crate::error::Result;
 use crate::formation::Formation;
 use crate::memory::try_with_capacity;
-use crate::sparse::CsrMatrix;
+use bearing_linalg::amg::Csr;
+use bearing_linalg::sparse::CsrMatrix;
 use nalgebra::DMatrix;
 
 /// Which rows or columns of a partitioned matrix: all agents (user order), followers only or

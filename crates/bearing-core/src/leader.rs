@@ -2,7 +2,7 @@
 
 use crate::closed_loop::{MAX_DIM, MAX_LEADER_STATE};
 use crate::error::{CoreError, Result};
-use crate::riccati::{solve_riccati, RiccatiSolution};
+use bearing_linalg::riccati::{solve_riccati, RiccatiSolution};
 use nalgebra::{DMatrix, DVector};
 
 pub mod flow;
@@ -105,7 +105,7 @@ impl LeaderSystem {
 
     /// Solves `P S^T + S P - P F^T F P + I = 0` and checks the answer.
     pub fn riccati(&self) -> Result<RiccatiSolution> {
-        solve_riccati(&self.s, &self.f)
+        Ok(solve_riccati(&self.s, &self.f)?)
     }
 
     /// `eta(t) = exp(S t) eta0`, accurate at every `t` for a normal `S` (a rotation stays a

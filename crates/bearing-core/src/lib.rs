@@ -2,14 +2,11 @@
 //! Euler-Lagrange agents (Cheng, Guay, Wang, Che). Pure Rust; the Python bindings live in
 //! `bearing-py`.
 
-pub mod amg;
 pub mod certificate;
 pub mod check;
-pub mod cholesky;
 pub mod closed_loop;
 pub mod control;
 pub mod distance;
-pub mod eigen;
 pub mod energy;
 pub mod error;
 pub mod formation;
@@ -18,19 +15,14 @@ pub mod heap;
 pub mod integrate;
 pub mod laplacian;
 pub mod leader;
-pub mod lp;
-pub mod lyapunov;
 pub mod memory;
 pub mod models;
 pub mod observer_bounds;
 pub mod pair;
 pub mod problems;
 pub mod realisability;
-pub mod riccati;
 pub mod scenario;
 pub mod simulate;
-pub mod sparse;
-pub mod spectral;
 pub mod target;
 pub mod testing;
 pub mod trajectory;

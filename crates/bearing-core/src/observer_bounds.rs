@@ -28,14 +28,17 @@ pub struct ObserverBounds {
     pub v2_upper: f64,
 }
 
-/// The largest singular value, within the bounded SVD of [`crate::spectral`].
+/// The largest singular value, within the bounded SVD of [`bearing_linalg::spectral`].
 fn spectral_norm(m: &DMatrix<f64>) -> Result<f64> {
-    Ok(crate::spectral::singular_values("observer bounds", m.clone(), None)?.max())
+    Ok(bearing_linalg::spectral::singular_values("observer bounds", m.clone(), None)?.max())
 }
 
 /// Eigenvalues of a symmetric `w x w` matrix, within the bounded decomposition.
 fn eigenvalues(m: DMatrix<f64>) -> Result<nalgebra::DVector<f64>> {
-    crate::spectral::symmetric_eigenvalues("observer bounds", m)
+    Ok(bearing_linalg::spectral::symmetric_eigenvalues(
+        "observer bounds",
+        m,
+    )?)
 }
 
 /// The bounds for Riccati solution `p`, leader system `(s, f)`, observer gain `mu`, and an
@@ -95,8 +98,8 @@ pub fn observer_bounds(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lyapunov::solve_continuous_lyapunov;
     use crate::problems::seed_leader;
+    use bearing_linalg::lyapunov::solve_continuous_lyapunov;
 
     #[test]
     fn every_block_lies_between_the_bounds() {

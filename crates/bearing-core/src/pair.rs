@@ -129,7 +129,7 @@ pub use sse2::Pair;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::Rng;
+    use bearing_linalg::Rng;
 
     /// Each operation of `$pair` against the scalar operations, bit for bit.
     macro_rules! check_lanes {

@@ -8,7 +8,7 @@ use crate::leader::LeaderSystem;
 use crate::models::{ConsistentPlanar, Model, PointMass, SeedPlanar};
 use crate::scenario::{Initial, InitialObserver, InitialParameters, InitialVelocity, Scenario};
 use crate::target::target_followers;
-use crate::testing::Rng;
+use bearing_linalg::Rng;
 use nalgebra::{DMatrix, DVector};
 
 /// The seed's edges (0-based: the paper's agent `k` is `k - 1`), with the printed bearings.

@@ -26,8 +26,8 @@
 use crate::error::{CoreError, Result};
 use crate::formation::Formation;
 use crate::laplacian::{bearing_laplacian_dense, Block};
-use crate::lp::{minimise, LpOptions, LpOutcome};
-use crate::testing::Rng;
+use bearing_linalg::lp::{minimise, LpOptions, LpOutcome};
+use bearing_linalg::Rng;
 use nalgebra::{DMatrix, SymmetricEigen};
 
 /// Largest `n * dim` the dense check accepts: a symmetric eigen-decomposition of that order

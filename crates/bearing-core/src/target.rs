@@ -4,20 +4,20 @@
 //! Cholesky factor fits [`FACTOR_BUDGET_BYTES`], smoothed-aggregation multigrid with
 //! conjugate gradients and LOBPCG (amg/) beyond.
 
-use crate::amg::{self, lobpcg_smallest, pcg, AmgOptions, Csr, Hierarchy, LobpcgOptions};
-use crate::cholesky::{norm, predicted_factor_entries, FactorError, SparseCholesky};
-use crate::eigen::{
-    basis_within, lambda_max, lambda_min_factored, lambda_min_psd, proven_lower_bound,
-    proven_lower_bound_dense, EigenPair, LanczosOptions, LowerBound,
-};
 use crate::error::{CoreError, Result};
 use crate::formation::Formation;
 use crate::laplacian::{
     bearing_laplacian_dense, bearing_laplacian_ff, bearing_target_rhs, laplacian_dense,
     laplacian_ff, Block,
 };
-use crate::sparse::CsrMatrix;
-use crate::testing::Rng;
+use bearing_linalg::amg::{self, lobpcg_smallest, pcg, AmgOptions, Csr, Hierarchy, LobpcgOptions};
+use bearing_linalg::cholesky::{norm, predicted_factor_entries, FactorError, SparseCholesky};
+use bearing_linalg::eigen::{
+    basis_within, lambda_max, lambda_min_factored, lambda_min_psd, proven_lower_bound,
+    proven_lower_bound_dense, EigenPair, LanczosOptions, LowerBound,
+};
+use bearing_linalg::sparse::CsrMatrix;
+use bearing_linalg::Rng;
 use nalgebra::DMatrix;
 use std::time::Instant;
 
@@ -90,7 +90,7 @@ fn unconstrained_motion(f: &Formation, bff: &DMatrix<f64>) -> String {
 }
 
 /// Explains a singular `B_ff` (sparse): shift-invert Lanczos on `B_ff + sigma I`.
-fn unconstrained_motion_sparse(f: &Formation, bff: &crate::sparse::CsrMatrix) -> String {
+fn unconstrained_motion_sparse(f: &Formation, bff: &bearing_linalg::sparse::CsrMatrix) -> String {
     match lambda_min_psd(bff, f.dim(), &lanczos_for(bff.nrows), "lambda_min(B_ff)") {
         Ok(pair) => describe_motion(f, pair.value, &pair.vector),
         Err(e) => format!(
@@ -132,7 +132,7 @@ pub fn check_leader_positions(f: &Formation, leader_positions: &[f64]) -> Result
 }
 
 /// Sparse Cholesky of `B_ff`, or the Assumption 1 error naming the free motion.
-fn factor_bff(f: &Formation, bff: &crate::sparse::CsrMatrix) -> Result<SparseCholesky> {
+fn factor_bff(f: &Formation, bff: &bearing_linalg::sparse::CsrMatrix) -> Result<SparseCholesky> {
     match SparseCholesky::new(bff, f.dim()) {
         Ok(c) => Ok(c),
         Err(FactorError::NotPositiveDefinite) => {
@@ -153,7 +153,7 @@ fn factor_bff(f: &Formation, bff: &crate::sparse::CsrMatrix) -> Result<SparseCho
 /// `1e-12 |B_ff|` means a singular `B_ff` and no unique target.
 fn solve_target(
     f: &Formation,
-    bff: &crate::sparse::CsrMatrix,
+    bff: &bearing_linalg::sparse::CsrMatrix,
     chol: &SparseCholesky,
     rhs: &[f64],
     lambda_min: Option<f64>,
@@ -185,7 +185,7 @@ fn solve_target(
 }
 
 fn solve_accurately(
-    bff: &crate::sparse::CsrMatrix,
+    bff: &bearing_linalg::sparse::CsrMatrix,
     chol: &SparseCholesky,
     rhs: &[f64],
 ) -> Result<Vec<f64>> {
@@ -674,7 +674,7 @@ pub fn lambda_min_laplacian_ff_report(
 }
 
 /// `lambda_min(B_ff)` proven from below, given its `estimate` (see
-/// [`crate::eigen::proven_lower_bound`]): the Cholesky factorisation of
+/// [`bearing_linalg::eigen::proven_lower_bound`]): the Cholesky factorisation of
 /// `B_ff - sigma I` on the dense path and on the sparse-factor path; on the multigrid path
 /// (a factor beyond the budget) no factorisation is affordable and the bound is the 0 of
 /// positive semidefiniteness ([`LowerBound::unproven`]).
@@ -697,7 +697,7 @@ pub fn bearing_ff_lower_bound(
     )? {
         return Ok(LowerBound::unproven(estimate));
     }
-    proven_lower_bound(&bff.to_csr(), f.dim(), estimate)
+    Ok(proven_lower_bound(&bff.to_csr(), f.dim(), estimate)?)
 }
 
 /// `lambda_min(L_ff)` proven from below, given its `estimate`, as
@@ -715,7 +715,7 @@ pub fn laplacian_ff_lower_bound(
     if !factor_fits(&lff, 1, opts.factor_budget_bytes, &mut SolverReport::new())? {
         return Ok(LowerBound::unproven(estimate));
     }
-    proven_lower_bound(&lff.to_csr(), 1, estimate)
+    Ok(proven_lower_bound(&lff.to_csr(), 1, estimate)?)
 }
 
 /// The level under which a computed `lambda_min(B_ff)` counts as zero: `1e-12` times
@@ -870,7 +870,7 @@ mod tests {
         }
     }
 
-    use crate::testing::max_rel_diff as rel;
+    use bearing_linalg::test_problems::max_rel_diff as rel;
 
     #[test]
     fn multigrid_path_matches_the_factor_path() {

@@ -87,7 +87,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::Rng;
+    use bearing_linalg::Rng;
 
     /// Within two units of `eps |b|` (relative, also near the zeros: the reduction keeps
     /// `r` to a relative ~1e-16 there).

@@ -2,11 +2,11 @@
 //! large enough to take the parallel path (uniform and heterogeneous parameter counts).
 
 use bearing_core::closed_loop::PARALLEL_FOLLOWERS;
-use bearing_core::testing::Rng;
 use bearing_core::{
     simulate, ConsistentPlanar, Controller, Formation, Initial, InitialObserver, InitialParameters,
     InitialVelocity, LeaderSystem, Model, PointMass, Scenario, SeedPlanar, SimOptions, Trajectory,
 };
+use bearing_linalg::Rng;
 use nalgebra::{DMatrix, DVector};
 
 fn lattice(nx: usize, ny: usize, mixed: bool) -> Scenario {

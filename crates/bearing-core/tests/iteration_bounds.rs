@@ -2,9 +2,9 @@
 //! where the bound can be set from outside the module (the others are tested beside their
 //! code: riccati, lyapunov, lp, spectral, eigen).
 
-use bearing_core::eigen::{lambda_max, LanczosOptions};
 use bearing_core::laplacian::{bearing_laplacian_sparse, Block};
 use bearing_core::{CoreError, Formation};
+use bearing_linalg::eigen::{lambda_max, LanczosOptions};
 
 #[test]
 fn lanczos_reports_its_iteration_bound() {
@@ -27,7 +27,8 @@ fn lanczos_reports_its_iteration_bound() {
         basis: 8,
         ..LanczosOptions::default()
     };
-    let err = lambda_max(&bff, &tight, "lambda_max(B_ff)").unwrap_err();
+    // the core sees the solver's error as its own, of the same kind and message
+    let err = CoreError::from(lambda_max(&bff, &tight, "lambda_max(B_ff)").unwrap_err());
     assert!(matches!(err, CoreError::Numerical { .. }), "{err:?}");
     let msg = err.to_string();
     assert!(

@@ -2,8 +2,8 @@
 //! (rotations stay rotations, nothing hangs or panics, refusals name `t`) and the one
 //! definition of a positive definite gain (what the check accepts, its consumers can use).
 
-use bearing_core::cholesky::factor_spd;
 use bearing_core::{Controller, CoreError, LeaderSystem};
+use bearing_linalg::cholesky::factor_spd;
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
@@ -114,7 +114,7 @@ proptest! {
         let k = &a * a.transpose()
             + DMatrix::identity(n, n) * (10f64.powf(log_jitter) * 10f64.powf(log_scale));
         let k = (&k + k.transpose()) * 0.5;
-        match factor_spd("k_theta[0]", &k) {
+        match factor_spd("k_theta[0]", &k).map_err(CoreError::from) {
             Ok(chol) => {
                 let inv = chol.inverse();
                 prop_assert!(inv.iter().all(|v| v.is_finite()));

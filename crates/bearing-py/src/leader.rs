@@ -2,8 +2,8 @@
 
 use crate::convert::{to_py2, try_flat1, try_matrix};
 use crate::errors::run;
-use bearing_core::riccati::is_detectable;
 use bearing_core::LeaderSystem;
+use bearing_linalg::riccati::is_detectable;
 use nalgebra::DVector;
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};

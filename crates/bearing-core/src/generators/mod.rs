@@ -14,7 +14,7 @@
 
 use crate::error::{CoreError, Result};
 use crate::formation::Formation;
-use crate::testing::Rng;
+use bearing_linalg::Rng;
 
 mod lattice;
 mod leaders;

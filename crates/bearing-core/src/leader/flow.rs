@@ -18,7 +18,7 @@
 //!   squarings, a relative error below `1e-9`); beyond it `t` is refused.
 
 use crate::error::{CoreError, Result};
-use crate::lyapunov::{complex_schur, real_schur};
+use bearing_linalg::lyapunov::{complex_schur, real_schur};
 use nalgebra::{Complex, DMatrix, DVector};
 
 /// Eigenvalues closer than this times `|S|_F` make Parlett's recurrence inaccurate (its
@@ -267,7 +267,7 @@ fn finite(t: f64, s: &DMatrix<f64>, x: DVector<f64>) -> Result<DVector<f64>> {
     if x.iter().all(|v| v.is_finite()) {
         return Ok(x);
     }
-    let growth = crate::lyapunov::spectral_abscissa(s);
+    let growth = bearing_linalg::lyapunov::spectral_abscissa(s);
     Err(CoreError::invalid(
         "t",
         format!(
@@ -280,7 +280,7 @@ fn finite(t: f64, s: &DMatrix<f64>, x: DVector<f64>) -> Result<DVector<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::Rng;
+    use bearing_linalg::Rng;
 
     fn rotation_block(w: f64) -> DMatrix<f64> {
         DMatrix::from_row_slice(2, 2, &[0.0, w, -w, 0.0])

@@ -1,7 +1,7 @@
 //! Numerical checks of Properties 2.1 to 2.3 of a model at random states.
 
 use super::{ElModel, Model};
-use crate::testing::Rng;
+use bearing_linalg::Rng;
 use nalgebra::DMatrix;
 
 /// The largest violations of the Euler-Lagrange properties found at random states.
@@ -84,7 +84,7 @@ pub fn check_properties_with(
         rep.max_inertia_asymmetry = rep.max_inertia_asymmetry.max(asym);
         let sym = (&mm + mm.transpose()) * 0.5;
         // A decomposition that fails (non-finite M) reads as NaN, so the property fails.
-        let lmin = crate::spectral::symmetric_eigenvalues("check_properties", sym)
+        let lmin = bearing_linalg::spectral::symmetric_eigenvalues("check_properties", sym)
             .map_or(f64::NAN, |e| e.min());
         rep.min_inertia_eigenvalue = if lmin.is_nan() {
             f64::NAN

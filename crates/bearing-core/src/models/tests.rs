@@ -2,7 +2,7 @@
 //! computations (finite differences, Christoffel symbols), not against printed outputs.
 
 use super::*;
-use crate::testing::Rng;
+use bearing_linalg::Rng;
 
 fn models() -> Vec<Model> {
     vec![

@@ -4,7 +4,7 @@ use super::*;
 use crate::lyapunov::is_hurwitz;
 use std::f64::consts::{FRAC_PI_2, PI, SQRT_2};
 
-use crate::testing::Rng;
+use crate::rng::Rng;
 
 fn m(r: usize, c: usize, rows: &[f64]) -> DMatrix<f64> {
     DMatrix::from_row_slice(r, c, rows)
@@ -325,7 +325,7 @@ fn random_detectable_pairs() {
 
 fn riccati_message(s: &DMatrix<f64>, f: &DMatrix<f64>) -> String {
     match solve_riccati(s, f).unwrap_err() {
-        CoreError::Riccati { message } => message,
+        LinalgError::Riccati { message } => message,
         other => panic!("expected a Riccati error, got {other:?}"),
     }
 }
@@ -427,7 +427,7 @@ fn bad_inputs_name_the_argument() {
     for (s, f, name) in cases {
         assert_eq!(is_detectable(&s, &f), (false, None));
         match solve_riccati(&s, &f).unwrap_err() {
-            CoreError::InvalidInput { field, message } => {
+            LinalgError::InvalidInput { field, message } => {
                 assert_eq!(field, name, "{message}")
             }
             other => panic!("expected InvalidInput for {name}, got {other:?}"),
@@ -444,7 +444,7 @@ fn sign_iteration_bound_is_an_error_with_bound_and_change() {
     };
     let err = solve_riccati_with(&s, &f, &options).unwrap_err();
     let msg = err.to_string();
-    assert!(matches!(err, CoreError::Numerical { .. }), "{err:?}");
+    assert!(matches!(err, LinalgError::Numerical { .. }), "{err:?}");
     assert!(
         msg.starts_with("solve_riccati (matrix sign iteration):")
             && msg.contains("within 2 Newton steps (the iteration bound)")
@@ -474,7 +474,7 @@ fn polish_bound_is_named_when_the_residual_is_refused() {
     };
     let err = solve_riccati_with(&s, &fc, &options).unwrap_err();
     let msg = err.to_string();
-    assert!(matches!(err, CoreError::Riccati { .. }), "{err:?}");
+    assert!(matches!(err, LinalgError::Riccati { .. }), "{err:?}");
     assert!(
         msg.contains("after 0 Newton–Kleinman steps (the iteration bound)"),
         "{msg}"

@@ -2,7 +2,7 @@
 
 use nalgebra::{Complex, DMatrix, SVD};
 
-use crate::error::{CoreError, Result};
+use crate::error::{LinalgError, Result};
 use crate::lyapunov::{
     eigenvalues, ensure_finite, max_qr_iterations, solve_continuous_lyapunov, spectral_abscissa,
 };
@@ -20,7 +20,7 @@ pub const MAX_POLISH_STEPS: usize = 50;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RiccatiOptions {
     /// Newton steps of the matrix sign iteration; reaching it is a
-    /// [`CoreError::Numerical`] naming the bound and the last relative change.
+    /// [`LinalgError::Numerical`] naming the bound and the last relative change.
     pub max_sign_iterations: usize,
     /// Newton–Kleinman polishing steps. Reaching it is not an error by itself: the answer
     /// is then judged by its residual like any other, and a refusal says that the bound was
@@ -72,11 +72,11 @@ pub struct RiccatiSolution {
 ///
 /// # Errors
 ///
-/// * [`CoreError::InvalidInput`] (fields `S`, `F`) if `S` is empty or not square, `F` has no
+/// * [`LinalgError::InvalidInput`] (fields `S`, `F`) if `S` is empty or not square, `F` has no
 ///   rows or not `w` columns, or an entry is NaN or infinite.
-/// * [`CoreError::Riccati`] if `(S, F)` is not detectable (the message names the unstable,
+/// * [`LinalgError::Riccati`] if `(S, F)` is not detectable (the message names the unstable,
 ///   unobservable eigenvalue of `S`) or the computed `P` fails a check.
-/// * [`CoreError::Numerical`] if an eigenvalue, sign or Lyapunov computation breaks down.
+/// * [`LinalgError::Numerical`] if an eigenvalue, sign or Lyapunov computation breaks down.
 pub fn solve_riccati(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<RiccatiSolution> {
     solve_riccati_with(s, f, &RiccatiOptions::default())
 }
@@ -89,7 +89,7 @@ pub fn solve_riccati_with(
 ) -> Result<RiccatiSolution> {
     validate(s, f)?;
     if let Some(mode) = unstable_unobservable_mode(s, f)? {
-        return Err(CoreError::Riccati {
+        return Err(LinalgError::Riccati {
             message: format!(
                 "(S, F) is not detectable: the mode lambda = {} of S is unstable and \
                  unobservable through F",
@@ -181,7 +181,7 @@ pub fn is_detectable(s: &DMatrix<f64>, f: &DMatrix<f64>) -> (bool, Option<(f64, 
 fn validate(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<()> {
     let w = s.nrows();
     if w == 0 || s.ncols() != w {
-        return Err(CoreError::invalid(
+        return Err(LinalgError::invalid(
             "S",
             format!(
                 "has shape {}x{}; expected a non-empty square w x w matrix",
@@ -191,7 +191,7 @@ fn validate(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<()> {
         ));
     }
     if f.nrows() == 0 || f.ncols() != w {
-        return Err(CoreError::invalid(
+        return Err(LinalgError::invalid(
             "F",
             format!(
                 "has shape {}x{}; expected d x {w} with d >= 1 (w = {w} is the size of S)",
@@ -209,7 +209,7 @@ fn validate(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<()> {
 fn unstable_unobservable_mode(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<Option<Complex<f64>>> {
     let w = s.nrows();
     let eig = eigenvalues(s).ok_or_else(|| {
-        CoreError::numerical(
+        LinalgError::numerical(
             "is_detectable",
             format!(
                 "the eigenvalues of S did not converge within {} QR sweeps (the iteration \
@@ -255,7 +255,7 @@ fn unstable_unobservable_mode(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<Opti
         // to NaN (S with entries near f64::MAX), and only the least value is needed.
         let svd =
             SVD::try_new_unordered(pbh, false, false, f64::EPSILON, sweeps).ok_or_else(|| {
-                CoreError::numerical(
+                LinalgError::numerical(
                     "is_detectable",
                     format!(
                         "the SVD of the PBH matrix [lambda I - S; F] did not converge within \
@@ -264,7 +264,7 @@ fn unstable_unobservable_mode(s: &DMatrix<f64>, f: &DMatrix<f64>) -> Result<Opti
                 )
             })?;
         if svd.singular_values.iter().any(|v| !v.is_finite()) {
-            return Err(CoreError::numerical(
+            return Err(LinalgError::numerical(
                 "is_detectable",
                 "the SVD of the PBH matrix [lambda I - S; F] overflowed; S or F has entries \
                  too large for double precision",
@@ -319,7 +319,7 @@ fn matrix_sign(h: &DMatrix<f64>, max_iterations: usize) -> Result<(DMatrix<f64>,
     for iteration in 1..=max_iterations {
         let lu = z.clone().lu();
         let z_inv = lu.try_inverse().ok_or_else(|| {
-            CoreError::numerical(
+            LinalgError::numerical(
                 ROUTINE,
                 "an iterate became singular; the Hamiltonian has an eigenvalue on the \
                  imaginary axis",
@@ -334,7 +334,7 @@ fn matrix_sign(h: &DMatrix<f64>, max_iterations: usize) -> Result<(DMatrix<f64>,
         };
         let next = (&z * c + z_inv / c) * 0.5;
         if next.iter().any(|v| !v.is_finite()) {
-            return Err(CoreError::numerical(
+            return Err(LinalgError::numerical(
                 ROUTINE,
                 "the iterates overflowed; the Hamiltonian is too close to having an \
                  eigenvalue on the imaginary axis",
@@ -351,7 +351,7 @@ fn matrix_sign(h: &DMatrix<f64>, max_iterations: usize) -> Result<(DMatrix<f64>,
         }
         previous_change = change;
     }
-    Err(CoreError::numerical(
+    Err(LinalgError::numerical(
         ROUTINE,
         format!(
             "no convergence within {max_iterations} Newton steps (the iteration bound); the \
@@ -373,7 +373,7 @@ fn stable_subspace_solution(sign: &DMatrix<f64>, w: usize) -> Result<DMatrix<f64
         .r()
         .solve_upper_triangular(&qr.q().tr_mul(&rhs))
         .ok_or_else(|| {
-            CoreError::numerical(
+            LinalgError::numerical(
                 "solve_riccati (stable subspace)",
                 "[W12; W22 + I] is rank deficient; the stable invariant subspace of the \
                  Hamiltonian is not a graph [I; P]",
@@ -402,7 +402,7 @@ fn riccati_residual(s: &DMatrix<f64>, g: &DMatrix<f64>, p: &DMatrix<f64>) -> f64
 /// Refuses an answer that is not the stabilizing solution, saying which check failed.
 fn verify(solution: &RiccatiSolution) -> Result<()> {
     let p = &solution.p;
-    let fail = |message: String| Err(CoreError::Riccati { message });
+    let fail = |message: String| Err(LinalgError::Riccati { message });
     if p.iter().any(|v| !v.is_finite()) {
         return fail("the computed P has non-finite entries".into());
     }

@@ -6,7 +6,7 @@
 use super::aggregate::Nodes;
 use super::csr::{dot, Csr};
 use super::jacobi::BlockDiag;
-use crate::testing::Rng;
+use crate::rng::Rng;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 

@@ -1,11 +1,17 @@
-use super::*;
-use crate::cholesky::SparseCholesky;
-use crate::eigen::{lambda_min_factored, LanczosOptions};
-use crate::generators::{default_radius, lattice_2d, lattice_3d, random_geometric, Generated};
-use crate::laplacian::{bearing_laplacian_sparse, laplacian_sparse, Block};
-use crate::sparse::CsrMatrix;
-use crate::testing::Rng;
+//! The multigrid, LOBPCG and PCG of bearing-linalg on the paper's matrices: bearing
+//! Laplacians `B_ff` and graph Laplacians `L_ff` of generated formations, checked against
+//! the sparse Cholesky factor and the factored Lanczos.
 
+use bearing_core::generators::{
+    default_radius, lattice_2d, lattice_3d, random_geometric, Generated,
+};
+use bearing_core::laplacian::{bearing_laplacian_sparse, laplacian_sparse, Block};
+use bearing_linalg::amg::*;
+use bearing_linalg::cholesky::SparseCholesky;
+use bearing_linalg::eigen::{lambda_min_factored, LanczosOptions};
+use bearing_linalg::sparse::CsrMatrix;
+use bearing_linalg::test_problems::max_rel_diff;
+use bearing_linalg::{LinalgError, Rng};
 /// Small coarse levels, so that problems of a few thousand unknowns get several levels.
 fn small_coarse() -> AmgOptions {
     AmgOptions {
@@ -47,8 +53,6 @@ fn bearing_problem(g: &Generated, scaling: bool) -> (CsrMatrix, Vec<Vec<f64>>) {
     }
     (bff, cands)
 }
-
-use crate::testing::max_rel_diff;
 
 fn generated() -> Vec<(&'static str, Generated)> {
     vec![
@@ -227,7 +231,7 @@ fn iteration_bounds_give_structured_errors() {
     };
     let err = pcg(&h, &b, &mut x, &tight, "target").unwrap_err();
     let msg = err.to_string();
-    assert!(matches!(err, CoreError::Numerical { .. }), "{err:?}");
+    assert!(matches!(err, LinalgError::Numerical { .. }), "{err:?}");
     assert!(
         msg.starts_with("target:") && msg.contains("bound of 3 iterations"),
         "{msg}"
@@ -238,7 +242,7 @@ fn iteration_bounds_give_structured_errors() {
     };
     let err = lobpcg_smallest(&h, &lob, "lambda_min(B_ff)").unwrap_err();
     let msg = err.to_string();
-    assert!(matches!(err, CoreError::Numerical { .. }), "{err:?}");
+    assert!(matches!(err, LinalgError::Numerical { .. }), "{err:?}");
     assert!(
         msg.starts_with("lambda_min(B_ff):") && msg.contains("bound of 2 iterations"),
         "{msg}"
@@ -251,7 +255,7 @@ fn a_singular_matrix_has_a_zero_least_eigenvalue() {
     // shift and LOBPCG finds the zero eigenvalue and its vector (B_ff v ~ 0).
     let g = lattice_2d(30, 30, 1.0).unwrap();
     let f0 = g.formation().unwrap();
-    let f = crate::Formation::new(f0.n(), 2, f0.edges(), f0.bearings(), &[0]).unwrap();
+    let f = bearing_core::Formation::new(f0.n(), 2, f0.edges(), f0.bearings(), &[0]).unwrap();
     let bff = bearing_laplacian_sparse(&f, Block::Followers, Block::Followers);
     let mut cands = translations(f.n_followers(), 2);
     cands.push(g.positions[2..].to_vec());
@@ -261,12 +265,4 @@ fn a_singular_matrix_has_a_zero_least_eigenvalue() {
     // the scaling about leader 0 (at the origin) is the free motion
     let cos = csr::dot(&pair.vector, &cands[2]).abs() / csr::norm(&cands[2]);
     assert!(cos > 1.0 - 1e-8, "{cos}");
-}
-
-#[test]
-fn rejects_bad_inputs() {
-    let a = Csr::from_csr(&crate::testing::random_spd(10, 1));
-    assert!(Hierarchy::new(a.clone(), 3, &[vec![1.0; 10]], &AmgOptions::default()).is_err());
-    assert!(Hierarchy::new(a.clone(), 1, &[], &AmgOptions::default()).is_err());
-    assert!(Hierarchy::new(a, 1, &[vec![1.0; 9]], &AmgOptions::default()).is_err());
 }

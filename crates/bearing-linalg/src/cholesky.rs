@@ -2,7 +2,7 @@
 //! supernodal/simplicial LLT with an AMD fill-reducing ordering), with solves that check
 //! their residual.
 
-use crate::error::{CoreError, Result};
+use crate::error::{LinalgError, Result};
 use crate::sparse::CsrMatrix;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::perm::PermRef;
@@ -356,7 +356,7 @@ impl SparseCholesky {
             self.solve_in_place(&mut r);
             x.iter_mut().zip(&r).for_each(|(xi, ci)| *xi += ci);
         }
-        Err(CoreError::numerical(
+        Err(LinalgError::numerical(
             routine,
             format!(
                 "sparse Cholesky solve: relative residual {rel:.3e} after {REFINEMENT_STEPS} \
@@ -376,13 +376,13 @@ pub const SPD_PIVOT_RTOL: f64 = 10.0;
 /// factorisation itself, with every pivot above `SPD_PIVOT_RTOL n eps max_i |K_ii|`. A
 /// matrix this accepts has a factor with positive finite pivots, which the caller keeps and
 /// uses; nothing downstream factorises it again, so no later step can disagree. Refusals are
-/// [`CoreError::InvalidInput`] naming `field`: shape, a non-finite entry, asymmetry
+/// [`LinalgError::InvalidInput`] naming `field`: shape, a non-finite entry, asymmetry
 /// (`max |K - K^T| > 1e-12 max(1, max |K|)`), or the first pivot at or below the threshold
 /// (with the least eigenvalue, computed for the message only).
 pub fn factor_spd(field: &str, m: &DMatrix<f64>) -> Result<nalgebra::Cholesky<f64, nalgebra::Dyn>> {
     let n = m.nrows();
     if n != m.ncols() || n == 0 {
-        return Err(CoreError::invalid(
+        return Err(LinalgError::invalid(
             field,
             format!(
                 "shape ({}, {}); expected a non-empty square matrix",
@@ -392,11 +392,11 @@ pub fn factor_spd(field: &str, m: &DMatrix<f64>) -> Result<nalgebra::Cholesky<f6
         ));
     }
     if m.iter().any(|x| !x.is_finite()) {
-        return Err(CoreError::invalid(field, "entry is not finite"));
+        return Err(LinalgError::invalid(field, "entry is not finite"));
     }
     let asym = (m - m.transpose()).amax();
     if asym > 1e-12 * m.amax().max(1.0) {
-        return Err(CoreError::invalid(
+        return Err(LinalgError::invalid(
             field,
             format!(
                 "not symmetric (max |K - K^T| = {asym:.3e}); expected a symmetric positive \
@@ -419,7 +419,7 @@ pub fn factor_spd(field: &str, m: &DMatrix<f64>) -> Result<nalgebra::Cholesky<f6
         } else {
             format!("{pivot:.3e}")
         };
-        return Err(CoreError::invalid(
+        return Err(LinalgError::invalid(
             field,
             format!(
                 "least eigenvalue {lmin:.6e}; Cholesky pivot {j} is {pivot}, not above \
@@ -432,14 +432,15 @@ pub fn factor_spd(field: &str, m: &DMatrix<f64>) -> Result<nalgebra::Cholesky<f6
 }
 
 /// Euclidean norm.
-pub(crate) fn norm(x: &[f64]) -> f64 {
+pub fn norm(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::{path_laplacian, random_spd, Rng};
+    use crate::rng::Rng;
+    use crate::test_problems::{path_laplacian, random_spd};
 
     #[test]
     fn solve_matches_the_dense_cholesky() {
@@ -485,20 +486,5 @@ mod tests {
             predicted,
             SparseCholesky::new(&a, 1).unwrap().factor_entries()
         );
-        // blocks of d: within a few per cent
-        for g in [
-            crate::generators::lattice_2d(60, 50, 10.0).unwrap(),
-            crate::generators::lattice_3d(12, 10, 8, 1.0).unwrap(),
-        ] {
-            let f = g.formation().unwrap();
-            let bff = crate::laplacian::bearing_laplacian_ff(&f);
-            let predicted =
-                predicted_factor_entries(bff.nrows, &bff.indptr, &bff.indices, g.dim).unwrap();
-            let actual = SparseCholesky::new(&bff.to_csr(), g.dim)
-                .unwrap()
-                .factor_entries();
-            let ratio = predicted as f64 / actual as f64;
-            assert!((1.0..1.25).contains(&ratio), "{predicted} vs {actual}");
-        }
     }
 }

@@ -3,9 +3,9 @@
 //! nalgebra's `symmetric_eigenvalues()`, `symmetric_eigen()` and `svd()` pass no bound to
 //! their QR iterations (a bound of 0 means "until converged"), so a pathological input could
 //! keep a call busy for ever. Every call in the core goes through these instead, and
-//! reaching the bound is a [`CoreError::Numerical`] that names the routine and the bound.
+//! reaching the bound is a [`LinalgError::Numerical`] that names the routine and the bound.
 
-use crate::error::{CoreError, Result};
+use crate::error::{LinalgError, Result};
 use nalgebra::{ComplexField, DMatrix, DVector, SymmetricEigen, SVD};
 
 /// Bound on the QR sweeps of one decomposition of an `n x n` (or `n`-column) matrix: a few
@@ -14,8 +14,8 @@ pub fn max_sweeps(n: usize) -> usize {
     100 * n.max(10)
 }
 
-fn not_converged(routine: &str, what: &str, rows: usize, cols: usize, bound: usize) -> CoreError {
-    CoreError::numerical(
+fn not_converged(routine: &str, what: &str, rows: usize, cols: usize, bound: usize) -> LinalgError {
+    LinalgError::numerical(
         routine,
         format!(
             "the {what} of a {rows} x {cols} matrix did not converge within {bound} QR sweeps \
@@ -39,7 +39,7 @@ pub fn symmetric_eigen_bounded(
 ) -> Result<SymmetricEigen<f64, nalgebra::Dyn>> {
     let (rows, cols) = m.shape();
     if rows == 0 || rows != cols {
-        return Err(CoreError::numerical(
+        return Err(LinalgError::numerical(
             routine,
             format!("a symmetric eigen-decomposition needs a non-empty square matrix, not {rows} x {cols}"),
         ));
@@ -47,7 +47,7 @@ pub fn symmetric_eigen_bounded(
     // nalgebra reads 0 as "no bound"; the smallest real bound is 1.
     let bound = bound.unwrap_or_else(|| max_sweeps(rows)).max(1);
     if m.iter().any(|v| !v.is_finite()) {
-        return Err(CoreError::numerical(
+        return Err(LinalgError::numerical(
             routine,
             format!("the symmetric {rows} x {cols} matrix has a non-finite entry"),
         ));
@@ -73,7 +73,7 @@ where
     }
     let bound = bound.unwrap_or_else(|| max_sweeps(rows.max(cols))).max(1);
     if m.iter().any(|v| !v.clone().is_finite()) {
-        return Err(CoreError::numerical(
+        return Err(LinalgError::numerical(
             routine,
             format!("the {rows} x {cols} matrix has a non-finite entry"),
         ));
@@ -83,7 +83,7 @@ where
         .map(|svd| svd.singular_values)
         .ok_or_else(|| not_converged(routine, "singular value decomposition", rows, cols, bound))?;
     if values.iter().any(|v| !v.is_finite()) {
-        return Err(CoreError::numerical(
+        return Err(LinalgError::numerical(
             routine,
             format!("the singular values of a {rows} x {cols} matrix overflowed"),
         ));
@@ -117,7 +117,7 @@ mod tests {
         let m = DMatrix::from_fn(6, 6, |i, j| 1.0 / (1.0 + i as f64 + j as f64));
         let err = symmetric_eigen_bounded("lambda_min(X)", m.clone(), Some(1)).unwrap_err();
         let msg = err.to_string();
-        assert!(matches!(err, CoreError::Numerical { .. }), "{err:?}");
+        assert!(matches!(err, LinalgError::Numerical { .. }), "{err:?}");
         assert!(msg.starts_with("lambda_min(X):") && msg.contains("within 1 QR sweeps"));
         let c = m.map(|v| Complex::new(v, 0.5 * v));
         let err = singular_values("rank(Y)", c, Some(1)).unwrap_err();

@@ -13,8 +13,8 @@
 use super::csr::{axpy, dot, norm};
 use super::Hierarchy;
 use crate::eigen::EigenPair;
-use crate::error::{CoreError, Result};
-use crate::testing::Rng;
+use crate::error::{LinalgError, Result};
+use crate::rng::Rng;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
@@ -166,7 +166,7 @@ fn rayleigh_ritz(g: &[f64], m: &[f64], k: usize, keep: usize) -> (DMatrix<f64>, 
 }
 
 /// The least eigenpair of the hierarchy's finest matrix by LOBPCG with the V-cycle as
-/// preconditioner. [`CoreError::Numerical`] naming `routine` when `opts.max_iter`
+/// preconditioner. [`LinalgError::Numerical`] naming `routine` when `opts.max_iter`
 /// iterations do not converge.
 ///
 /// Each iteration is one V-cycle and one product per block vector, one pass for the
@@ -254,7 +254,7 @@ pub fn lobpcg_smallest(h: &Hierarchy, opts: &LobpcgOptions, routine: &str) -> Re
         let k = 2 * m + np;
         let keep = c.ncols();
         if keep < m {
-            return Err(CoreError::numerical(
+            return Err(LinalgError::numerical(
                 routine,
                 format!(
                     "LOBPCG lost its basis after {it} iterations ({keep} independent Ritz \
@@ -316,7 +316,7 @@ pub fn lobpcg_smallest(h: &Hierarchy, opts: &LobpcgOptions, routine: &str) -> Re
         );
         np = m;
     }
-    Err(CoreError::numerical(
+    Err(LinalgError::numerical(
         routine,
         format!(
             "LOBPCG did not converge within its bound of {} iterations (tolerance {:e}); \

@@ -27,7 +27,7 @@ pub use lobpcg::{lobpcg_smallest, LobpcgOptions};
 pub use pcg::{pcg, PcgOptions, PcgReport};
 
 use crate::cholesky::{FactorError, SparseCholesky};
-use crate::error::{CoreError, Result};
+use crate::error::{LinalgError, Result};
 use aggregate::Nodes;
 use smoother::{Chebyshev, Scratch};
 
@@ -163,11 +163,11 @@ fn factor_coarsest(a: &Csr) -> Result<(SparseCholesky, f64)> {
             Ok(c) => return Ok((c, shift)),
             Err(FactorError::NotPositiveDefinite) => shift = scale * 1e-12 * 100f64.powi(attempt),
             Err(FactorError::Other(e)) => {
-                return Err(CoreError::numerical("AMG coarsest level", e));
+                return Err(LinalgError::numerical("AMG coarsest level", e));
             }
         }
     }
-    Err(CoreError::numerical(
+    Err(LinalgError::numerical(
         "AMG coarsest level",
         format!("the coarsest operator does not factorise even shifted by {shift:.3e}"),
     ))
@@ -229,16 +229,16 @@ impl Hierarchy {
     ) -> Result<Self> {
         let n = a.nrows;
         if a.ncols != n {
-            return Err(CoreError::invalid("AMG matrix", "not square"));
+            return Err(LinalgError::invalid("AMG matrix", "not square"));
         }
         if block == 0 || n % block != 0 {
-            return Err(CoreError::invalid(
+            return Err(LinalgError::invalid(
                 "AMG block",
                 format!("{block} does not divide the {n} unknowns"),
             ));
         }
         if candidates.is_empty() || candidates.iter().any(|c| c.len() != n) {
-            return Err(CoreError::invalid(
+            return Err(LinalgError::invalid(
                 "AMG candidates",
                 format!("expected at least one vector of length {n}"),
             ));

@@ -1,6 +1,5 @@
 use super::*;
-use crate::laplacian::{bearing_laplacian_sparse, laplacian_sparse, Block};
-use crate::testing::{dirichlet_grid, path_laplacian, random_spd};
+use crate::test_problems::{grid_laplacian, path_laplacian, random_spd};
 use std::f64::consts::PI;
 
 fn dense_extremes(a: &CsrMatrix) -> (f64, f64) {
@@ -28,45 +27,16 @@ fn extremes_of_random_spd_match_the_dense_eigen_solver() {
 }
 
 #[test]
-fn dirichlet_grid_spectra_follow_the_closed_form() {
-    // L_ff is the 5-point Dirichlet Laplacian: 4 sin^2(j pi / 2(nx+1)) + 4 sin^2(k pi / 2(ny+1));
-    // B_ff splits into 1-D Dirichlet paths along x (size nx) and y (size ny).
+fn grid_spectra_follow_the_closed_form() {
+    // the 5-point Dirichlet Laplacian: 4 sin^2(j pi / 2(nx+1)) + 4 sin^2(k pi / 2(ny+1))
     let (nx, ny) = (23, 17);
-    let f = dirichlet_grid(nx, ny);
     let s2 = |k: usize, m: usize| (k as f64 * PI / (2.0 * (m + 1) as f64)).sin().powi(2);
     let opts = LanczosOptions::default();
-    let l = laplacian_sparse(&f, Block::Followers, Block::Followers);
+    let l = grid_laplacian(nx, ny);
     let lmin = lambda_min_psd(&l, 1, &opts, "test").unwrap().value;
     let lmax = lambda_max(&l, &opts, "test").unwrap().value;
     assert!(close(lmin, 4.0 * (s2(1, nx) + s2(1, ny)), 1e-9), "{lmin}");
     assert!(close(lmax, 4.0 * (s2(nx, nx) + s2(ny, ny)), 1e-9), "{lmax}");
-    let b = bearing_laplacian_sparse(&f, Block::Followers, Block::Followers);
-    let m = nx.max(ny);
-    let bmin = lambda_min_psd(&b, 2, &opts, "test").unwrap().value;
-    let bmax = lambda_max(&b, &opts, "test").unwrap().value;
-    assert!(close(bmin, 4.0 * s2(1, m), 1e-9), "{bmin}");
-    assert!(close(bmax, 4.0 * s2(m, m), 1e-9), "{bmax}");
-}
-
-#[test]
-fn formation_spectra_match_the_dense_path() {
-    // A braced lattice of a few hundred followers (the benchmark family).
-    let g = crate::generators::lattice_2d(16, 19, 10.0).unwrap();
-    let f = g.formation().unwrap();
-    assert!(f.n_followers() > 250);
-    let opts = LanczosOptions::default();
-    for a in [
-        bearing_laplacian_sparse(&f, Block::Followers, Block::Followers),
-        laplacian_sparse(&f, Block::Followers, Block::Followers),
-    ] {
-        let (lo, hi) = dense_extremes(&a);
-        assert!(close(
-            lambda_min_psd(&a, 1, &opts, "t").unwrap().value,
-            lo,
-            1e-8
-        ));
-        assert!(close(lambda_max(&a, &opts, "t").unwrap().value, hi, 1e-8));
-    }
 }
 
 #[test]
@@ -137,9 +107,8 @@ fn a_close_pair_at_the_top_converges_with_the_thick_restart() {
 #[test]
 fn proven_bounds_lie_under_the_true_value_and_close_to_it() {
     let (nx, ny) = (23, 17);
-    let f = dirichlet_grid(nx, ny);
     let s2 = |k: usize, m: usize| (k as f64 * PI / (2.0 * (m + 1) as f64)).sin().powi(2);
-    let l = laplacian_sparse(&f, Block::Followers, Block::Followers);
+    let l = grid_laplacian(nx, ny);
     let truth = 4.0 * (s2(1, nx) + s2(1, ny));
     let est = lambda_min_psd(&l, 1, &LanczosOptions::default(), "t")
         .unwrap()

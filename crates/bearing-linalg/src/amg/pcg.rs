@@ -2,7 +2,7 @@
 
 use super::csr::{axpy, dot, norm};
 use super::Hierarchy;
-use crate::error::{CoreError, Result};
+use crate::error::{LinalgError, Result};
 use rayon::prelude::*;
 
 /// Stopping rule of [`pcg`].
@@ -34,7 +34,7 @@ pub struct PcgReport {
 }
 
 /// Solves `A x = b` for the hierarchy's finest `A` from the guess in `x`. A
-/// [`CoreError::Numerical`] naming `routine` when `opts.max_iter` iterations do not reach
+/// [`LinalgError::Numerical`] naming `routine` when `opts.max_iter` iterations do not reach
 /// `opts.rtol` (with the residual reached), or when the iteration breaks down (`p^T A p <= 0`:
 /// `A` is not positive definite).
 pub fn pcg(
@@ -83,7 +83,7 @@ pub fn pcg(
             a.mul_vec(&p, &mut q);
             let pq = dot(&p, &q);
             if !(pq > 0.0 && rz > 0.0) {
-                return Err(CoreError::numerical(
+                return Err(LinalgError::numerical(
                     routine,
                     format!(
                         "conjugate gradients broke down after {it} iterations (p^T A p = \
@@ -109,7 +109,7 @@ pub fn pcg(
                 .for_each(|(pi, zi)| *pi = zi + beta * *pi);
         }
     }
-    Err(CoreError::numerical(
+    Err(LinalgError::numerical(
         routine,
         format!(
             "conjugate gradients did not converge within its bound of {} iterations: \

@@ -2,7 +2,7 @@
 
 use nalgebra::{Complex, ComplexField, DMatrix, Dyn, Schur};
 
-use crate::error::{CoreError, Result};
+use crate::error::{LinalgError, Result};
 
 const ROUTINE: &str = "solve_continuous_lyapunov";
 
@@ -23,14 +23,14 @@ const ROUTINE: &str = "solve_continuous_lyapunov";
 ///
 /// # Errors
 ///
-/// * [`CoreError::InvalidInput`] (fields `A`, `Q`) if `A` is empty or not square, `Q` does not
+/// * [`LinalgError::InvalidInput`] (fields `A`, `Q`) if `A` is empty or not square, `Q` does not
 ///   have the shape of `A`, or an entry is NaN or infinite.
-/// * [`CoreError::Numerical`] (routine `solve_continuous_lyapunov`) if `A` and `-A` share an
+/// * [`LinalgError::Numerical`] (routine `solve_continuous_lyapunov`) if `A` and `-A` share an
 ///   eigenvalue (the equation is singular), or the Schur decomposition does not converge.
 pub fn solve_continuous_lyapunov(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     let n = a.nrows();
     if n == 0 || a.ncols() != n {
-        return Err(CoreError::invalid(
+        return Err(LinalgError::invalid(
             "A",
             format!(
                 "has shape {}x{}; expected a non-empty square matrix",
@@ -40,7 +40,7 @@ pub fn solve_continuous_lyapunov(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<D
         ));
     }
     if q.shape() != a.shape() {
-        return Err(CoreError::invalid(
+        return Err(LinalgError::invalid(
             "Q",
             format!(
                 "has shape {}x{}; expected {n}x{n}, the shape of A",
@@ -70,7 +70,7 @@ pub fn solve_continuous_lyapunov(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<D
         x = (&x + x.transpose()) * 0.5;
     }
     if x.iter().any(|v| !v.is_finite()) {
-        return Err(CoreError::numerical(
+        return Err(LinalgError::numerical(
             ROUTINE,
             "the solution overflowed; A and -A nearly share an eigenvalue",
         ));
@@ -101,7 +101,7 @@ pub fn spectral_abscissa(a: &DMatrix<f64>) -> f64 {
 ///
 /// `None` if `a` is not square, has a non-finite entry, or the QR iteration exceeds its
 /// bound: nalgebra's unbounded variant can loop forever, and no caller may hang.
-pub(crate) fn eigenvalues(a: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
+pub fn eigenvalues(a: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
     let n = a.nrows();
     if a.ncols() != n || a.iter().any(|v| !v.is_finite()) {
         return None;
@@ -114,12 +114,12 @@ pub(crate) fn eigenvalues(a: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
 }
 
 /// Refuses a matrix with a NaN or infinite entry, naming the first one.
-pub(crate) fn ensure_finite(field: &str, m: &DMatrix<f64>) -> Result<()> {
+pub fn ensure_finite(field: &str, m: &DMatrix<f64>) -> Result<()> {
     for j in 0..m.ncols() {
         for i in 0..m.nrows() {
             let v = m[(i, j)];
             if !v.is_finite() {
-                return Err(CoreError::invalid(
+                return Err(LinalgError::invalid(
                     field,
                     format!("entry ({i}, {j}) is {v}; expected a finite number"),
                 ));
@@ -130,7 +130,7 @@ pub(crate) fn ensure_finite(field: &str, m: &DMatrix<f64>) -> Result<()> {
 }
 
 /// Generous bound on total QR sweeps: a few per eigenvalue is typical.
-pub(crate) fn max_qr_iterations(n: usize) -> usize {
+pub fn max_qr_iterations(n: usize) -> usize {
     100 * n.max(10)
 }
 
@@ -206,12 +206,12 @@ fn is_symmetric(m: &DMatrix<f64>) -> bool {
 }
 
 /// `(U, T)` of a complex Schur form `A = U T U^H`.
-pub(crate) type ComplexSchurForm = (DMatrix<Complex<f64>>, DMatrix<Complex<f64>>);
+pub type ComplexSchurForm = (DMatrix<Complex<f64>>, DMatrix<Complex<f64>>);
 
 /// The complex Schur form `A = U T U^H` of a finite real square matrix (`T` upper
 /// triangular, `U` unitary), within [`max_qr_iterations`] sweeps per attempt and 3
 /// orthogonal restarts; `None` when every attempt hits the bound.
-pub(crate) fn complex_schur(a: &DMatrix<f64>) -> Option<ComplexSchurForm> {
+pub fn complex_schur(a: &DMatrix<f64>) -> Option<ComplexSchurForm> {
     let ac = a.map(|v| Complex::new(v, 0.0));
     let RestartedSchur { schur, similarity } =
         schur_retrying_within(&ac, max_qr_iterations(a.nrows()))?;
@@ -225,7 +225,7 @@ pub(crate) fn complex_schur(a: &DMatrix<f64>) -> Option<ComplexSchurForm> {
 /// The real Schur form `A = Q T Q^T` of a finite real square matrix (`T` quasi upper
 /// triangular with 1 x 1 and 2 x 2 diagonal blocks, `Q` orthogonal), bounded as
 /// [`complex_schur`].
-pub(crate) fn real_schur(a: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+pub fn real_schur(a: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
     let RestartedSchur { schur, similarity } =
         schur_retrying_within(a, max_qr_iterations(a.nrows()))?;
     let (mut q, t) = schur.unpack();
@@ -250,7 +250,7 @@ impl ComplexSchur {
         let ac = a.map(|v| Complex::new(v, 0.0));
         let RestartedSchur { schur, similarity } =
             schur_retrying_within(&ac, sweeps).ok_or_else(|| {
-                CoreError::numerical(
+                LinalgError::numerical(
                     ROUTINE,
                     format!(
                         "the Schur decomposition of the {n} x {n} matrix A did not converge \
@@ -291,7 +291,7 @@ impl ComplexSchur {
                 let denom = t[(i, i)].conj() + t[(j, j)];
                 if denom.norm() <= self.singular_tol {
                     let lambda = t[(j, j)];
-                    return Err(CoreError::numerical(
+                    return Err(LinalgError::numerical(
                         ROUTINE,
                         format!(
                             "A and -A share the eigenvalue {:.6}{:+.6}i, so A^T X + X A + Q = 0 \

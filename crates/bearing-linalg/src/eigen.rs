@@ -4,9 +4,9 @@
 //! Cholesky factor.
 
 use crate::cholesky::{norm, FactorError, SparseCholesky};
-use crate::error::{CoreError, Result};
+use crate::error::{LinalgError, Result};
+use crate::rng::Rng;
 use crate::sparse::CsrMatrix;
-use crate::testing::Rng;
 use nalgebra::DMatrix;
 
 /// Stopping rule and memory of a Lanczos run.
@@ -109,7 +109,7 @@ fn lanczos_largest(
                 return Ok((theta, y, rel, products));
             }
             if products >= opts.max_iter {
-                return Err(CoreError::numerical(
+                return Err(LinalgError::numerical(
                     solver,
                     format!(
                         "Lanczos did not converge within its bound of {} operator products \
@@ -131,7 +131,7 @@ fn lanczos_largest(
                 arrow = order.iter().map(|&c| b * vectors[(m - 1, c)]).collect();
                 basis.push(w.iter().map(|x| x / b).collect());
                 if basis.iter().any(|q| q.iter().any(|x| !x.is_finite())) {
-                    return Err(CoreError::numerical(
+                    return Err(LinalgError::numerical(
                         solver,
                         format!("Lanczos broke down at its restart; last residual {rel:.3e}"),
                     ));
@@ -292,7 +292,7 @@ pub fn lambda_min_psd(
             let sigma = 1e-8 * norm1.max(f64::MIN_POSITIVE);
             let shifted = shift(a, sigma);
             let chol = SparseCholesky::new(&shifted, block).map_err(|e| {
-                CoreError::numerical(
+                LinalgError::numerical(
                     solver,
                     format!(
                         "the matrix is not positive semidefinite: even A + {sigma:.3e} I does \
@@ -305,7 +305,7 @@ pub fn lambda_min_psd(
             pair.residual = true_residual(a, pair.value, &pair.vector);
             Ok(pair)
         }
-        Err(FactorError::Other(m)) => Err(CoreError::numerical(solver, m)),
+        Err(FactorError::Other(m)) => Err(LinalgError::numerical(solver, m)),
     }
 }
 
@@ -395,7 +395,7 @@ pub fn proven_lower_bound(a: &CsrMatrix, block: usize, estimate: f64) -> Result<
             }
             Err(FactorError::NotPositiveDefinite) => continue,
             Err(FactorError::Other(m)) => {
-                return Err(CoreError::numerical("proof of lambda_min (Cholesky)", m))
+                return Err(LinalgError::numerical("proof of lambda_min (Cholesky)", m))
             }
         }
     }

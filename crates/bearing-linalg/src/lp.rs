@@ -4,7 +4,7 @@
 //! Dense tableau, `rows x (columns + artificials)`: meant for programs with up to a few
 //! thousand rows, not for large sparse ones.
 
-use crate::error::{CoreError, Result};
+use crate::error::{LinalgError, Result};
 use nalgebra::{DMatrix, DVector};
 
 /// How the entering variable is chosen.
@@ -33,7 +33,7 @@ pub struct LpOptions {
     /// The pivoting rule.
     pub rule: PivotRule,
     /// Bound on the pivots (and bound flips) of both phases together; `None` means
-    /// `50 * (rows + columns) + 1000`. Reaching it is a [`CoreError::Numerical`] error, so a
+    /// `50 * (rows + columns) + 1000`. Reaching it is a [`LinalgError::Numerical`] error, so a
     /// cycling or stalling run stops instead of hanging.
     pub max_iterations: Option<usize>,
 }
@@ -122,20 +122,20 @@ pub fn minimise(
         ("upper", upper.len(), n),
     ] {
         if len != want {
-            return Err(CoreError::invalid(
+            return Err(LinalgError::invalid(
                 name,
                 format!("{len} values for a {m} x {n} constraint matrix; expected {want}"),
             ));
         }
     }
     if let Some(j) = cost.iter().position(|c| !c.is_finite()) {
-        return Err(CoreError::invalid(format!("cost[{j}]"), "not finite"));
+        return Err(LinalgError::invalid(format!("cost[{j}]"), "not finite"));
     }
     if let Some(r) = b.iter().position(|v| !v.is_finite()) {
-        return Err(CoreError::invalid(format!("b[{r}]"), "not finite"));
+        return Err(LinalgError::invalid(format!("b[{r}]"), "not finite"));
     }
     if let Some(k) = a.iter().position(|v| !v.is_finite()) {
-        return Err(CoreError::invalid(
+        return Err(LinalgError::invalid(
             format!("a[{}, {}]", k % m, k / m),
             "not finite",
         ));
@@ -143,7 +143,7 @@ pub fn minimise(
     for j in 0..n {
         let (l, u) = (lower[j], upper[j]);
         if l.is_nan() || u.is_nan() || l == f64::INFINITY || u == f64::NEG_INFINITY || l > u {
-            return Err(CoreError::invalid(
+            return Err(LinalgError::invalid(
                 format!("bounds[{j}]"),
                 format!("[{l}, {u}]; expected lower <= upper, lower < +inf, upper > -inf"),
             ));
@@ -189,7 +189,7 @@ pub fn minimise(
         let phase_one: Vec<f64> = (0..w).map(|j| if j >= n { 1.0 } else { 0.0 }).collect();
         if !tableau.run(&phase_one)? {
             // Unreachable: phase 1 is bounded below by 0.
-            return Err(CoreError::numerical(
+            return Err(LinalgError::numerical(
                 "simplex",
                 "phase 1 reported an unbounded sum of artificials",
             ));
@@ -393,7 +393,7 @@ impl Tableau {
         let basis_t = DMatrix::from_fn(m, m, |c, r| self.original[r * w + self.basis[c]]);
         let cost_b = DVector::from_iterator(m, self.basis.iter().map(|&j| cost[j]));
         let pi = basis_t.lu().solve(&cost_b).ok_or_else(|| {
-            CoreError::numerical("simplex", "the optimal basis is singular; no duals")
+            LinalgError::numerical("simplex", "the optimal basis is singular; no duals")
         })?;
         Ok((0..m).map(|r| pi[r] * self.sign[r]).collect())
     }
@@ -449,7 +449,7 @@ impl Tableau {
         let original = DMatrix::from_row_slice(m, w, &self.original);
         let lu = basis_matrix.lu();
         let singular = || {
-            CoreError::numerical(
+            LinalgError::numerical(
                 "simplex",
                 "the basis became singular; refactorisation failed",
             )
@@ -528,7 +528,7 @@ impl Tableau {
                 return Ok(true);
             };
             if self.iterations >= self.max_iterations {
-                return Err(CoreError::numerical(
+                return Err(LinalgError::numerical(
                     "simplex",
                     format!(
                         "no optimum after {} pivots (the iteration bound; rule {:?}, {m} rows, \

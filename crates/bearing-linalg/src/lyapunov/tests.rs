@@ -2,7 +2,7 @@
 
 use super::*;
 
-use crate::testing::Rng;
+use crate::rng::Rng;
 
 fn relative_residual(a: &DMatrix<f64>, x: &DMatrix<f64>, q: &DMatrix<f64>) -> f64 {
     lyapunov_residual(a, x, q).norm() / (2.0 * a.norm() * x.norm() + q.norm())
@@ -107,7 +107,7 @@ fn singular_equation_is_refused() {
         let err =
             solve_continuous_lyapunov(&a, &DMatrix::identity(a.nrows(), a.nrows())).unwrap_err();
         match err {
-            CoreError::Numerical { routine, message } => {
+            LinalgError::Numerical { routine, message } => {
                 assert_eq!(routine, ROUTINE);
                 assert!(message.contains("share the eigenvalue"), "{message}");
             }
@@ -136,7 +136,7 @@ fn bad_inputs_are_refused() {
     ];
     for (a, q, name) in cases {
         match solve_continuous_lyapunov(&a, &q).unwrap_err() {
-            CoreError::InvalidInput { field, .. } => assert_eq!(field, name),
+            LinalgError::InvalidInput { field, .. } => assert_eq!(field, name),
             other => panic!("expected InvalidInput for {name}, got {other:?}"),
         }
     }
@@ -208,7 +208,7 @@ fn schur_bound_is_reported_when_every_restart_hits_it() {
         Ok(_) => panic!("one QR sweep triangularised a 6 x 6 cyclic shift"),
     };
     let msg = err.to_string();
-    assert!(matches!(err, CoreError::Numerical { .. }), "{err:?}");
+    assert!(matches!(err, LinalgError::Numerical { .. }), "{err:?}");
     assert!(
         msg.starts_with("solve_continuous_lyapunov:") && msg.contains("within 1 QR sweeps"),
         "{msg}"
