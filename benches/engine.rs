@@ -2,12 +2,12 @@
 //! agents to 10^6, in follower-steps per second, and the setup costs at the same sizes.
 //! `BEARINGRS_BENCH_QUICK=1` keeps sizes <= 10^4 and shortens the measurements (for CI).
 
-use bearing_core::closed_loop::ClosedLoop;
-use bearing_core::laplacian::{bearing_laplacian_sparse, Block};
-use bearing_core::problems::{planar_lattice, seed_example};
-use bearing_core::target::{
+use bearing_core::engine::closed_loop::ClosedLoop;
+use bearing_core::paper::laplacian::{bearing_laplacian_sparse, Block};
+use bearing_core::paper::target::{
     lambda_min_and_target, lambda_min_bearing_ff, target_followers, DENSE_LIMIT,
 };
+use bearing_core::problems::{planar_lattice, seed_example};
 use bearing_core::Scenario;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;

@@ -3,8 +3,8 @@
 //! Usage: `memory_scale [SIDE] [STEPS]` (default 1000, i.e. 10^6 agents, 4 steps); run it
 //! under `/usr/bin/time -v` for the peak.
 
+use bearing_core::engine::simulate::{simulate, SimOptions};
 use bearing_core::problems::planar_lattice;
-use bearing_core::simulate::{simulate, SimOptions};
 use std::time::Instant;
 
 mod support;
@@ -42,12 +42,12 @@ fn main() {
 }
 
 /// The parts `simulate` builds, one after the other, with the memory each adds.
-fn phases(sc: &bearing_core::scenario::Scenario) {
-    use bearing_core::closed_loop::ClosedLoop;
+fn phases(sc: &bearing_core::paper::scenario::Scenario) {
+    use bearing_core::engine::closed_loop::ClosedLoop;
     let base = support::status_mb("VmRSS");
     let t = Instant::now();
     let target =
-        bearing_core::target::target_followers(&sc.formation, &sc.initial.leader_positions)
+        bearing_core::paper::target::target_followers(&sc.formation, &sc.initial.leader_positions)
             .expect("target");
     println!(
         "  target: {:.2} s, +{:.0} MB kept",
@@ -71,7 +71,7 @@ fn phases(sc: &bearing_core::scenario::Scenario) {
         support::status_mb("VmRSS") - m0
     );
     let m0 = support::status_mb("VmRSS");
-    let v1 = bearing_core::energy::V1::new(sc);
+    let v1 = bearing_core::analysis::energy::V1::new(sc);
     println!("  V1::new: +{:.0} MB", support::status_mb("VmRSS") - m0);
     let mut next = vec![0.0; y.len()];
     let m0 = support::status_mb("VmRSS");

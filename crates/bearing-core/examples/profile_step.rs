@@ -2,7 +2,7 @@
 //! --example profile_step`, then e.g. `valgrind --tool=callgrind`).
 //! Usage: `profile_step [SIDE] [STEPS]` (default a 100 x 100 lattice, 20 steps).
 
-use bearing_core::closed_loop::ClosedLoop;
+use bearing_core::engine::closed_loop::ClosedLoop;
 use bearing_core::problems::planar_lattice;
 use std::time::Instant;
 

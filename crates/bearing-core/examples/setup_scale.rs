@@ -8,7 +8,7 @@
 //! the peak memory.
 
 use bearing_core::generators::lattice_2d;
-use bearing_core::target::{
+use bearing_core::paper::target::{
     lambda_min_and_target_report, lambda_min_laplacian_ff_report, SolverOptions, SolverReport,
     DENSE_LIMIT,
 };

@@ -1,40 +1,37 @@
 //! bearing-core: collision-free bearing-driven formation tracking for heterogeneous
 //! Euler-Lagrange agents (Cheng, Guay, Wang, Che). Pure Rust; the Python bindings live in
-//! `bearing-py`.
+//! `bearing-py`, the paper-agnostic numerics in `bearing-linalg`.
+//!
+//! Three floors over a ground floor:
+//! - [`paper`]: the paper's objects (formation, Laplacians, target, leader system, models,
+//!   controller, scenario);
+//! - [`analysis`]: what the paper proves, computed (assumption checks, the Proposition 1
+//!   certificate, realisability, energies, observer bounds);
+//! - [`engine`]: the closed loop in motion (law, RK4, simulation, watched runs, trajectory);
+//! - ground floor: [`error`], [`limits`], [`memory`], [`distance`], [`trig`] and
+//!   [`trajectory`] (the samples a run records, which a divergence error carries); the
+//!   canonical problems ([`generators`], [`problems`]) and test helpers ([`testing`]) sit
+//!   beside them.
 
-pub mod certificate;
-pub mod check;
-pub mod closed_loop;
-pub mod control;
+pub mod analysis;
 pub mod distance;
-pub mod energy;
+pub mod engine;
 pub mod error;
-pub mod formation;
 pub mod generators;
-pub mod heap;
-pub mod integrate;
-pub mod laplacian;
-pub mod leader;
+pub mod limits;
 pub mod memory;
-pub mod models;
-pub mod observer_bounds;
-pub mod pair;
+pub mod paper;
 pub mod problems;
-pub mod realisability;
-pub mod scenario;
-pub mod simulate;
-pub mod target;
 pub mod testing;
 pub mod trajectory;
 pub mod trig;
-pub mod watch;
 
-pub use control::Controller;
+pub use engine::simulate::{simulate, Progress, SimOptions};
+pub use engine::watch::simulate_watched;
 pub use error::{CoreError, Result};
-pub use formation::Formation;
-pub use leader::LeaderSystem;
-pub use models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlanar};
-pub use scenario::{Initial, InitialObserver, InitialParameters, InitialVelocity, Scenario};
-pub use simulate::{simulate, Progress, SimOptions};
+pub use paper::control::Controller;
+pub use paper::formation::Formation;
+pub use paper::leader::LeaderSystem;
+pub use paper::models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlanar};
+pub use paper::scenario::{Initial, InitialObserver, InitialParameters, InitialVelocity, Scenario};
 pub use trajectory::Trajectory;
-pub use watch::simulate_watched;

@@ -1,13 +1,15 @@
 //! Canonical problems shared by tests, benches and the Python package: the seed paper's
 //! example, a 3-D lattice of point masses and a heterogeneous planar mix.
 
-use crate::control::Controller;
 use crate::error::Result;
-use crate::formation::Formation;
-use crate::leader::LeaderSystem;
-use crate::models::{ConsistentPlanar, Model, PointMass, SeedPlanar};
-use crate::scenario::{Initial, InitialObserver, InitialParameters, InitialVelocity, Scenario};
-use crate::target::target_followers;
+use crate::paper::control::Controller;
+use crate::paper::formation::Formation;
+use crate::paper::leader::LeaderSystem;
+use crate::paper::models::{ConsistentPlanar, Model, PointMass, SeedPlanar};
+use crate::paper::scenario::{
+    Initial, InitialObserver, InitialParameters, InitialVelocity, Scenario,
+};
+use crate::paper::target::target_followers;
 use bearing_linalg::Rng;
 use nalgebra::{DMatrix, DVector};
 
@@ -229,7 +231,7 @@ pub fn heterogeneous_planar() -> Result<Scenario> {
         .iter()
         .enumerate()
         .map(|(i, m)| {
-            use crate::models::ElModel;
+            use crate::paper::models::ElModel;
             DMatrix::identity(m.n_params(), m.n_params()) * (0.5 + 0.25 * i as f64)
         })
         .collect();
@@ -238,7 +240,7 @@ pub fn heterogeneous_planar() -> Result<Scenario> {
     let theta_hat = models
         .iter()
         .map(|m| {
-            use crate::models::ElModel;
+            use crate::paper::models::ElModel;
             m.theta().iter().map(|t| t + rng.symmetric(0.2)).collect()
         })
         .collect();

@@ -5,7 +5,7 @@
 /// boundary agents lead: its `L_ff` is the 5-point Dirichlet Laplacian of the `nx x ny`
 /// interior and its `B_ff` splits into 1-D Dirichlet path Laplacians, so their spectra are
 /// known in closed form.
-pub fn dirichlet_grid(nx: usize, ny: usize) -> crate::formation::Formation {
+pub fn dirichlet_grid(nx: usize, ny: usize) -> crate::paper::formation::Formation {
     let (wx, wy) = (nx + 2, ny + 2);
     let id = |x: usize, y: usize| y * wx + x;
     let mut pos = Vec::with_capacity(wx * wy * 2);
@@ -29,7 +29,7 @@ pub fn dirichlet_grid(nx: usize, ny: usize) -> crate::formation::Formation {
             }
         }
     }
-    crate::formation::Formation::from_positions(&pos, 2, &edges, &leaders)
+    crate::paper::formation::Formation::from_positions(&pos, 2, &edges, &leaders)
         .expect("the Dirichlet grid is well formed")
 }
 

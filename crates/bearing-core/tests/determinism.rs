@@ -1,7 +1,7 @@
 //! Same inputs give bit-identical outputs whatever the number of threads, on formations
 //! large enough to take the parallel path (uniform and heterogeneous parameter counts).
 
-use bearing_core::closed_loop::PARALLEL_FOLLOWERS;
+use bearing_core::engine::closed_loop::PARALLEL_FOLLOWERS;
 use bearing_core::{
     simulate, ConsistentPlanar, Controller, Formation, Initial, InitialObserver, InitialParameters,
     InitialVelocity, LeaderSystem, Model, PointMass, Scenario, SeedPlanar, SimOptions, Trajectory,

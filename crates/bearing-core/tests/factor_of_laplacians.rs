@@ -12,7 +12,7 @@ fn predicted_factor_size_of_block_laplacians_is_close() {
         bearing_core::generators::lattice_3d(12, 10, 8, 1.0).unwrap(),
     ] {
         let f = g.formation().unwrap();
-        let bff = bearing_core::laplacian::bearing_laplacian_ff(&f);
+        let bff = bearing_core::paper::laplacian::bearing_laplacian_ff(&f);
         let predicted =
             predicted_factor_entries(bff.nrows, &bff.indptr, &bff.indices, g.dim).unwrap();
         let actual = SparseCholesky::new(&bff.to_csr(), g.dim)

@@ -3,11 +3,11 @@
 
 // Inside a module so that `cargo test -p bearing-core generators` selects every test here.
 mod generators {
+    use bearing_core::analysis::realisability::realisability;
     use bearing_core::generators::{
         default_radius, lattice_2d, lattice_3d, random_geometric, ring, Generated, MIN_DEGREE,
     };
-    use bearing_core::realisability::realisability;
-    use bearing_core::target::{lambda_min_bearing_ff, target};
+    use bearing_core::paper::target::{lambda_min_bearing_ff, target};
     use bearing_core::CoreError;
     use std::collections::HashSet;
     use std::time::Instant;

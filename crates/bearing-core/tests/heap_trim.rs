@@ -23,7 +23,7 @@ fn trimming_gives_freed_heap_back() {
     let last = blocks.pop();
     drop(blocks);
     let before = rss_kb();
-    bearing_core::heap::return_freed_memory();
+    bearing_core::engine::heap::return_freed_memory();
     let after = rss_kb();
     assert!(before - after > 40.0 * 1024.0, "{before} -> {after} kB");
     drop(last);

@@ -2,7 +2,7 @@
 //! where the bound can be set from outside the module (the others are tested beside their
 //! code: riccati, lyapunov, lp, spectral, eigen).
 
-use bearing_core::laplacian::{bearing_laplacian_sparse, Block};
+use bearing_core::paper::laplacian::{bearing_laplacian_sparse, Block};
 use bearing_core::{CoreError, Formation};
 use bearing_linalg::eigen::{lambda_max, LanczosOptions};
 

@@ -5,7 +5,7 @@
 use bearing_core::generators::{
     default_radius, lattice_2d, lattice_3d, random_geometric, Generated,
 };
-use bearing_core::laplacian::{bearing_laplacian_sparse, laplacian_sparse, Block};
+use bearing_core::paper::laplacian::{bearing_laplacian_sparse, laplacian_sparse, Block};
 use bearing_linalg::amg::*;
 use bearing_linalg::cholesky::SparseCholesky;
 use bearing_linalg::eigen::{lambda_min_factored, LanczosOptions};

@@ -1,7 +1,7 @@
 //! The Lanczos solvers of bearing-linalg on the paper's matrices: the Laplacians of a
 //! Dirichlet grid (closed-form spectra) and of a braced lattice (against the dense solver).
 
-use bearing_core::laplacian::{bearing_laplacian_sparse, laplacian_sparse, Block};
+use bearing_core::paper::laplacian::{bearing_laplacian_sparse, laplacian_sparse, Block};
 use bearing_core::testing::dirichlet_grid;
 use bearing_linalg::eigen::{lambda_max, lambda_min_psd, LanczosOptions};
 use bearing_linalg::sparse::CsrMatrix;

@@ -1,7 +1,7 @@
 //! Conversions of the assumption report and of the Proposition 1 certificate to Python.
 
-use bearing_core::certificate::Certificate;
-use bearing_core::check::CheckItem;
+use bearing_core::analysis::certificate::Certificate;
+use bearing_core::analysis::check::CheckItem;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 

@@ -2,11 +2,11 @@
 
 use crate::convert::{edges, indices, shaped2, try_flat2};
 use crate::errors::run;
-use bearing_core::laplacian::{
+use bearing_core::memory::try_with_capacity;
+use bearing_core::paper::laplacian::{
     try_bearing_laplacian_triplets, try_dense_row_major, try_laplacian_triplets, Block,
 };
-use bearing_core::memory::try_with_capacity;
-use bearing_core::{target, CoreError, Formation};
+use bearing_core::{paper::target, CoreError, Formation};
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyReadonlyArray2};
 use pyo3::prelude::*;

@@ -17,7 +17,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add(
         "BEARING_UNIT_TOLERANCE",
-        bearing_core::formation::BEARING_UNIT_TOLERANCE,
+        bearing_core::paper::formation::BEARING_UNIT_TOLERANCE,
     )?;
     m.add_class::<formation::PyFormation>()?;
     m.add_class::<leader::PyLeaderSystem>()?;

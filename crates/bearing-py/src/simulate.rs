@@ -5,7 +5,7 @@ use crate::errors::{guard, internal_error, run, to_pyerr};
 use crate::formation::PyFormation;
 use crate::leader::PyLeaderSystem;
 use crate::models::PyModel;
-use bearing_core::scenario::{InitialObserver, InitialParameters, InitialVelocity};
+use bearing_core::paper::scenario::{InitialObserver, InitialParameters, InitialVelocity};
 use bearing_core::{
     simulate_watched, Controller, CoreError, Initial, Progress, Scenario, SimOptions,
 };
@@ -264,7 +264,7 @@ impl PyScenario {
         // Ctrl-C stops the property samples (their number is the caller's)
         let items =
             crate::errors::run_interruptible(py, Duration::from_millis(100), move |keep| {
-                bearing_core::check::check_interruptible(sc, samples, keep)
+                bearing_core::analysis::check::check_interruptible(sc, samples, keep)
             })?;
         crate::certify::items_to_py(py, items)
     }
@@ -277,7 +277,7 @@ impl PyScenario {
     ) -> PyResult<Bound<'py, PyDict>> {
         let sc = &self.inner;
         let c = run(py, move || {
-            bearing_core::certificate::certificate(sc, safety_distance)
+            bearing_core::analysis::certificate::certificate(sc, safety_distance)
         })?;
         crate::certify::certificate_to_py(py, &c)
     }

@@ -13,7 +13,7 @@
 //! leaders with `p_1 != p_2` forces `s (p_1 - p_2) = 0`, so `s = 0` and then `c = 0`.
 
 use crate::error::{CoreError, Result};
-use crate::formation::Formation;
+use crate::paper::formation::Formation;
 use bearing_linalg::Rng;
 
 mod lattice;

@@ -3,7 +3,7 @@
 use super::leaders::complete_leaders;
 use super::random::{unit_ball_volume, CellGrid};
 use super::*;
-use crate::target::lambda_min_bearing_ff;
+use crate::paper::target::lambda_min_bearing_ff;
 
 #[test]
 fn completion_makes_a_dangling_follower_a_leader() {

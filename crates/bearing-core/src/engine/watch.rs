@@ -10,10 +10,10 @@
 //! main thread, the only one that sees Ctrl-C), wakes at a fixed interval to report
 //! progress and ask whether to stop.
 
-use crate::closed_loop::splits_over_threads;
+use crate::engine::closed_loop::splits_over_threads;
+use crate::engine::simulate::{simulate, Progress, SimOptions};
 use crate::error::Result;
-use crate::scenario::Scenario;
-use crate::simulate::{simulate, Progress, SimOptions};
+use crate::paper::scenario::Scenario;
 use crate::trajectory::Trajectory;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{channel, RecvTimeoutError};

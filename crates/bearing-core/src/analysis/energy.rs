@@ -2,9 +2,9 @@
 //! (observer error), evaluated along trajectories.
 
 use crate::error::Result;
-use crate::laplacian::{laplacian_dense, Block};
-use crate::models::{ElModel, Model};
-use crate::scenario::Scenario;
+use crate::paper::laplacian::{laplacian_dense, Block};
+use crate::paper::models::{ElModel, Model};
+use crate::paper::scenario::Scenario;
 use bearing_linalg::lyapunov::{is_hurwitz, solve_continuous_lyapunov};
 use nalgebra::DMatrix;
 

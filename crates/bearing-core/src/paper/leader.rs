@@ -1,7 +1,7 @@
 //! The leader exosystem `eta_dot = S eta`, `v_c = F eta`, shared by every leader.
 
-use crate::closed_loop::{MAX_DIM, MAX_LEADER_STATE};
 use crate::error::{CoreError, Result};
+use crate::limits::{MAX_DIM, MAX_LEADER_STATE};
 use bearing_linalg::riccati::{solve_riccati, RiccatiSolution};
 use nalgebra::{DMatrix, DVector};
 

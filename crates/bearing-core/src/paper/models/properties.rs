@@ -122,7 +122,7 @@ pub fn check_properties_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::{ConsistentPlanar, PointMass, SeedPlanar};
+    use crate::paper::models::{ConsistentPlanar, PointMass, SeedPlanar};
 
     #[test]
     fn the_printed_model_fails_only_property_2_3() {

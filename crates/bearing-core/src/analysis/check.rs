@@ -1,13 +1,13 @@
 //! Every assumption of the paper checked on one scenario, each with its number, its
 //! threshold and a verdict.
 
+use crate::analysis::realisability::{realisability, DENSE_LIMIT as REALISABILITY_LIMIT};
 use crate::distance::closest_pair;
 use crate::error::Result;
-use crate::models::properties::check_properties_with;
-use crate::models::{ElModel, Model};
-use crate::realisability::{realisability, DENSE_LIMIT as REALISABILITY_LIMIT};
-use crate::scenario::Scenario;
-use crate::target::{
+use crate::paper::models::properties::check_properties_with;
+use crate::paper::models::{ElModel, Model};
+use crate::paper::scenario::Scenario;
+use crate::paper::target::{
     assemble, bearing_ff_lower_bound, lambda_min_and_target, lambda_min_laplacian_ff_with,
     laplacian_ff_lower_bound, SolverOptions, DENSE_LIMIT,
 };
@@ -204,7 +204,7 @@ pub fn check_interruptible(
     let mut out = Vec::new();
     let (lambda_b, target_f) =
         lambda_min_and_target(fm, &sc.initial.leader_positions, DENSE_LIMIT)?;
-    let tol_b = crate::target::singular_threshold(fm);
+    let tol_b = crate::paper::target::singular_threshold(fm);
     let opts = SolverOptions::with_dense_limit(DENSE_LIMIT);
     let bound_b = bearing_ff_lower_bound(fm, lambda_b, &opts)?;
     // the proven bound when a factorisation gave one; above the factor budget the estimate

@@ -12,14 +12,12 @@
 mod law;
 mod rk4;
 mod team;
-pub(crate) use law::record_len;
 
-pub use law::{MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS, MAX_REGRESSOR};
-
+use crate::engine::integrate::OdeSystem;
 use crate::error::Result;
-use crate::integrate::OdeSystem;
-use crate::models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlanar};
-use crate::scenario::{InitialVelocity, Scenario};
+use crate::limits::{record_len, MAX_DIM};
+use crate::paper::models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlanar};
+use crate::paper::scenario::{InitialVelocity, Scenario};
 use law::{Dim, Fixed, Law, Runtime, Stage};
 
 /// Followers per block: the unit of a stage's work, one thread's at a time.
@@ -28,7 +26,7 @@ const BLOCK: usize = 256;
 pub const PARALLEL_FOLLOWERS: usize = 512;
 
 /// Whether the threads of the rayon pool share an RK4 step of `n_followers` followers: the
-/// one rule the step and [`crate::watch::simulate_watched`] share.
+/// one rule the step and [`crate::engine::watch::simulate_watched`] share.
 pub fn splits_over_threads(n_followers: usize) -> bool {
     n_followers >= PARALLEL_FOLLOWERS && rayon::current_num_threads() > 1
 }
@@ -238,7 +236,7 @@ pub struct ClosedLoop {
     leader_pos0: Vec<f64>,
     /// Each follower's neighbours (CSR over followers) and the axes of their projections
     /// ([`law::Law::neighbour_axis`]). A neighbour is the
-    /// offset of its record in [`law::Stage::agents`]: [`law::record_len`] times a
+    /// offset of its record in [`law::Stage::agents`]: [`record_len`] times a
     /// follower's own slot, or times `n_f + k` for leader `k`, so that the inner loop never
     /// asks which kind of agent it reads.
     neighbour_ptr: Vec<usize>,
@@ -306,7 +304,7 @@ impl ClosedLoop {
         }
         // Record offsets fit in u32 (the scenario checks it): half the index traffic of
         // usize, and the neighbour loop reads a record without multiplying.
-        let record = law::record_len(d, w);
+        let record = record_len(d, w);
         let slot = |k: usize| u32::try_from(k * record).expect("record offsets fit in u32");
         let adjacency = fm.adjacency();
         let mut neighbour_ptr = Vec::with_capacity(nf + 1);
@@ -462,7 +460,7 @@ impl ClosedLoop {
     fn pack_leaders(&self, y: &[f64], records: &mut [f64]) {
         let l = self.layout;
         let (d, w) = (l.d, l.w);
-        let stride = law::record_len(d, w);
+        let stride = record_len(d, w);
         let eta = &y[l.eta..l.eta + w];
         let mut vc = [0.0; MAX_DIM];
         matvec(&self.f, eta, &mut vc[..d]);
@@ -516,7 +514,7 @@ impl ClosedLoop {
             &y[l.eta_hat..l.theta_hat],
             agents,
         );
-        let stride = law::record_len(l.d, l.w);
+        let stride = record_len(l.d, l.w);
         self.pack_leaders(y, &mut agents[l.nf * stride..]);
     }
 
@@ -524,7 +522,7 @@ impl ClosedLoop {
     /// leaders.
     fn agents_len(&self) -> usize {
         let l = self.layout;
-        (l.nf + self.nl) * law::record_len(l.d, l.w)
+        (l.nf + self.nl) * record_len(l.d, l.w)
     }
 
     /// State `y` as the law reads it: its agents packed in `agents`, its estimates.
@@ -595,7 +593,7 @@ impl Visitor for Evaluate<'_, '_> {
     type Out = ();
     fn run<D: Dim, W: Dim, M: ElModel + Sync>(mut self, dim: D, wdim: W, models: Models<'_, M>) {
         let (d, w) = (dim.get(), wdim.get());
-        let mut scratch = [0.0; law::MAX_PARAMS];
+        let mut scratch = [0.0; crate::limits::MAX_PARAMS];
         for i in 0..models.len() {
             let model = models.get(i);
             let (start, end) = (self.law.theta_ptr[i], self.law.theta_ptr[i + 1]);
@@ -603,7 +601,7 @@ impl Visitor for Evaluate<'_, '_> {
                 Some(out) => &mut out.theta_dot[start..end],
                 None => &mut scratch[..end - start],
             };
-            let record = law::record_len(d, w);
+            let record = record_len(d, w);
             let me = &self.stage.agents[i * record..][..record];
             let (lo, hi) = (self.law.neighbour_ptr[i], self.law.neighbour_ptr[i + 1]);
             let own = self

@@ -1,5 +1,5 @@
 use super::*;
-use crate::integrate::Rk4;
+use crate::engine::integrate::Rk4;
 use crate::problems::{heterogeneous_planar, lattice_3d, planar_lattice, seed_example};
 use crate::testing::pool;
 
@@ -179,7 +179,7 @@ fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
         panic!("the lattice's followers have the seed model");
     };
     let models = sys.models.view(list);
-    let stride = law::record_len(l.d, l.w);
+    let stride = crate::limits::record_len(l.d, l.w);
     let mut planar_count = 0;
     for i in 0..l.nf {
         let model = models.get(i);

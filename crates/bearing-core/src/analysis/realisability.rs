@@ -24,8 +24,8 @@
 //! `a_e . c` positive.
 
 use crate::error::{CoreError, Result};
-use crate::formation::Formation;
-use crate::laplacian::{bearing_laplacian_dense, Block};
+use crate::paper::formation::Formation;
+use crate::paper::laplacian::{bearing_laplacian_dense, Block};
 use bearing_linalg::lp::{minimise, LpOptions, LpOutcome};
 use bearing_linalg::Rng;
 use nalgebra::{DMatrix, SymmetricEigen};

@@ -5,8 +5,8 @@
 //! conjugate gradients and LOBPCG (amg/) beyond.
 
 use crate::error::{CoreError, Result};
-use crate::formation::Formation;
-use crate::laplacian::{
+use crate::paper::formation::Formation;
+use crate::paper::laplacian::{
     bearing_laplacian_dense, bearing_laplacian_ff, bearing_target_rhs, laplacian_dense,
     laplacian_ff, Block,
 };
@@ -688,7 +688,7 @@ pub fn bearing_ff_lower_bound(
         let bff = bearing_laplacian_dense(f, Block::Followers, Block::Followers);
         return Ok(proven_lower_bound_dense(&bff, estimate));
     }
-    let bff = crate::laplacian::try_bearing_laplacian_ff(f)?;
+    let bff = crate::paper::laplacian::try_bearing_laplacian_ff(f)?;
     if !factor_fits(
         &bff,
         f.dim(),
@@ -711,7 +711,7 @@ pub fn laplacian_ff_lower_bound(
         let lff = laplacian_dense(f, Block::Followers, Block::Followers);
         return Ok(proven_lower_bound_dense(&lff, estimate));
     }
-    let lff = crate::laplacian::try_laplacian_ff(f)?;
+    let lff = crate::paper::laplacian::try_laplacian_ff(f)?;
     if !factor_fits(&lff, 1, opts.factor_budget_bytes, &mut SolverReport::new())? {
         return Ok(LowerBound::unproven(estimate));
     }

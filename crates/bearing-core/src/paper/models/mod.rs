@@ -10,8 +10,8 @@ pub use consistent_planar::ConsistentPlanar;
 pub use point_mass::PointMass;
 pub use seed_planar::SeedPlanar;
 
-use crate::closed_loop::MAX_REGRESSOR;
 use crate::error::{CoreError, Result};
+use crate::limits::MAX_REGRESSOR;
 
 /// What every Euler-Lagrange model provides. Matrices are written row-major into `out`.
 pub trait ElModel {

@@ -6,17 +6,9 @@
 //! per-follower arrays live in registers) and the model type (a concrete model when every
 //! follower has the same kind, so its regressor inlines with its structural zeros).
 
-use crate::models::ElModel;
-use crate::pair::Pair;
-
-/// Largest space dimension the fixed-size stack buffers of the right-hand side hold.
-pub const MAX_DIM: usize = 16;
-/// Largest leader-system dimension `w` the fixed-size stack buffers hold.
-pub const MAX_LEADER_STATE: usize = 16;
-/// Largest number of parameters of one model the stack buffers hold.
-pub const MAX_PARAMS: usize = 64;
-/// Largest regressor (`d x r` entries) the stack buffers hold.
-pub const MAX_REGRESSOR: usize = 64;
+use crate::engine::pair::Pair;
+use crate::limits::{record_len, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS};
+use crate::paper::models::ElModel;
 
 /// A dimension, either fixed at compile time or read at run time.
 pub(super) trait Dim: Copy + Send + Sync {
@@ -45,14 +37,6 @@ impl Dim for Runtime {
     fn get(self) -> usize {
         self.0
     }
-}
-
-/// Values in one record of [`Stage::agents`] in dimensions `d` and `w`: `q`, `qd`, then
-/// `eta_hat`. The one definition of the layout's stride, which the scenario's size limit
-/// also reads (record offsets are u32).
-#[inline(always)]
-pub(crate) const fn record_len(d: usize, w: usize) -> usize {
-    2 * d + w
 }
 
 /// One (stage) state as the law reads it.

@@ -53,7 +53,7 @@ fn large_path_keeps_exact_terms_and_bounds_the_observer_terms() {
         assert!(hurwitz(&large), "{:?}", large.premises);
         // both paths prove their lambda_min bounds: under the dense eigen-solver's value (to
         // its rounding), within 1e-6 of it, and what every formula uses
-        use crate::laplacian::{bearing_laplacian_dense, laplacian_dense, Block};
+        use crate::paper::laplacian::{bearing_laplacian_dense, laplacian_dense, Block};
         let fm = &sc.formation;
         let truth_b = bearing_laplacian_dense(fm, Block::Followers, Block::Followers)
             .symmetric_eigenvalues()

@@ -1,14 +1,14 @@
 //! Fixed-step RK4 simulation of the closed loop with sampling, Lyapunov functions and
 //! divergence detection.
 
-use crate::closed_loop::{ClosedLoop, Layout};
+use crate::analysis::energy::{V1, V2};
 use crate::distance::min_pairwise_distance;
-use crate::energy::{V1, V2};
+use crate::engine::closed_loop::{ClosedLoop, Layout};
+use crate::engine::integrate::jacobian_spectral_radius;
 use crate::error::{CoreError, Result};
-use crate::integrate::jacobian_spectral_radius;
-use crate::models::ElModel;
-use crate::scenario::Scenario;
-use crate::target::target_followers;
+use crate::paper::models::ElModel;
+use crate::paper::scenario::Scenario;
+use crate::paper::target::target_followers;
 use crate::trajectory::Trajectory;
 use nalgebra::DMatrix;
 
@@ -232,9 +232,9 @@ pub fn simulate(
     let riccati = sc.leader.riccati()?;
     let p = riccati.p.clone();
     let target0 = target_followers(fm, &sc.initial.leader_positions)?;
-    if fm.n_followers() >= crate::heap::TRIM_FOLLOWERS {
+    if fm.n_followers() >= crate::engine::heap::TRIM_FOLLOWERS {
         // the target solve's freed work vectors, before the run's buffers come on top
-        crate::heap::return_freed_memory();
+        crate::engine::heap::return_freed_memory();
     }
     let p_flat: Vec<f64> = (0..w * w).map(|i| p[(i / w, i % w)]).collect();
     let mut sys = ClosedLoop::new(sc, &p_flat);

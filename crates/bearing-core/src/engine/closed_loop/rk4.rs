@@ -8,17 +8,15 @@
 //! followers. The arithmetic is exactly the classical
 //! `acc = y + h/6 k1`, `acc += h/3 k2`, `acc += h/3 k3`, `y' = acc + h/6 k4` with stage
 //! states `y + h/2 k1`, `y + h/2 k2`, `y + h k3`, operation by operation, so the result is
-//! bit-identical to [`crate::integrate::Rk4`] on [`crate::integrate::OdeSystem::rhs`] and, since no
+//! bit-identical to [`crate::engine::integrate::Rk4`] on [`crate::engine::integrate::OdeSystem::rhs`] and, since no
 //! follower's arithmetic depends on how the blocks are spread over threads, for any thread
 //! count.
 
-use super::law::{
-    pack, params, record_len, terms_of, Dim, Gains, Law, Stage, MAX_DIM, MAX_LEADER_STATE,
-    MAX_PARAMS,
-};
+use super::law::{pack, params, terms_of, Dim, Gains, Law, Stage};
 use super::team::{self, Shared};
 use super::{dispatch, ClosedLoop, Layout, Models, Visitor, BLOCK};
-use crate::models::ElModel;
+use crate::limits::{record_len, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS};
+use crate::paper::models::ElModel;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Two stage states and their packed agents, sized by the first step. The running sum

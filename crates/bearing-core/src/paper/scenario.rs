@@ -1,11 +1,11 @@
 //! A complete problem: formation, leader system, follower models, gains and initial state.
 
-use crate::closed_loop::{MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS, MAX_REGRESSOR};
-use crate::control::Controller;
 use crate::error::{CoreError, Result};
-use crate::formation::Formation;
-use crate::leader::LeaderSystem;
-use crate::models::{ElModel, Model};
+use crate::limits::{MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS, MAX_REGRESSOR};
+use crate::paper::control::Controller;
+use crate::paper::formation::Formation;
+use crate::paper::leader::LeaderSystem;
+use crate::paper::models::{ElModel, Model};
 use std::sync::Arc;
 
 /// Followers' initial velocities, given directly or through the sliding variable
@@ -114,7 +114,7 @@ impl Scenario {
         }
         // The engine addresses a neighbour by the offset of its record in a u32: half the
         // index traffic of usize.
-        let record = crate::closed_loop::record_len(d, w);
+        let record = crate::limits::record_len(d, w);
         let max_agents = u32::MAX as usize / record;
         if nf + nl > max_agents {
             return Err(CoreError::invalid(

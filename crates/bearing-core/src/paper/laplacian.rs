@@ -2,8 +2,8 @@
 //! leader/follower partitions.
 
 use crate::error::Result;
-use crate::formation::Formation;
 use crate::memory::try_with_capacity;
+use crate::paper::formation::Formation;
 use bearing_linalg::amg::Csr;
 use bearing_linalg::sparse::CsrMatrix;
 use nalgebra::DMatrix;

@@ -1,15 +1,15 @@
 //! Proposition 1: the collision certificate computed from the initial state, every term
 //! exposed, in the paper's form and in a sharper form that is still valid.
 
-use crate::closed_loop::ClosedLoop;
+use crate::analysis::energy::{V1, V2, V2_FOLLOWER_LIMIT};
+use crate::analysis::observer_bounds::observer_bounds;
 use crate::distance::min_pairwise_distance;
-use crate::energy::{V1, V2, V2_FOLLOWER_LIMIT};
+use crate::engine::closed_loop::ClosedLoop;
 use crate::error::{CoreError, Result};
-use crate::models::properties::check_properties;
-use crate::models::ElModel;
-use crate::observer_bounds::observer_bounds;
-use crate::scenario::Scenario;
-use crate::target::{
+use crate::paper::models::properties::check_properties;
+use crate::paper::models::ElModel;
+use crate::paper::scenario::Scenario;
+use crate::paper::target::{
     assemble, bearing_ff_lower_bound, lambda_min_and_target, lambda_min_laplacian_ff_with,
     laplacian_ff_lower_bound, laplacian_ff_upper_bound, SolverOptions, DENSE_LIMIT,
 };
@@ -184,7 +184,7 @@ pub fn certificate_with(
     // every formula and verdict below uses the proven bounds, never the estimates
     let (lambda_b, lambda_l) = (bound_b.bound, bound_l.bound);
     let mut premises = Vec::new();
-    let scale_b = crate::target::singular_threshold(fm);
+    let scale_b = crate::paper::target::singular_threshold(fm);
     premises.push(Premise {
         name: "Assumption 1 (localizability): B_ff nonsingular".into(),
         holds: lambda_b > scale_b,
@@ -198,7 +198,7 @@ pub fn certificate_with(
     });
     let abscissa = bearing_linalg::lyapunov::spectral_abscissa(sc.leader.s());
     let s_norm = spectral_norm("certificate (|S|)", sc.leader.s())?.max(1.0);
-    let (defect, _) = crate::check::imaginary_axis_defect(sc.leader.s());
+    let (defect, _) = crate::analysis::check::imaginary_axis_defect(sc.leader.s());
     premises.push(Premise {
         name: "Assumption 4 (leader boundedness): no eigenvalue of S with positive real part, \
                those on the imaginary axis semisimple"
@@ -224,12 +224,15 @@ pub fn certificate_with(
             bound_detail("L_ff", &bound_l)
         ),
     });
-    for (k, (m, members)) in crate::check::model_groups(sc).into_iter().enumerate() {
+    for (k, (m, members)) in crate::analysis::check::model_groups(sc)
+        .into_iter()
+        .enumerate()
+    {
         let rep = check_properties(&m, 200, 10.0, 10.0, 0x5eed + k as u64);
         premises.push(Premise {
             name: format!(
                 "Properties 2.1 to 2.3 of followers {} ({})",
-                crate::check::agent_list(&members),
+                crate::analysis::check::agent_list(&members),
                 m.kind()
             ),
             holds: rep.max_regressor_residual <= PROPERTY_TOLERANCE

@@ -1,8 +1,8 @@
 //! A point mass with linear damping in any dimension: the simplest Euler-Lagrange agent.
 
 use super::{check_damping, ElModel};
-use crate::closed_loop::MAX_DIM;
 use crate::error::{CoreError, Result};
+use crate::limits::MAX_DIM;
 
 /// `M = m I`, `C = 0`, `D = c I` in dimension `d`; `theta = (m, c)` and
 /// `Y = [zeta_dot, qd]` (`d x 2`).

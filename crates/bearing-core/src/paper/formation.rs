@@ -1,7 +1,7 @@
 //! The formation: agents, undirected edges with desired bearings, leaders and followers.
 
-use crate::closed_loop::MAX_DIM;
 use crate::error::{CoreError, Result};
+use crate::limits::MAX_DIM;
 use crate::memory::{try_filled, try_with_capacity};
 
 /// Relative tolerance within which a bearing vector is accepted as unit and normalised.

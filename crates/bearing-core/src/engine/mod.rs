@@ -1,0 +1,9 @@
+//! The closed loop in motion: the distributed observer and adaptive law, RK4, the
+//! simulation driver and the watched (interruptible) run.
+
+pub mod closed_loop;
+pub mod heap;
+pub mod integrate;
+pub mod pair;
+pub mod simulate;
+pub mod watch;
