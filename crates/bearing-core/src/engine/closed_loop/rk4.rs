@@ -12,12 +12,14 @@
 //! follower's arithmetic depends on how the blocks are spread over threads, for any thread
 //! count.
 
+use super::followers::{dispatch, Models, Visitor};
 use super::law::{pack, params, terms_of, Dim, Gains, Law, Stage};
-use super::team::{self, Shared};
-use super::{dispatch, ClosedLoop, Layout, Models, Visitor, BLOCK};
+use super::stages::{split_opt, Parts, PartsMut, StageOut, StageState};
+use super::team::Shared;
+use super::team_step::TeamStep;
+use super::{ClosedLoop, Layout, BLOCK};
 use crate::limits::{record_len, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS};
 use crate::paper::models::ElModel;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Two stage states and their packed agents, sized by the first step. The running sum
 /// lives in the caller's output buffer, which becomes the new state in place: one state
@@ -37,7 +39,7 @@ pub(super) struct Buffers {
 
 /// How a stage's derivative `k` enters the running sum `acc` and the next state `out`.
 #[derive(Debug, Clone, Copy)]
-enum Combine {
+pub(super) enum Combine {
     /// `acc = y + weight k`, `out = y + next k` (the first stage).
     First { weight: f64, next: f64 },
     /// `acc += weight k`, `out = y + next k`.
@@ -190,7 +192,7 @@ impl ClosedLoop {
     /// combined into `acc` (the leader part of the running sum) and, but for the last stage,
     /// into the next stage state's leader part and records (`out`). Tells, for the last
     /// stage, whether the new entries are finite.
-    fn leader_stage(
+    pub(super) fn leader_stage(
         &self,
         (leader, y): (&[f64], &[f64]),
         acc: &mut [f64],
@@ -254,121 +256,6 @@ impl ClosedLoop {
     }
 }
 
-/// The follower parts of one state vector.
-struct Parts<'a> {
-    q: &'a [f64],
-    qd: &'a [f64],
-    eta_hat: &'a [f64],
-    theta_hat: &'a [f64],
-}
-
-impl<'a> Parts<'a> {
-    fn of(y: &'a [f64], l: Layout) -> Self {
-        Parts {
-            q: &y[l.q..l.qd],
-            qd: &y[l.qd..l.eta_hat],
-            eta_hat: &y[l.eta_hat..l.theta_hat],
-            theta_hat: &y[l.theta_hat..l.len],
-        }
-    }
-}
-
-/// What a stage's evaluation reads of its state besides the packed records: the leader
-/// system's part (`eta`, `delta`) and `theta_hat_f`. The step's own state is a whole state
-/// vector; the stage buffers hold just these two parts, back to back.
-#[derive(Clone, Copy)]
-struct StageState<'a> {
-    leader: &'a [f64],
-    theta_hat: &'a [f64],
-}
-
-impl<'a> StageState<'a> {
-    /// A stage buffer of [`Buffers`].
-    fn of(buf: &'a [f64], l: Layout) -> Self {
-        let (leader, theta_hat) = buf.split_at(l.q);
-        StageState { leader, theta_hat }
-    }
-}
-
-/// The follower parts of a block of followers of one state vector (the running sum),
-/// written by that block.
-struct PartsMut<'a> {
-    q: &'a mut [f64],
-    qd: &'a mut [f64],
-    eta_hat: &'a mut [f64],
-    theta_hat: &'a mut [f64],
-}
-
-impl<'a> PartsMut<'a> {
-    fn of(y: &'a mut [f64], l: Layout) -> Self {
-        let (head, theta_hat) = y.split_at_mut(l.theta_hat);
-        let (head, eta_hat) = head.split_at_mut(l.eta_hat);
-        let (head, qd) = head.split_at_mut(l.qd);
-        PartsMut {
-            q: &mut head[l.q..],
-            qd,
-            eta_hat,
-            theta_hat,
-        }
-    }
-
-    /// Splits after `m` followers holding `r` parameters in all.
-    fn split(self, m: usize, d: usize, w: usize, r: usize) -> (Self, Self) {
-        let (q0, q1) = self.q.split_at_mut(m * d);
-        let (qd0, qd1) = self.qd.split_at_mut(m * d);
-        let (e0, e1) = self.eta_hat.split_at_mut(m * w);
-        let (t0, t1) = self.theta_hat.split_at_mut(r);
-        (
-            PartsMut {
-                q: q0,
-                qd: qd0,
-                eta_hat: e0,
-                theta_hat: t0,
-            },
-            PartsMut {
-                q: q1,
-                qd: qd1,
-                eta_hat: e1,
-                theta_hat: t1,
-            },
-        )
-    }
-}
-
-/// The next stage state of a block of followers, as the next stage reads it: the packed
-/// records and `theta_hat`.
-struct StageOut<'a> {
-    theta_hat: &'a mut [f64],
-    agents: &'a mut [f64],
-}
-
-/// Splits an optional next stage state after `m` followers holding `r` parameters.
-fn split_opt(
-    out: Option<StageOut<'_>>,
-    m: usize,
-    d: usize,
-    w: usize,
-    r: usize,
-) -> (Option<StageOut<'_>>, Option<StageOut<'_>>) {
-    match out {
-        Some(o) => {
-            let (t0, t1) = o.theta_hat.split_at_mut(r);
-            let (a0, a1) = o.agents.split_at_mut(m * record_len(d, w));
-            (
-                Some(StageOut {
-                    theta_hat: t0,
-                    agents: a0,
-                }),
-                Some(StageOut {
-                    theta_hat: t1,
-                    agents: a1,
-                }),
-            )
-        }
-        None => (None, None),
-    }
-}
-
 /// Packs the followers of `y` (the first stage's input) into `agents`.
 struct PackAll<'a> {
     y: &'a [f64],
@@ -385,11 +272,11 @@ impl Visitor for PackAll<'_> {
 }
 
 /// What every block of one stage reads.
-struct Sweep<'a> {
-    law: Law<'a>,
-    stage: Stage<'a>,
-    y: Parts<'a>,
-    combine: Combine,
+pub(super) struct Sweep<'a> {
+    pub(super) law: Law<'a>,
+    pub(super) stage: Stage<'a>,
+    pub(super) y: Parts<'a>,
+    pub(super) combine: Combine,
 }
 
 /// The stage over all followers: [`Visitor`] so that it runs compiled for the scenario's
@@ -412,137 +299,6 @@ impl Visitor for SweepAll<'_, '_> {
         let nf = models.len();
         self.sweep
             .blocks(dim, wdim, models, 0..nf, self.acc, self.out)
-    }
-}
-
-/// One RK4 step on the threads of the pool ([`team::run`]): phase 0 packs the followers of
-/// `y` into `agents[0]`, phase `1 + s` is stage `s`. Stage `s` reads the packed records
-/// `agents[s % 2]` and `theta_hat` of its stage state (`y`, then `stage_states[0]`, `[1]`,
-/// `[0]`), adds into `acc` and writes the next stage state into `stage_states[s % 2]` and
-/// `agents[(s + 1) % 2]`, the last stage the new state into `acc` alone: the buffers and
-/// combinations of the one-thread path, stage by stage.
-struct TeamStep<'a> {
-    lp: &'a ClosedLoop,
-    y: &'a [f64],
-    acc: Shared<'a>,
-    stage_states: [Shared<'a>; 2],
-    agents: [Shared<'a>; 2],
-    combines: [Combine; 4],
-}
-
-impl TeamStep<'_> {
-    /// The `leader` and `theta_hat` parts of stage `s`'s state.
-    ///
-    /// # Safety
-    /// During phase `1 + s` only, when the buffer is not written.
-    #[allow(unsafe_code)]
-    unsafe fn input(&self, s: usize) -> StageState<'_> {
-        let l = self.lp.layout;
-        if s == 0 {
-            return StageState {
-                leader: &self.y[..l.q],
-                theta_hat: &self.y[l.theta_hat..],
-            };
-        }
-        // SAFETY: the previous phase wrote it; this one writes the other stage buffer.
-        StageState::of(unsafe { self.stage_states[(s - 1) % 2].whole() }, l)
-    }
-}
-
-#[allow(unsafe_code)]
-impl Visitor for TeamStep<'_> {
-    type Out = bool;
-    fn run<D: Dim, W: Dim, M: ElModel + Sync>(
-        self,
-        dim: D,
-        wdim: W,
-        models: Models<'_, M>,
-    ) -> bool {
-        let lp = self.lp;
-        let l = lp.layout;
-        let (d, w) = (dim.get(), wdim.get());
-        let stride = record_len(d, w);
-        let (nf, y) = (l.nf, self.y);
-        let blocks = nf.div_ceil(BLOCK);
-        let law = lp.law();
-        let ptr = law.theta_ptr;
-        let leaders = nf * stride..self.agents[0].len();
-        let finite = AtomicBool::new(true);
-        let this = &self;
-        // Every `part` below is a range that no other call of the same phase touches: the
-        // leader parts (`..l.q` of the state buffers, `leaders` of the records) belong to
-        // `leader`, a block's followers' entries to that block. Every `whole` or `input` is
-        // a buffer the phase does not write.
-        let leader = |phase: usize| {
-            let (acc, agents) = (&this.acc, &this.agents);
-            // SAFETY: as above.
-            unsafe {
-                if phase == 0 {
-                    lp.pack_leaders(y, agents[0].part(leaders.clone()));
-                    return;
-                }
-                let s = phase - 1;
-                let input = this.input(s).leader;
-                let out = (s < 3).then(|| {
-                    (
-                        this.stage_states[s % 2].part(0..l.q),
-                        agents[(s + 1) % 2].part(leaders.clone()),
-                    )
-                });
-                let ok = lp.leader_stage((input, y), acc.part(0..l.q), out, this.combines[s]);
-                if !ok {
-                    finite.store(false, Ordering::Relaxed);
-                }
-            }
-        };
-        let block = |phase: usize, b: usize| {
-            let (start, end) = (b * BLOCK, ((b + 1) * BLOCK).min(nf));
-            let (acc, agents) = (&this.acc, &this.agents);
-            // SAFETY: as above.
-            unsafe {
-                if phase == 0 {
-                    let p = Parts::of(y, l);
-                    let (q, qd) = (&p.q[start * d..end * d], &p.qd[start * d..end * d]);
-                    let e = &p.eta_hat[start * w..end * w];
-                    pack(
-                        dim,
-                        wdim,
-                        q,
-                        qd,
-                        e,
-                        agents[0].part(start * stride..end * stride),
-                    );
-                    return;
-                }
-                let s = phase - 1;
-                let input = this.input(s);
-                let sweep = Sweep {
-                    law,
-                    stage: Stage {
-                        agents: agents[s % 2].whole(),
-                        theta_hat: input.theta_hat,
-                    },
-                    y: Parts::of(y, l),
-                    combine: this.combines[s],
-                };
-                let (t0, t1) = (ptr[start], ptr[end]);
-                let acc = PartsMut {
-                    q: acc.part(l.q + start * d..l.q + end * d),
-                    qd: acc.part(l.qd + start * d..l.qd + end * d),
-                    eta_hat: acc.part(l.eta_hat + start * w..l.eta_hat + end * w),
-                    theta_hat: acc.part(l.theta_hat + t0..l.theta_hat + t1),
-                };
-                let out = (s < 3).then(|| StageOut {
-                    theta_hat: this.stage_states[s % 2].part(l.q + t0..l.q + t1),
-                    agents: agents[(s + 1) % 2].part(start * stride..end * stride),
-                });
-                if !sweep.block(dim, wdim, models, start..end, acc, out) {
-                    finite.store(false, Ordering::Relaxed);
-                }
-            }
-        };
-        team::run(rayon::current_num_threads(), (5, blocks), leader, block);
-        finite.into_inner()
     }
 }
 
@@ -575,7 +331,7 @@ impl Sweep<'_> {
     /// The followers of `range` (at most [`BLOCK`]), in order; `acc` and `out` start at its
     /// first follower.
     #[inline(always)]
-    fn block<D: Dim, W: Dim, M: ElModel + Sync>(
+    pub(super) fn block<D: Dim, W: Dim, M: ElModel + Sync>(
         &self,
         dim: D,
         wdim: W,

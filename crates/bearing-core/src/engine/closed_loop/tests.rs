@@ -1,3 +1,4 @@
+use super::followers::Kinds;
 use super::*;
 use crate::engine::integrate::Rk4;
 use crate::problems::{heterogeneous_planar, lattice_3d, planar_lattice, seed_example};

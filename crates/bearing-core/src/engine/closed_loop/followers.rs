@@ -1,0 +1,173 @@
+//! The followers' models as the hot loop reads them (by concrete type when every follower
+//! has the same kind) and the dispatch that compiles a visitor for the scenario's dimensions
+//! and model type.
+
+use super::law::{Dim, Fixed, Runtime};
+use crate::paper::models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlanar};
+
+/// The followers' models, by concrete type when every follower has the same kind, so that
+/// the hot loop is compiled for that model (its regressor inlined) rather than dispatching;
+/// and stored once when every follower has the same model (the usual large formation: 72 MB
+/// less at 10^6 seed-model followers, and 72 bytes less to read per follower and stage),
+/// with stride 0 like a shared `Lambda_s`.
+#[derive(Debug, Clone)]
+pub(super) struct Followers {
+    pub(super) kind: Kinds,
+    /// Follower `i`'s model is the list's entry `i * stride`: 0 when one model is shared.
+    pub(super) stride: usize,
+    /// Number of followers.
+    pub(super) n: usize,
+}
+
+/// The followers' model list, by type.
+#[derive(Debug, Clone)]
+pub(super) enum Kinds {
+    Seed(Vec<SeedPlanar>),
+    Consistent(Vec<ConsistentPlanar>),
+    PointMass(Vec<PointMass>),
+    Mixed(Vec<Model>),
+}
+
+/// The models of every follower as the hot loop reads them: `get(i)` is follower `i`'s.
+pub(super) struct Models<'a, M> {
+    pub(super) list: &'a [M],
+    pub(super) stride: usize,
+    pub(super) n: usize,
+}
+
+// (derived, these would ask `M: Copy`)
+impl<M> Clone for Models<'_, M> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<M> Copy for Models<'_, M> {}
+
+impl<'a, M> Models<'a, M> {
+    /// Follower `i`'s model.
+    #[inline(always)]
+    pub(super) fn get(&self, i: usize) -> &'a M {
+        &self.list[i * self.stride]
+    }
+
+    /// Number of followers.
+    pub(super) fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Every follower's model (the list), or `None` when one model is shared.
+    #[inline(always)]
+    pub(super) fn each(&self) -> Option<&'a [M]> {
+        (self.stride != 0).then_some(self.list)
+    }
+}
+
+impl Followers {
+    pub(super) fn new(models: &[Model]) -> Self {
+        let n = models.len();
+        let shared = models
+            .first()
+            .is_some_and(|m0| models.iter().all(|m| m == m0));
+        let models = if shared { &models[..1] } else { models };
+        let kind = Kinds::new(models);
+        let stride = usize::from(!shared);
+        Followers { kind, stride, n }
+    }
+
+    /// Whether one model is stored for every follower.
+    #[cfg(test)]
+    pub(super) fn is_shared(&self) -> bool {
+        self.stride == 0
+    }
+
+    /// `list` (this one's list, by type) as the hot loop reads it.
+    pub(super) fn view<'a, M>(&self, list: &'a [M]) -> Models<'a, M> {
+        Models {
+            list,
+            stride: self.stride,
+            n: self.n,
+        }
+    }
+}
+
+impl Kinds {
+    pub(super) fn new(models: &[Model]) -> Self {
+        // every model of variant `$v`, or none
+        macro_rules! all_of {
+            ($v:path) => {
+                models
+                    .iter()
+                    .map(|m| match m {
+                        $v(m) => Some(m.clone()),
+                        _ => None,
+                    })
+                    .collect::<Option<Vec<_>>>()
+                    .filter(|v| !v.is_empty())
+            };
+        }
+        if let Some(v) = all_of!(Model::SeedPlanar) {
+            Kinds::Seed(v)
+        } else if let Some(v) = all_of!(Model::ConsistentPlanar) {
+            Kinds::Consistent(v)
+        } else if let Some(v) = all_of!(Model::PointMass) {
+            Kinds::PointMass(v)
+        } else {
+            Kinds::Mixed(models.to_vec())
+        }
+    }
+}
+
+/// Work over every follower, compiled for one dimension pair and one model type.
+pub(super) trait Visitor {
+    type Out;
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(
+        self,
+        dim: D,
+        wdim: W,
+        models: Models<'_, M>,
+    ) -> Self::Out;
+}
+
+/// Calls `v` with `d` and `w` as compile-time constants where they are common (`d` in 2, 3;
+/// `w` in 2, 3, 4) and with the concrete model type when the followers share one.
+pub(super) fn dispatch<V: Visitor>(models: &Followers, d: usize, w: usize, v: V) -> V::Out {
+    macro_rules! by_w {
+        ($dim:expr, $m:expr) => {
+            match w {
+                2 => v.run($dim, Fixed::<2>, $m),
+                3 => v.run($dim, Fixed::<3>, $m),
+                4 => v.run($dim, Fixed::<4>, $m),
+                _ => v.run($dim, Runtime(w), $m),
+            }
+        };
+    }
+    macro_rules! by_d {
+        ($m:expr) => {
+            match d {
+                2 => by_w!(Fixed::<2>, $m),
+                3 => by_w!(Fixed::<3>, $m),
+                _ => by_w!(Runtime(d), $m),
+            }
+        };
+    }
+    match &models.kind {
+        // the planar models exist in d = 2 only (the scenario checks it)
+        Kinds::Seed(m) => by_w!(Fixed::<2>, models.view(m)),
+        Kinds::Consistent(m) => by_w!(Fixed::<2>, models.view(m)),
+        Kinds::PointMass(m) => by_d!(models.view(m)),
+        Kinds::Mixed(m) => by_d!(models.view(m)),
+    }
+}
+
+/// Calls `v` with `d` and `w` read at run time and the concrete model type: one compiled
+/// copy per model type for the paths off the hot loop (the arithmetic, and so every bit of
+/// the result, is the same as the fixed dimensions').
+pub(super) fn dispatch_runtime<V: Visitor>(models: &Followers, d: usize, w: usize, v: V) -> V::Out {
+    let (d, w) = (Runtime(d), Runtime(w));
+    match &models.kind {
+        Kinds::Seed(list) => v.run(d, w, models.view(list)),
+        Kinds::Consistent(list) => v.run(d, w, models.view(list)),
+        Kinds::PointMass(list) => v.run(d, w, models.view(list)),
+        Kinds::Mixed(list) => v.run(d, w, models.view(list)),
+    }
+}
