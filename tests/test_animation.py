@@ -126,7 +126,7 @@ def test_3d_frames_keep_their_axis_labels_inside_the_figure():
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from bearingrs import _animation
+    from bearingrs.plotting import _animation
 
     fig = Figure(figsize=(4.0, 4.0))
     ax = fig.add_subplot(projection="3d")

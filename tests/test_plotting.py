@@ -17,7 +17,8 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 import bearingrs as br
-from bearingrs import _drawing, plotting
+from bearingrs import plotting
+from bearingrs.plotting import _style
 
 FIGURES = (
     "graph",
@@ -33,10 +34,10 @@ FIGURES = (
 def close_figures():
     """Figures are made through pyplot: close them after each test (and leave the setting
     as the test found it)."""
-    enabled = _drawing._USE_PYPLOT
+    enabled = _style._USE_PYPLOT
     yield
     plt.close("all")
-    _drawing._USE_PYPLOT = enabled
+    _style._USE_PYPLOT = enabled
 
 
 @pytest.fixture(scope="module")

@@ -19,15 +19,16 @@ import pytest
 from matplotlib.figure import Figure
 
 import bearingrs as br
-from bearingrs import _drawing, plotting
+from bearingrs import plotting
+from bearingrs.plotting import _drawing, _style
 
 
 @pytest.fixture(autouse=True)
 def close_figures():
-    enabled = _drawing._USE_PYPLOT
+    enabled = _style._USE_PYPLOT
     yield
     plt.close("all")
-    _drawing._USE_PYPLOT = enabled
+    _style._USE_PYPLOT = enabled
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +144,7 @@ def test_use_pyplot_false_keeps_figures_off_pyplot(seed_run):
 
 def test_save_figures_opens_nothing_in_pyplot_and_resets_the_setting(seed_run, tmp_path):
     sc, res = seed_run
-    assert _drawing._USE_PYPLOT
+    assert _style._USE_PYPLOT
     paths = plotting.save_figures(res, tmp_path, certificate=sc.certificate(2.0), gif=False)
     assert len(paths) == 6 and plt.get_fignums() == []
     fig = plotting.plot_lyapunov(res)
@@ -423,7 +424,7 @@ def test_snapshot_count_follows_the_travel():
     for travel, expected in ((0.0, 2), (1.5 * size, 2), (2.2 * size, 3), (50 * size, 4)):
         shift = np.linspace(0.0, travel, 11)[:, None, None] * np.array([1.0, 0.0, 0.0])
         q = square[None] + shift
-        assert plotting._snapshots_apart(q, q, 2, 4) == expected
+        assert _drawing._snapshots_apart(q, q, 2, 4) == expected
 
 
 def test_2d_profile_keeps_five_snapshots_and_labels_follow_the_option(seed_run):

@@ -18,10 +18,6 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from ._drawing import (
-    _EDGE_COLOR,
-    _TARGET_COLOR,
-    FOLLOWER_COLOR,
-    LEADER_COLOR,
     _axis_labels,
     _curve,
     _edge_collection,
@@ -35,6 +31,7 @@ from ._drawing import (
     _set_equal,
     _snapshot_indices,
 )
+from ._style import _EDGE_COLOR, _TARGET_COLOR, FOLLOWER_COLOR, LEADER_COLOR
 
 MAX_FRAMES = 1000
 """The most frames an animation may have (each is drawn and, inline, embedded as an
@@ -44,7 +41,7 @@ _VIDEO_SUFFIXES = (".mp4", ".m4v", ".mov", ".mkv", ".webm", ".avi")
 
 
 def _positive_int(name: str, value: Any, most: int | None = None) -> int:
-    from .errors import InvalidInput
+    from ..errors import InvalidInput
 
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise InvalidInput(f"{name}: {value!r}; expected an integer >= 1")
@@ -56,7 +53,7 @@ def _positive_int(name: str, value: Any, most: int | None = None) -> int:
 
 
 def _positive_number(name: str, value: Any) -> float:
-    from .errors import InvalidInput
+    from ..errors import InvalidInput
 
     ok = not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
     if not ok or not (np.isfinite(value) and value > 0):
@@ -97,7 +94,7 @@ class FormationAnimation:
         max_frames = _positive_int("max_frames", max_frames, MAX_FRAMES)
         samples = len(np.asarray(result.t))
         if samples == 0:
-            from .errors import InvalidInput
+            from ..errors import InvalidInput
 
             raise InvalidInput("result: no samples to animate")
         self.frames = _snapshot_indices(samples, max_frames)
@@ -122,7 +119,7 @@ class FormationAnimation:
         """
         from matplotlib import animation
 
-        from .errors import InvalidInput, OutputError
+        from ..errors import InvalidInput, OutputError
 
         p = pathlib.Path(path)
         fps = self.fps if fps is None else _positive_number("fps", fps)
@@ -170,7 +167,7 @@ class FormationAnimation:
         ffmpeg)."""
         import base64
 
-        from .errors import OutputError
+        from ..errors import OutputError
 
         with tempfile.TemporaryDirectory() as tmp:
             path = self.save(pathlib.Path(tmp, "animation.mp4"))
@@ -317,3 +314,48 @@ def _freeze_background(fig: Figure, ax: Any, dynamic: list[Any], static: list[An
     ax.set_axis_off()
     ax.patch.set_visible(False)  # 3-D axes draw their patch even with the axis off
     fig.figimage(background, xo=0, yo=0, origin="upper", zorder=-1)
+
+
+def animate(
+    result: Any,
+    path: Any = None,
+    fps: float = 20,
+    max_frames: int = 100,
+    dpi: float = 80,
+) -> Any:
+    """The formation over time as an animation (a :class:`FormationAnimation`).
+
+    The returned object plays inline when it is the last value of a notebook cell
+    (HTML5/JavaScript), and writes files with ``.save("formation.gif")`` (Pillow),
+    ``.save("formation.mp4")`` (ffmpeg, where installed) or ``.save("formation.html")``.
+    Every frame shows the agents (leaders red, followers blue), the graph's edges, the
+    trails travelled so far, the target formation (hollow markers, dashed edges) and the
+    time; the view is fixed and of equal scale, 3-D results are drawn in 3-D. No display
+    and no pyplot are needed.
+
+    Parameters
+    ----------
+    result : Result
+        A simulation result.
+    path : str or os.PathLike, optional
+        When given, the animation is written there at once (the suffix chooses the format,
+        as in :meth:`FormationAnimation.save`) and the path is returned.
+    fps : float, optional
+        Frames per second.
+    max_frames : int, optional
+        At most this many frames (at most :data:`MAX_FRAMES`), evenly subsampled from the
+        result's samples: the cost of drawing, and the size of what is embedded inline, is
+        bounded by it.
+    dpi : float, optional
+        Resolution of the frames.
+
+    Returns
+    -------
+    FormationAnimation or pathlib.Path
+        The animation; with ``path``, the file written.
+    """
+    anim = FormationAnimation(result, fps=fps, max_frames=max_frames, dpi=dpi)
+    return anim if path is None else anim.save(path)
+
+
+# --------------------------------------------------------------------------- all at once
