@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator
 from ._sweep_metrics import nan_metrics, run_task
 
 if TYPE_CHECKING:
-    from .campaign import Campaign, Run
+    from ._campaign_plan import Campaign, Run
 
 
 def is_dask(client: Any) -> bool:
