@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import bearingrs as br
-from bearingrs import cli
+from bearingrs import _cli_commands, cli
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 SEED_TOML = ROOT / "scenarios" / "seed_example.toml"
@@ -305,7 +305,7 @@ def test_every_error_is_one_line_with_its_documented_code(exc, code, monkeypatch
     def raises(path):
         raise exc
 
-    monkeypatch.setattr(cli, "_load_scenario", raises)
+    monkeypatch.setattr(_cli_commands, "_load_scenario", raises)
     assert cli.main(["check", str(CERTIFIED_TOML)]) == code
     assert code in cli.EXIT_CODES
     err = capsys.readouterr().err
