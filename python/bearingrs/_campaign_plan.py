@@ -15,7 +15,7 @@ from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from . import scenario_file
+from . import _scenario_reader, scenario_file
 from ._sweep_metrics import (
     METRICS,
     build_document,
@@ -156,7 +156,7 @@ def _check_distribution(kind: str, path: str, spec: Any) -> dict:
 def _drawn_by_file(path: str) -> bool:
     """Whether the scenario file draws this field itself from ``[initial].seed``."""
     parts = _split(path)
-    return len(parts) == 2 and parts[0] == "initial" and parts[1] in scenario_file._DRAWN
+    return len(parts) == 2 and parts[0] == "initial" and parts[1] in _scenario_reader._DRAWN
 
 
 @dataclass(frozen=True)
@@ -365,7 +365,7 @@ class Campaign:
                 # a stream of its own per field, apart from the file's ([seed, 0..6])
                 rng = np.random.default_rng([seed, 1000 + j])
                 shape = np.shape(self.fixed.get(k, _lookup(self.bases[0], k)))
-                drawn = scenario_file._draw(spec, shape, rng, self.source, k)
+                drawn = _scenario_reader._draw(spec, shape, rng, self.source, k)
                 out[k] = drawn.item() if np.ndim(drawn) == 0 else drawn.tolist()
         return out
 

@@ -68,7 +68,7 @@ def scenario_html(sc: Any, graph: bool = True) -> str:
     kinds: dict[str, int] = {}
     for m in models:
         kinds[type(m).__name__] = kinds.get(type(m).__name__, 0) + 1
-    from .scenario import gain_text
+    from ._controller import gain_text
 
     ctrl = sc.controller
     rows = [

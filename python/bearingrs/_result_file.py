@@ -270,9 +270,15 @@ def read(path: Any, max_bytes: int | None = None) -> tuple[dict[str, Any], dict,
     return arrays, meta, toml
 
 
+#: The class a result's recorded scenario is rebuilt as, named by :mod:`bearingrs.scenario`
+#: when it is imported (``import bearingrs`` imports it before any result can be read). A
+#: Scenario makes Results, so the modules that read results cannot import it back.
+scenario_class: Any = None
+
+
 def scenario(path: Any, toml: str, arrays: dict[str, Any]):
     """The scenario recorded with a result, checked against the result's arrays."""
-    from . import scenario_file
+    from . import _scenario_reader
 
     try:
         doc = tomllib.loads(toml)
@@ -280,7 +286,7 @@ def scenario(path: Any, toml: str, arrays: dict[str, Any]):
         raise _fail(path, f"its scenario is not valid TOML ({exc})", "metadata") from None
     source = f"{path} (its scenario)"
     try:
-        sc = scenario_file.from_document(doc, source)[0]
+        sc = _scenario_reader.from_document(doc, source, scenario_class)[0]
     except BearingError:
         raise
     except Exception as exc:  # a crafted document the reader did not expect: still named

@@ -305,7 +305,7 @@ def save(result: Result, path: Any) -> Any:
     import pathlib
     import tempfile
 
-    from . import scenario_file
+    from . import _scenario_writer
     from .errors import OutputError
 
     p = pathlib.Path(path)
@@ -314,7 +314,9 @@ def save(result: Result, path: Any) -> Any:
     arrays["n_params"] = np.diff(result.theta_hat.offsets)
     meta = {"versions": _versions(), "n_followers": len(result.theta_hat)}
     if result.scenario is not None:
-        meta["scenario_toml"] = scenario_file.dumps(scenario_file.to_document(result.scenario))
+        meta["scenario_toml"] = _scenario_writer.dumps(
+            _scenario_writer.to_document(result.scenario)
+        )
     arrays["metadata"] = np.array(json.dumps(meta))
     tmp = None
     try:

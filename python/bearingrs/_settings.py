@@ -1,0 +1,87 @@
+"""How a scenario asks to be run: the time span, the step, the sampling and the safety
+distance, and the checks a run's arguments pass."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ._arrays import finite_scalar, integer
+from ._value import Value
+from .errors import InvalidInput
+
+#: The core refuses more than this many steps.
+MAX_STEPS = 10**12
+
+
+def _run_arguments(t_final: Any, dt: Any, sample_every: Any) -> tuple[float, float, int]:
+    """``t_final``, ``dt`` and ``sample_every`` checked: finite, ``t_final >= 0`` (0 gives
+    the initial state alone), ``0 < dt <= t_final``, an integral ``sample_every >= 1``."""
+    t = finite_scalar("t_final", t_final)
+    if t < 0:
+        raise InvalidInput(f"t_final: {t:.6g}; expected t_final >= 0")
+    h = finite_scalar("dt", dt)
+    if h <= 0:
+        raise InvalidInput(f"dt: {h:.6g}; expected dt > 0")
+    if h > t > 0:
+        raise InvalidInput(
+            f"dt: {h:.6g} exceeds t_final = {t:.6g}; the run would end at t = {h:.6g}, past t_final"
+        )
+    steps = math.ceil(t / h - 1e-9)
+    if steps > MAX_STEPS:
+        raise InvalidInput(
+            f"dt: t_final / dt = {t / h:.6g} steps; expected at most {MAX_STEPS:.0e}"
+        )
+    # an integer, not a float that happens to be integral: a run's sampling is not rounded
+    if isinstance(sample_every, (float, np.floating)):
+        raise InvalidInput(f"sample_every: {sample_every!r}; expected an integer >= 1")
+    # any sample_every beyond the step count samples the same steps (the first and last)
+    every = integer("sample_every", sample_every, 1)
+    return t, h, min(every, 2**62)
+
+
+class Settings(Value):
+    """How a scenario asks to be run: ``t_final``, ``dt``, ``sample_every`` and the safety
+    distance of Proposition 1 (``None``: none given). ``Scenario.simulate()`` and
+    ``Scenario.certificate()`` use them where no argument is given; scenario files carry
+    them in ``[simulation]`` and ``[certificate]``."""
+
+    t_final: float
+    dt: float
+    sample_every: int
+    safety_distance: float | None
+
+    def __init__(
+        self,
+        t_final: float,
+        dt: float,
+        sample_every: int = 1,
+        safety_distance: float | None = None,
+    ) -> None:
+        t_final, dt, sample_every = _run_arguments(t_final, dt, sample_every)
+        self._set("t_final", t_final)
+        self._set("dt", dt)
+        self._set("sample_every", sample_every)
+        if safety_distance is not None:
+            safety_distance = finite_scalar("safety_distance", safety_distance)
+            if safety_distance < 0:
+                raise InvalidInput(
+                    f"safety_distance: {safety_distance:.6g}; expected a number >= 0"
+                )
+        self._set("safety_distance", safety_distance)
+
+    def _arguments(self) -> dict[str, Any]:
+        return {
+            "t_final": self.t_final,
+            "dt": self.dt,
+            "sample_every": self.sample_every,
+            "safety_distance": self.safety_distance,
+        }
+
+    def __repr__(self) -> str:
+        return (
+            f"Settings(t_final={self.t_final:.6g}, dt={self.dt:.6g}, "
+            f"sample_every={self.sample_every}, safety_distance={self.safety_distance})"
+        )
