@@ -46,9 +46,12 @@ fn phases(sc: &bearing_core::paper::scenario::Scenario) {
     use bearing_core::engine::closed_loop::ClosedLoop;
     let base = support::status_mb("VmRSS");
     let t = Instant::now();
-    let target =
-        bearing_core::paper::target::target_followers(&sc.formation, &sc.initial.leader_positions)
-            .expect("target");
+    let target = bearing_core::paper::target::target_followers(
+        &sc.formation,
+        &sc.initial.leader_positions,
+        &bearing_core::paper::target::SolverOptions::for_target(),
+    )
+    .expect("target");
     println!(
         "  target: {:.2} s, +{:.0} MB kept",
         t.elapsed().as_secs_f64(),

@@ -9,8 +9,7 @@
 
 use bearing_core::generators::lattice_2d;
 use bearing_core::paper::target::{
-    lambda_min_and_target_report, lambda_min_laplacian_ff_report, SolverOptions, SolverReport,
-    DENSE_LIMIT,
+    lambda_min_and_target, lambda_min_laplacian_ff, SolverOptions, SolverReport, DENSE_LIMIT,
 };
 use std::time::Instant;
 
@@ -80,8 +79,7 @@ fn main() {
         .flat_map(|&a| [g.positions[2 * a], g.positions[2 * a + 1]])
         .collect();
     let t = Instant::now();
-    let (lambda, target, report) =
-        lambda_min_and_target_report(&f, &leaders, &opts).expect("analysis");
+    let (lambda, target, report) = lambda_min_and_target(&f, &leaders, &opts).expect("analysis");
     let secs = t.elapsed().as_secs_f64();
     let target = target.expect("target");
     let err = target
@@ -97,7 +95,7 @@ fn main() {
     print_report(&report);
     drop(target);
     let t = Instant::now();
-    let (l, report) = lambda_min_laplacian_ff_report(&f, &opts).expect("lambda_min(L_ff)");
+    let (l, report) = lambda_min_laplacian_ff(&f, &opts).expect("lambda_min(L_ff)");
     println!(
         "lambda_min(L_ff) = {l:.9e}: {:.2} s, peak {:.0} MB",
         t.elapsed().as_secs_f64(),

@@ -9,7 +9,7 @@ use crate::paper::models::{ConsistentPlanar, Model, PointMass, SeedPlanar};
 use crate::paper::scenario::{
     Initial, InitialObserver, InitialParameters, InitialVelocity, Scenario,
 };
-use crate::paper::target::target_followers;
+use crate::paper::target::{target_followers, SolverOptions};
 use bearing_linalg::Rng;
 use nalgebra::{DMatrix, DVector};
 
@@ -83,7 +83,7 @@ pub fn seed_example() -> Result<Scenario> {
         vec![DMatrix::identity(8, 8) * K_THETA],
     )?;
     let mut rng = Rng::new(SEED);
-    let target = target_followers(&formation, &LEADER_POSITIONS)?;
+    let target = target_followers(&formation, &LEADER_POSITIONS, &SolverOptions::for_target())?;
     let follower_positions = target
         .iter()
         .map(|x| x + rng.symmetric(POSITION_SPREAD))

@@ -7,7 +7,7 @@ mod generators {
     use bearing_core::generators::{
         default_radius, lattice_2d, lattice_3d, random_geometric, ring, Generated, MIN_DEGREE,
     };
-    use bearing_core::paper::target::{lambda_min_bearing_ff, target};
+    use bearing_core::paper::target::{lambda_min_bearing_ff, target, SolverOptions};
     use bearing_core::CoreError;
     use std::collections::HashSet;
     use std::time::Instant;
@@ -36,7 +36,7 @@ mod generators {
     /// only solution with those leader positions).
     fn assert_assumption1_and_target(g: &Generated) {
         let f = g.formation().unwrap();
-        let lambda = lambda_min_bearing_ff(&f).unwrap();
+        let lambda = lambda_min_bearing_ff(&f, &SolverOptions::default()).unwrap();
         assert!(lambda > 1e-9, "lambda_min(B_ff) = {lambda:e}");
         let d = g.dim;
         let leader_positions: Vec<f64> = f
@@ -44,7 +44,7 @@ mod generators {
             .iter()
             .flat_map(|&a| g.positions[a * d..(a + 1) * d].to_vec())
             .collect();
-        let t = target(&f, &leader_positions).unwrap();
+        let t = target(&f, &leader_positions, &SolverOptions::for_target()).unwrap();
         let scale = g.positions.iter().fold(1.0f64, |m, x| m.max(x.abs()));
         for (a, (x, y)) in t.iter().zip(&g.positions).enumerate() {
             assert!((x - y).abs() <= 1e-9 * scale, "agent {}: {x} vs {y}", a / d);

@@ -213,14 +213,18 @@ impl PyFormation {
     ) -> PyResult<Bound<'py, PyAny>> {
         let lp = try_flat2("leader_positions", &leader_positions);
         let f = &self.inner;
-        let t = run(py, move || target::target(f, &lp?.0))?;
+        let t = run(py, move || {
+            target::target(f, &lp?.0, &target::SolverOptions::for_target())
+        })?;
         Ok(shaped2(py, t, f.n(), f.dim()))
     }
 
     /// `lambda_min(B_ff)`.
     fn lambda_min_bearing_ff(&self, py: Python<'_>) -> PyResult<f64> {
         let f = &self.inner;
-        run(py, move || target::lambda_min_bearing_ff(f))
+        run(py, move || {
+            target::lambda_min_bearing_ff(f, &target::SolverOptions::default())
+        })
     }
 
     /// `lambda_min(L_ff)` alone: no `lambda_max` solve, which on a large lattice costs
@@ -228,13 +232,16 @@ impl PyFormation {
     fn lambda_min_laplacian_ff(&self, py: Python<'_>) -> PyResult<f64> {
         let f = &self.inner;
         run(py, move || {
-            target::lambda_min_laplacian_ff_with(f, target::DENSE_LIMIT)
+            target::lambda_min_laplacian_ff(f, &target::SolverOptions::default())
+                .map(|(value, _)| value)
         })
     }
 
     /// `(lambda_min(L_ff), lambda_max(L_ff))`.
     fn laplacian_ff_extremes(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
         let f = &self.inner;
-        run(py, move || target::laplacian_ff_extremes(f))
+        run(py, move || {
+            target::laplacian_ff_extremes(f, &target::SolverOptions::default())
+        })
     }
 }

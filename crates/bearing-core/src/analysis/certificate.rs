@@ -10,7 +10,7 @@ use crate::paper::models::properties::check_properties;
 use crate::paper::models::ElModel;
 use crate::paper::scenario::Scenario;
 use crate::paper::target::{
-    assemble, bearing_ff_lower_bound, lambda_min_and_target, lambda_min_laplacian_ff_with,
+    assemble, bearing_ff_lower_bound, lambda_min_and_target, lambda_min_laplacian_ff,
     laplacian_ff_lower_bound, laplacian_ff_upper_bound, SolverOptions, DENSE_LIMIT,
 };
 use bearing_linalg::eigen::LowerBound;
@@ -176,11 +176,10 @@ pub fn certificate_with(
     let fm = &sc.formation;
     let (n, d, nf, w) = (fm.n(), fm.dim(), fm.n_followers(), sc.leader.w());
     let opts = SolverOptions::with_dense_limit(dense_limit);
-    let (lambda_b_estimate, target_f) =
-        lambda_min_and_target(fm, &sc.initial.leader_positions, dense_limit)?;
+    let (lambda_b_estimate, target_f, _) =
+        lambda_min_and_target(fm, &sc.initial.leader_positions, &opts)?;
     let bound_b = bearing_ff_lower_bound(fm, lambda_b_estimate, &opts)?;
-    let bound_l =
-        laplacian_ff_lower_bound(fm, lambda_min_laplacian_ff_with(fm, dense_limit)?, &opts)?;
+    let bound_l = laplacian_ff_lower_bound(fm, lambda_min_laplacian_ff(fm, &opts)?.0, &opts)?;
     // every formula and verdict below uses the proven bounds, never the estimates
     let (lambda_b, lambda_l) = (bound_b.bound, bound_l.bound);
     let mut premises = Vec::new();

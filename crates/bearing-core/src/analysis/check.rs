@@ -8,8 +8,8 @@ use crate::paper::models::properties::check_properties_with;
 use crate::paper::models::{ElModel, Model};
 use crate::paper::scenario::Scenario;
 use crate::paper::target::{
-    assemble, bearing_ff_lower_bound, lambda_min_and_target, lambda_min_laplacian_ff_with,
-    laplacian_ff_lower_bound, SolverOptions, DENSE_LIMIT,
+    assemble, bearing_ff_lower_bound, lambda_min_and_target, lambda_min_laplacian_ff,
+    laplacian_ff_lower_bound, SolverOptions,
 };
 use bearing_linalg::lyapunov::{eigenvalues, spectral_abscissa};
 use bearing_linalg::riccati::is_detectable;
@@ -202,10 +202,9 @@ pub fn check_interruptible(
     let fm = &sc.formation;
     let d = fm.dim();
     let mut out = Vec::new();
-    let (lambda_b, target_f) =
-        lambda_min_and_target(fm, &sc.initial.leader_positions, DENSE_LIMIT)?;
+    let opts = SolverOptions::default();
+    let (lambda_b, target_f, _) = lambda_min_and_target(fm, &sc.initial.leader_positions, &opts)?;
     let tol_b = crate::paper::target::singular_threshold(fm);
-    let opts = SolverOptions::with_dense_limit(DENSE_LIMIT);
     let bound_b = bearing_ff_lower_bound(fm, lambda_b, &opts)?;
     // the proven bound when a factorisation gave one; above the factor budget the estimate
     // (a check, not a guarantee: the certificate uses the bound only)
@@ -375,8 +374,7 @@ pub fn check_interruptible(
             None => String::new(),
         },
     ));
-    let bound_l =
-        laplacian_ff_lower_bound(fm, lambda_min_laplacian_ff_with(fm, DENSE_LIMIT)?, &opts)?;
+    let bound_l = laplacian_ff_lower_bound(fm, lambda_min_laplacian_ff(fm, &opts)?.0, &opts)?;
     let (lambda_l, detail_l) = spectral_detail("L_ff", &bound_l);
     out.push(item(
         "Lemma 2",

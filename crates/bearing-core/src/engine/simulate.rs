@@ -8,7 +8,7 @@ use crate::engine::integrate::jacobian_spectral_radius;
 use crate::error::{CoreError, Result};
 use crate::paper::models::ElModel;
 use crate::paper::scenario::Scenario;
-use crate::paper::target::target_followers;
+use crate::paper::target::{target_followers, SolverOptions};
 use crate::trajectory::Trajectory;
 use nalgebra::DMatrix;
 
@@ -231,7 +231,11 @@ pub fn simulate(
     crate::memory::ensure_available("sample_every", k.saturating_mul(per))?;
     let riccati = sc.leader.riccati()?;
     let p = riccati.p.clone();
-    let target0 = target_followers(fm, &sc.initial.leader_positions)?;
+    let target0 = target_followers(
+        fm,
+        &sc.initial.leader_positions,
+        &SolverOptions::for_target(),
+    )?;
     if fm.n_followers() >= crate::engine::heap::TRIM_FOLLOWERS {
         // the target solve's freed work vectors, before the run's buffers come on top
         crate::engine::heap::return_freed_memory();

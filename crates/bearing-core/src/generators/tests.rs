@@ -3,7 +3,7 @@
 use super::leaders::complete_leaders;
 use super::random::{unit_ball_volume, CellGrid};
 use super::*;
-use crate::paper::target::lambda_min_bearing_ff;
+use crate::paper::target::{lambda_min_bearing_ff, SolverOptions};
 
 #[test]
 fn completion_makes_a_dangling_follower_a_leader() {
@@ -11,11 +11,11 @@ fn completion_makes_a_dangling_follower_a_leader() {
     let p = [0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 2.0, 1.5];
     let e = [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2), (2, 4)];
     let f = Formation::from_positions(&p, 2, &e, &[0, 1]).unwrap();
-    assert!(lambda_min_bearing_ff(&f).unwrap() < 1e-12);
+    assert!(lambda_min_bearing_ff(&f, &SolverOptions::default()).unwrap() < 1e-12);
     let leaders = complete_leaders(&f);
     assert_eq!(leaders, vec![0, 1, 4]);
     let g = Formation::from_positions(&p, 2, &e, &leaders).unwrap();
-    assert!(lambda_min_bearing_ff(&g).unwrap() > 0.1);
+    assert!(lambda_min_bearing_ff(&g, &SolverOptions::default()).unwrap() > 0.1);
 }
 
 #[test]
