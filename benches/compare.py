@@ -88,8 +88,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="only n = 6 and 10^3")
     args = parser.parse_args()
-    # Rust runs on the lattices of 10^8 follower-steps, about 10 s (the progress reports
-    # that time them come at most ten times a second)
+    # Rust runs of 10^8 agent-steps on the lattices: the progress reports that time them
+    # come at most ten times a second, so a run must span many of them
     cases = [("seed example", br.scenarios.seed_example(), 600_000, (20, 1020))]
     sizes = [(32, 32)] if args.quick else [(32, 32), (100, 100), (317, 316)]
     for nx, ny in sizes:

@@ -451,8 +451,8 @@ def plot_position_errors(
             style["label"] = rf"$|q_{{{i}}} - q_{{{i}}}^*|$"
         ax.plot(t, data[:, m], **_line_kw(style, kwargs))
     if many:
-        # a legend of hundreds of entries says nothing and takes minutes to typeset: one
-        # entry for the followers, and the largest error over them drawn on top
+        # a legend of hundreds of entries says nothing, and each is a mathtext label to
+        # typeset: one entry for the followers, and the largest error over them drawn on top
         ax.plot([], [], color="0.5", lw=0.6, label=f"each of the {len(ids)} followers")
         largest = np.nanmax(np.where(np.isfinite(data), data, np.nan), axis=1)
         ax.plot(t, largest, color="k", lw=2.0, label=r"largest, $\max_i |q_i - q_i^*|$")
