@@ -5,7 +5,7 @@
 use bearing_core::engine::closed_loop::ClosedLoop;
 use bearing_core::paper::laplacian::{bearing_laplacian_sparse, Block};
 use bearing_core::paper::target::{
-    lambda_min_and_target, lambda_min_bearing_ff, target_followers, DENSE_LIMIT,
+    lambda_min_and_target, lambda_min_bearing_ff, target_followers, SolverOptions, DENSE_LIMIT,
 };
 use bearing_core::problems::{planar_lattice, seed_example};
 use bearing_core::Scenario;
@@ -109,7 +109,9 @@ fn setup(c: &mut Criterion) {
         // takes ~25 s, so only the combined figure the SPEC names is measured there.
         if n < 1_000_000 {
             group.bench_function(BenchmarkId::new("target", n), |b| {
-                b.iter(|| target_followers(f, leaders).expect("target"))
+                b.iter(|| {
+                    target_followers(f, leaders, &SolverOptions::for_target()).expect("target")
+                })
             });
             let kind = if f.n_followers() * f.dim() <= DENSE_LIMIT {
                 "lambda_min_bff_dense"
@@ -117,13 +119,13 @@ fn setup(c: &mut Criterion) {
                 "lambda_min_bff_sparse"
             };
             group.bench_function(BenchmarkId::new(kind, n), |b| {
-                b.iter(|| lambda_min_bearing_ff(f).expect("lambda_min"))
+                b.iter(|| lambda_min_bearing_ff(f, &SolverOptions::default()).expect("lambda_min"))
             });
         }
         group.bench_function(BenchmarkId::new("target_and_lambda_min_bff", n), |b| {
             b.iter(|| {
-                let (lambda, target) =
-                    lambda_min_and_target(f, leaders, DENSE_LIMIT).expect("analysis");
+                let (lambda, target, _) =
+                    lambda_min_and_target(f, leaders, &SolverOptions::default()).expect("analysis");
                 (lambda, target.expect("target"))
             })
         });
