@@ -105,8 +105,9 @@ fn setup(c: &mut Criterion) {
         group.bench_function(BenchmarkId::new("bearing_laplacian_ff", n), |b| {
             b.iter(|| bearing_laplacian_sparse(f, Block::Followers, Block::Followers))
         });
-        // Dense below DENSE_LIMIT rows, sparse Cholesky + Lanczos above; at 10^6 one sample
-        // takes ~25 s, so only the combined figure the SPEC names is measured there.
+        // Dense below DENSE_LIMIT rows, sparse Cholesky + Lanczos above, multigrid where the
+        // factor would exceed FACTOR_BUDGET_BYTES (10^6): a sample there is a whole multigrid
+        // set-up, so only the combined figure the SPEC names is measured at that size.
         if n < 1_000_000 {
             group.bench_function(BenchmarkId::new("target", n), |b| {
                 b.iter(|| {

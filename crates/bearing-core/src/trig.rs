@@ -1,8 +1,8 @@
 //! `sin` and `cos` of one angle together, inlinable, for the planar models' hot loop.
 //!
-//! The platform's `sin_cos` is an opaque library call that costs as much as the rest of a
-//! follower's model; this one is a few dozen instructions that inline and overlap with the
-//! surrounding work. Method: Cody-Waite reduction `x = k pi/2 + r`, `|r| <= pi/4`, with
+//! The platform's `sin_cos` is an opaque library call, which can neither be inlined nor
+//! overlap with the surrounding work, in every follower's model; this one inlines, and the
+//! calls for a block of followers overlap. Method: Cody-Waite reduction `x = k pi/2 + r`, `|r| <= pi/4`, with
 //! `pi/2` split into three parts (the first two with 33 significant bits, so `k C1` and
 //! `k C2` are exact for `|k| < 2^20`), then the Taylor series of `sin` to degree 15 and of
 //! `cos` to degree 16 on `r`, whose truncation errors relative to the values
@@ -72,8 +72,8 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     // 2 -> (-s, -c), 3 -> (-c, s), i.e. (sin x, cos x) = (s, c) A + (c, s) B lane by lane,
     // with A and B from the quadrant's row of 0s and 1s: every product and sum is exact. A
     // table and four packed operations, not a branch (across followers the quadrant is as
-    // good as random, and a mispredicted jump costs more than the whole series) nor a
-    // select and sign flips (twice the instructions).
+    // good as random, so a branch is mispredicted about half the time) nor a select and
+    // sign flips (more operations for the same bits).
     const ROTATION: [[f64; 4]; 4] = [
         [1.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, -1.0],

@@ -198,8 +198,8 @@ fn symbolic_factor(
 /// numeric work: the same block AMD ordering, then faer's symbolic factorisation of the block
 /// graph, each block entry counted as `block^2` values. The factor's supernodes hold whole
 /// blocks, so this is close to [`SparseCholesky::factor_entries`], and above it: the block
-/// graph's supernodes are relaxed more (measured 16% over on a planar lattice, 9% on a 3-D
-/// one), a conservative figure for a memory budget. The factor's memory is 8 bytes an entry.
+/// graph's supernodes are relaxed more, so the prediction errs high, the safe side for a
+/// memory budget. The factor's memory is 8 bytes an entry.
 pub fn predicted_factor_entries<C: ColumnIndex>(
     nrows: usize,
     indptr: &[usize],

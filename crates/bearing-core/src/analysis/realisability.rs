@@ -32,8 +32,8 @@ use nalgebra::{DMatrix, SymmetricEigen};
 mod margins;
 use margins::{max_min_margin, min_margin, removal_set};
 
-/// Largest `n * dim` the dense check accepts: a symmetric eigen-decomposition of that order
-/// takes tens of seconds and a few hundred MB.
+/// Largest `n * dim` the dense check accepts: its symmetric eigen-decomposition grows with the
+/// cube of this order in time and its square in memory.
 pub const DENSE_LIMIT: usize = 3000;
 
 /// Eigenvalues of `B` at most this times `lambda_max(B)` span the null space. Rounding puts

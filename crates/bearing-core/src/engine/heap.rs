@@ -2,14 +2,14 @@
 //!
 //! glibc raises its mmap threshold each time a large block is freed (up to 32 MiB), so the
 //! multigrid's later work vectors (16 MB each at 10^6 agents) come from the heap, and after
-//! the target solve a few hundred MB of free heap stay resident. The time loop never reuses
+//! the target solve that free heap stays resident. The time loop never reuses
 //! them: its buffers are larger than any threshold and are mapped on their own.
 //! `malloc_trim(0)` hands those free pages back, the ones inside the heap too (glibc >= 2.8),
 //! as long-running Python workers do (Dask's memory trimming). It changes no allocator
 //! setting. Elsewhere than on glibc it is not needed and nothing is done.
 
-/// Runs from this many followers trim after the set-up; trimming walks the heap once (a few
-/// milliseconds), nothing next to a run of that size.
+/// Runs from this many followers trim after the set-up; trimming walks the heap once, which is
+/// small beside the set-up of a run of that size.
 pub const TRIM_FOLLOWERS: usize = 100_000;
 
 /// Returns the heap's free pages to the operating system; tells whether any were.

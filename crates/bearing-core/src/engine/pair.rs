@@ -3,8 +3,7 @@
 //! The engine otherwise leaves vectorisation to the compiler. In the neighbour loop that
 //! choice is unstable: whether the running sums of the projections stay packed from one
 //! neighbour to the next or are taken apart and packed again at every neighbour flips with
-//! unrelated changes elsewhere in the sweep (about 50 instructions per follower and stage,
-//! measured). A pair type makes the sums vectors in the compiler's own representation, so
+//! unrelated changes elsewhere in the sweep (docs/performance.md, "The engine"). A pair type makes the sums vectors in the compiler's own representation, so
 //! there is nothing left to choose.
 //!
 //! Every operation is the IEEE operation on each lane, in the same order as scalar code

@@ -285,7 +285,7 @@ pub fn simulate(
             // The last finite state is usually already blowing up, its Jacobian meaningless;
             // the initial state's stiffness is the one a stable step must resolve.
             // Rebuilt rather than kept: a copy of the initial state for the rare diverging run
-            // would be one more state vector (120 MB at 10^6 agents) held through every run.
+            // would be one more state vector, the size of the run's whole state, held through every run.
             let y0 = sys.initial_state(sc)?;
             let rho = jacobian_spectral_radius(&mut sys, &y0, 60);
             let by_jacobian = if rho.is_finite() && rho > 0.0 {

@@ -2,8 +2,8 @@
 //!
 //! An RK4 step of a large formation is shared by the threads of the rayon pool, which join
 //! it through a scope. Called from a thread outside the pool, every such scope is handed to
-//! the pool and the caller sleeps until it is done: two thread wake-ups per step, each of
-//! the order of 10 us on a virtual machine, where a step of 10^3 followers takes 100 us.
+//! the pool and the caller sleeps until it is done: two thread wake-ups per step, a cost
+//! comparable to the step itself for formations just above the parallel threshold.
 //! Called from a worker, the scope starts at once and its helper is taken by a worker that
 //! is still spinning. So the time loop of a parallel run goes to the pool as one job, and
 //! the calling thread, which may be the one a host program needs for its own work (Python's

@@ -40,7 +40,7 @@ pub const DEFAULT_DEGREE: f64 = 10.0;
 pub const MIN_DEGREE: usize = 3;
 
 /// [`random_geometric`] checks Assumption 1 (and adds leaders until it holds) when the check
-/// costs at most this many floating-point operations, a few seconds at most. The check is a
+/// costs at most this many floating-point operations, a bounded wait at any n. The check is a
 /// Cholesky factorisation of `B_ff` in its envelope; with agents in cell order the envelope is
 /// narrow, which puts the limit at about `2 * 10^4` agents in 2-D and `3 * 10^3` in 3-D.
 pub const VERIFY_FLOPS: f64 = 5e9;

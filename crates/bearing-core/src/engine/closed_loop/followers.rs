@@ -7,9 +7,9 @@ use crate::paper::models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlan
 
 /// The followers' models, by concrete type when every follower has the same kind, so that
 /// the hot loop is compiled for that model (its regressor inlined) rather than dispatching;
-/// and stored once when every follower has the same model (the usual large formation: 72 MB
-/// less at 10^6 seed-model followers, and 72 bytes less to read per follower and stage),
-/// with stride 0 like a shared `Lambda_s`.
+/// and stored once when every follower has the same model (the usual large formation: one copy
+/// instead of one per follower, in memory and in what each follower reads per stage), with
+/// stride 0 like a shared `Lambda_s`.
 #[derive(Debug, Clone)]
 pub(super) struct Followers {
     pub(super) kind: Kinds,

@@ -381,8 +381,8 @@ fn neighbour<D: Dim, W: Dim>(
 /// The neighbour loop of [`neighbour`] in the plane (`d = 2`), with the projected sums held
 /// as [`Pair`]s: the same operations in the same order, so the same bits. The two dot
 /// products `n . x` of a neighbour (positions, velocities) come from one transpose and one
-/// addition, and with the normal `n` no subtraction `x - ...` is left: 31 instructions per
-/// neighbour instead of 34 with `x - g (g . x)`, the loop's own included (callgrind).
+/// addition, and with the normal `n` no subtraction `x - ...` is left: a projection is
+/// `n (n . x)`, one operation fewer than `x - g (g . x)`.
 #[inline(always)]
 fn planar_neighbours<'a, W: Dim>(
     wdim: W,

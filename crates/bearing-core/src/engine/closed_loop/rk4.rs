@@ -23,10 +23,9 @@ use crate::paper::models::ElModel;
 
 /// Two stage states and their packed agents, sized by the first step. The running sum
 /// lives in the caller's output buffer, which becomes the new state in place: one state
-/// vector fewer (120 MB at 10^6 followers). A stage state is read only through its packed
+/// vector fewer. A stage state is read only through its packed
 /// records but for the leader system's part and `theta_hat`, so `a` and `b` hold just those
-/// two (`eta`, `delta`, then `theta_hat_f`: [`StageState`]), 56 bytes per follower less
-/// each than a whole state in the benchmark.
+/// two (`eta`, `delta`, then `theta_hat_f`: [`StageState`]), not a whole state.
 #[derive(Debug, Clone, Default)]
 pub(super) struct Buffers {
     a: Vec<f64>,
@@ -85,8 +84,8 @@ impl Combine {
 
     /// The last stage in place: `acc = acc + weight k`, the new state. Returns a probe that
     /// is zero when every new entry is finite and NaN otherwise: the sum of the entries
-    /// times zero (`x * 0` is NaN exactly for infinite and NaN `x`). Two packed operations
-    /// per pair of entries, where `is_finite` took four scalar ones per entry.
+    /// times zero (`x * 0` is NaN exactly for infinite and NaN `x`). The test rides on
+    /// packed arithmetic over the new entries instead of a scalar `is_finite` per entry.
     #[inline(always)]
     fn apply_to_acc(self, acc: &mut [f64], k: &[f64]) -> f64 {
         let Combine::Last { weight } = self else {

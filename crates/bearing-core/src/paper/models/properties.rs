@@ -22,7 +22,8 @@ pub struct PropertyReport {
 }
 
 /// States drawn between two calls of the `keep_going` callback of
-/// [`check_properties_with`] (a few milliseconds of work).
+/// [`check_properties_with`]: few enough for Ctrl-C to be answered promptly, many enough
+/// that the callback costs nothing beside them.
 pub const POLL_SAMPLES: usize = 4096;
 
 /// Draws `samples` states with `q` in `[-q_scale, q_scale]^d` and `qdot`, `zeta`,

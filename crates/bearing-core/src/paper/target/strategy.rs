@@ -13,8 +13,8 @@ use bearing_linalg::Rng;
 use std::time::Instant;
 
 /// Up to this size of `B_ff` or `L_ff` (rows) their eigenvalues come from the dense
-/// symmetric eigen-solver; above it from Lanczos on the sparse matrix (at 2000 rows the dense
-/// solver takes ~3 s, shift-invert Lanczos a few milliseconds).
+/// symmetric eigen-solver; above it from shift-invert Lanczos on the sparse matrix, whose cost
+/// follows the sparse factor rather than the cube of the rows.
 pub const DENSE_LIMIT: usize = 600;
 /// Up to this size the target is solved by dense Cholesky (where the null vector of a
 /// singular `B_ff` is found by the dense eigen-solver); above it by sparse Cholesky.
@@ -25,9 +25,9 @@ pub const LANCZOS_BASIS_BYTES: usize = 256 << 20;
 
 /// Memory the sparse Cholesky factor of `B_ff` or `L_ff` may take: above the dense limits the
 /// factor's size is predicted from its symbolic analysis (no numeric work, see
-/// [`predicted_factor_entries`]); a factor within 512 MiB is computed (10^5 planar agents:
-/// ~140 MB), a larger one is not and the multigrid path runs instead (10^6 planar agents: a
-/// 2.45 GB factor; the multigrid hierarchy takes about a fifth of that).
+/// [`predicted_factor_entries`]); a factor within 512 MiB is computed, a larger one is not
+/// and the multigrid path runs instead, whose hierarchy fits where the factor does not (on
+/// planar lattices the budget falls between 10^5 and 10^6 agents).
 pub const FACTOR_BUDGET_BYTES: usize = 512 << 20;
 
 /// Relative threshold below which `lambda_min(B_ff) / |B_ff|` counts as singular.
@@ -48,13 +48,11 @@ pub struct SolverOptions {
     /// The sparse Cholesky factor is computed when its predicted size is within this many
     /// bytes; otherwise the multigrid path runs (0 forces it, `usize::MAX` forbids it).
     pub factor_budget_bytes: usize,
-    /// The multigrid's parameters: by default Chebyshev smoothing of degree 1 (on the
-    /// 10^6-agent lattice 14 + 19 conjugate-gradient and 21 LOBPCG iterations, 14.6 s for the
-    /// target and `lambda_min(B_ff)`, against 13 + 15 and 19 iterations, 17.7 s, at degree 2).
+    /// The multigrid's parameters: by default Chebyshev smoothing of degree 1: a
+    /// second degree saves fewer iterations than its extra products cost.
     pub amg: AmgOptions,
-    /// LOBPCG's parameters on the multigrid path: one vector by default (on the 10^6-agent
-    /// lattice 19 iterations, 8 s, against 18 iterations and 18 s for a block of two; one
-    /// V-cycle an iteration instead of two).
+    /// LOBPCG's parameters on the multigrid path: one vector by default: one V-cycle an
+    /// iteration instead of two, and a block of two saves only about one iteration.
     pub lobpcg: LobpcgOptions,
 }
 
