@@ -16,8 +16,21 @@
 //! starting thread alone, and the scope then runs the late helpers, which find nothing
 //! left. Results do not depend on who ran a block.
 
+// Under `--cfg loom` the protocol's atomics, spins and yields are loom's, so that the model
+// test below explores every interleaving and every weak-memory outcome it allows.
+#[cfg(loom)]
+use loom::{
+    hint::spin_loop,
+    sync::atomic::{AtomicBool, AtomicUsize, Ordering},
+    thread::yield_now,
+};
 use std::marker::PhantomData;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+#[cfg(not(loom))]
+use std::{
+    hint::spin_loop,
+    sync::atomic::{AtomicBool, AtomicUsize, Ordering},
+    thread::yield_now,
+};
 
 /// A buffer that the blocks of a phase write in disjoint parts and the next phase reads
 /// whole. The phases' order, kept by [`run`], is what makes this sound; the borrow checker
@@ -124,10 +137,10 @@ impl Progress {
                 "another thread of the step panicked"
             );
             if spins < 1 << 12 {
-                std::hint::spin_loop();
+                spin_loop();
                 spins += 1;
             } else {
-                std::thread::yield_now();
+                yield_now();
             }
         }
     }
@@ -166,38 +179,58 @@ impl Progress {
 pub(super) fn run(
     members: usize,
     (phases, blocks): (usize, usize),
-    mut leader: impl FnMut(usize) + Send,
+    leader: impl FnMut(usize) + Send,
     block: impl Fn(usize, usize) + Sync,
 ) {
-    let members = members.clamp(1, blocks.max(1));
-    let mut progress = Progress {
-        members,
-        blocks,
-        open: AtomicUsize::new(0),
-        next: Vec::with_capacity(phases * members),
-        done: (0..phases).map(|_| Padded(AtomicUsize::new(0))).collect(),
-        poisoned: AtomicBool::new(false),
-    };
-    for _ in 0..phases {
-        for m in 0..members {
-            let first = progress.share(m);
-            progress.next.push(Padded(AtomicUsize::new(first)));
-        }
-    }
+    let progress = Progress::new(members, phases, blocks);
     let (progress, block) = (&progress, &block);
     rayon::scope(|scope| {
-        for me in 1..members {
+        for me in 1..progress.members {
             scope.spawn(move |_| progress.help(phases, me, block));
         }
-        let _poison = PoisonOnPanic(&progress.poisoned);
+        progress.lead(phases, leader, block);
+    });
+}
+
+impl Progress {
+    /// The counters of a step of `phases` phases of `blocks` blocks on up to `members`
+    /// threads.
+    fn new(members: usize, phases: usize, blocks: usize) -> Self {
+        let members = members.clamp(1, blocks.max(1));
+        let mut progress = Progress {
+            members,
+            blocks,
+            open: AtomicUsize::new(0),
+            next: Vec::with_capacity(phases * members),
+            done: (0..phases).map(|_| Padded(AtomicUsize::new(0))).collect(),
+            poisoned: AtomicBool::new(false),
+        };
+        for _ in 0..phases {
+            for m in 0..members {
+                let first = progress.share(m);
+                progress.next.push(Padded(AtomicUsize::new(first)));
+            }
+        }
+        progress
+    }
+
+    /// The starting thread: `leader(phase)` and its share of each phase, then opens the next
+    /// phase once every block of this one is done.
+    fn lead(
+        &self,
+        phases: usize,
+        mut leader: impl FnMut(usize),
+        block: &(impl Fn(usize, usize) + Sync),
+    ) {
+        let _poison = PoisonOnPanic(&self.poisoned);
         for phase in 0..phases {
             leader(phase);
-            progress.claim(phase, 0, block);
+            self.claim(phase, 0, block);
             // Acquire: every block's writes are seen before the next phase opens.
-            progress.wait(|| progress.done[phase].0.load(Ordering::Acquire) >= blocks);
-            progress.open.store(phase + 1, Ordering::Release);
+            self.wait(|| self.done[phase].0.load(Ordering::Acquire) >= self.blocks);
+            self.open.store(phase + 1, Ordering::Release);
         }
-    });
+    }
 }
 
 #[cfg(test)]
@@ -295,5 +328,95 @@ mod tests {
             })
         });
         assert!(outcome.is_err());
+    }
+}
+
+/// The phase protocol under loom (`RUSTFLAGS="--cfg loom" cargo test -p bearing-core --lib
+/// loom_model`, as the test command runs it): every interleaving of a leader and one
+/// helper, with every outcome the memory model allows for the orderings above. Blocks and the
+/// leader read and write `loom` cells, so a read of the previous phase that is not ordered
+/// after its writes is a data race loom reports.
+#[cfg(all(test, loom))]
+mod loom_model {
+    use super::*;
+    use loom::cell::UnsafeCell;
+    use loom::sync::Arc;
+
+    /// Cell `phase * (blocks + 1) + k`: block `k`'s output in that phase, `k = blocks` the
+    /// leader's.
+    struct Cells {
+        values: Vec<UnsafeCell<usize>>,
+        runs: Vec<AtomicUsize>,
+        blocks: usize,
+    }
+
+    // SAFETY: the cells are only touched through loom's checked accessors.
+    #[allow(unsafe_code)]
+    unsafe impl Sync for Cells {}
+
+    impl Cells {
+        fn read(&self, phase: usize, k: usize) -> usize {
+            // SAFETY: loom checks that no write races this read.
+            #[allow(unsafe_code)]
+            self.values[phase * (self.blocks + 1) + k].with(|v| unsafe { *v })
+        }
+
+        fn write(&self, phase: usize, k: usize, value: usize) {
+            // SAFETY: loom checks that nothing races this write.
+            #[allow(unsafe_code)]
+            self.values[phase * (self.blocks + 1) + k].with_mut(|v| unsafe { *v = value })
+        }
+
+        /// What phase `phase` computes: one more than the sum of the previous phase's cells.
+        fn input(&self, phase: usize) -> usize {
+            if phase == 0 {
+                return 0;
+            }
+            (0..=self.blocks).map(|k| self.read(phase - 1, k)).sum()
+        }
+    }
+
+    #[test]
+    fn each_phase_sees_all_of_the_previous_one_under_every_interleaving() {
+        let (phases, blocks) = (3, 2);
+        let mut model = loom::model::Builder::new();
+        model.preemption_bound = Some(3);
+        model.check(move || {
+            let progress = Arc::new(Progress::new(2, phases, blocks));
+            let cells = Arc::new(Cells {
+                values: (0..phases * (blocks + 1))
+                    .map(|_| UnsafeCell::new(0))
+                    .collect(),
+                runs: (0..phases).map(|_| AtomicUsize::new(0)).collect(),
+                blocks,
+            });
+            let block = {
+                let cells = cells.clone();
+                Arc::new(move |phase: usize, b: usize| {
+                    cells.runs[phase].fetch_add(1, Ordering::Relaxed);
+                    cells.write(phase, b, cells.input(phase) + 1);
+                })
+            };
+            let helper = {
+                let (progress, block) = (progress.clone(), block.clone());
+                loom::thread::spawn(move || progress.help(phases, 1, &*block))
+            };
+            // the leader writes its own cell of each phase; the blocks read it a phase later
+            progress.lead(phases, |phase| cells.write(phase, blocks, 1), &*block);
+            helper.join().expect("the helper finishes");
+            // closed form: x_0 = 1, x_p = blocks x_{p-1} + 1 (the leader's) + 1
+            let mut x = 1;
+            for phase in 0..phases {
+                assert_eq!(
+                    cells.runs[phase].load(Ordering::Relaxed),
+                    blocks,
+                    "phase {phase}"
+                );
+                for b in 0..blocks {
+                    assert_eq!(cells.read(phase, b), x, "phase {phase}, block {b}");
+                }
+                x = blocks * x + 2;
+            }
+        });
     }
 }

@@ -69,73 +69,78 @@ impl Visitor for TeamStep<'_> {
         // Every `part` below is a range that no other call of the same phase touches: the
         // leader parts (`..l.q` of the state buffers, `leaders` of the records) belong to
         // `leader`, a block's followers' entries to that block. Every `whole` or `input` is
-        // a buffer the phase does not write.
+        // a buffer the phase does not write. Each `unsafe` holds just those calls.
         let leader = |phase: usize| {
             let (acc, agents) = (&this.acc, &this.agents);
-            // SAFETY: as above.
-            unsafe {
-                if phase == 0 {
-                    lp.pack_leaders(y, agents[0].part(leaders.clone()));
-                    return;
-                }
-                let s = phase - 1;
-                let input = this.input(s).leader;
-                let out = (s < 3).then(|| {
+            if phase == 0 {
+                // SAFETY: the leaders' records belong to `leader` alone.
+                lp.pack_leaders(y, unsafe { agents[0].part(leaders.clone()) });
+                return;
+            }
+            let s = phase - 1;
+            // SAFETY: the stage state of the phase before; this phase writes the other one.
+            let input = unsafe { this.input(s) }.leader;
+            let out = (s < 3).then(|| {
+                // SAFETY: the leader parts of the next stage state and records are
+                // `leader`'s alone.
+                unsafe {
                     (
                         this.stage_states[s % 2].part(0..l.q),
                         agents[(s + 1) % 2].part(leaders.clone()),
                     )
-                });
-                let ok = lp.leader_stage((input, y), acc.part(0..l.q), out, this.combines[s]);
-                if !ok {
-                    finite.store(false, Ordering::Relaxed);
                 }
+            });
+            // SAFETY: the leader part of the accumulator is `leader`'s alone.
+            let acc_leader = unsafe { acc.part(0..l.q) };
+            if !lp.leader_stage((input, y), acc_leader, out, this.combines[s]) {
+                finite.store(false, Ordering::Relaxed);
             }
         };
         let block = |phase: usize, b: usize| {
             let (start, end) = (b * BLOCK, ((b + 1) * BLOCK).min(nf));
             let (acc, agents) = (&this.acc, &this.agents);
-            // SAFETY: as above.
-            unsafe {
-                if phase == 0 {
-                    let p = Parts::of(y, l);
-                    let (q, qd) = (&p.q[start * d..end * d], &p.qd[start * d..end * d]);
-                    let e = &p.eta_hat[start * w..end * w];
-                    pack(
-                        dim,
-                        wdim,
-                        q,
-                        qd,
-                        e,
-                        agents[0].part(start * stride..end * stride),
-                    );
-                    return;
-                }
-                let s = phase - 1;
-                let input = this.input(s);
-                let sweep = Sweep {
-                    law,
-                    stage: Stage {
-                        agents: agents[s % 2].whole(),
-                        theta_hat: input.theta_hat,
-                    },
-                    y: Parts::of(y, l),
-                    combine: this.combines[s],
-                };
-                let (t0, t1) = (ptr[start], ptr[end]);
-                let acc = PartsMut {
+            if phase == 0 {
+                let p = Parts::of(y, l);
+                let (q, qd) = (&p.q[start * d..end * d], &p.qd[start * d..end * d]);
+                let e = &p.eta_hat[start * w..end * w];
+                // SAFETY: this block's records, written by this block alone.
+                let records = unsafe { agents[0].part(start * stride..end * stride) };
+                pack(dim, wdim, q, qd, e, records);
+                return;
+            }
+            let s = phase - 1;
+            // SAFETY: the stage state and the records of the phase before, which this phase
+            // does not write.
+            let (input, records) = unsafe { (this.input(s), agents[s % 2].whole()) };
+            let sweep = Sweep {
+                law,
+                stage: Stage {
+                    agents: records,
+                    theta_hat: input.theta_hat,
+                },
+                y: Parts::of(y, l),
+                combine: this.combines[s],
+            };
+            let (t0, t1) = (ptr[start], ptr[end]);
+            // SAFETY: this block's followers' entries of the accumulator, the next stage
+            // state and the next records, written by this block alone.
+            let acc = unsafe {
+                PartsMut {
                     q: acc.part(l.q + start * d..l.q + end * d),
                     qd: acc.part(l.qd + start * d..l.qd + end * d),
                     eta_hat: acc.part(l.eta_hat + start * w..l.eta_hat + end * w),
                     theta_hat: acc.part(l.theta_hat + t0..l.theta_hat + t1),
-                };
-                let out = (s < 3).then(|| StageOut {
+                }
+            };
+            // SAFETY: as for `acc`.
+            let out = (s < 3).then(|| unsafe {
+                StageOut {
                     theta_hat: this.stage_states[s % 2].part(l.q + t0..l.q + t1),
                     agents: agents[(s + 1) % 2].part(start * stride..end * stride),
-                });
-                if !sweep.block(dim, wdim, models, start..end, acc, out) {
-                    finite.store(false, Ordering::Relaxed);
                 }
+            });
+            if !sweep.block(dim, wdim, models, start..end, acc, out) {
+                finite.store(false, Ordering::Relaxed);
             }
         };
         team::run(rayon::current_num_threads(), (5, blocks), leader, block);
