@@ -7,10 +7,19 @@ import numpy.typing as npt
 
 __all__ = [
     "BEARING_UNIT_TOLERANCE",
+    "AssumptionViolated",
+    "BearingError",
     "Formation",
+    "InternalError",
+    "InvalidInput",
     "LeaderSystem",
     "Model",
+    "NumericalError",
+    "OutOfMemory",
+    "RiccatiError",
     "Scenario",
+    "SimulationDiverged",
+    "SimulationInterrupted",
     "__version__",
     "canonical_problem",
     "canonical_scenario",
@@ -26,6 +35,40 @@ BEARING_UNIT_TOLERANCE: float
 
 _F64 = npt.NDArray[np.float64]
 _I64 = npt.NDArray[np.int64]
+
+# The exception classes (re-exported, with their docstrings, by bearingrs.errors).
+class BearingError(Exception): ...
+
+class InvalidInput(BearingError, ValueError):
+    field: str
+    def __init__(self, message: str = "", field: str | None = None) -> None: ...
+
+class AssumptionViolated(BearingError, ValueError):
+    assumption: str
+
+class RiccatiError(BearingError, ValueError): ...
+
+class NumericalError(BearingError, ArithmeticError):
+    routine: str
+
+class SimulationDiverged(BearingError, ArithmeticError):
+    time: float
+    follower: int
+    suggested_dt: float
+    partial: dict[str, Any] | None
+    result: Any
+
+class SimulationInterrupted(BearingError, KeyboardInterrupt):
+    time: float
+    partial: dict[str, Any] | None
+    result: Any
+
+class OutOfMemory(BearingError, MemoryError):
+    field: str
+    bytes: int
+    available: int | None
+
+class InternalError(BearingError, RuntimeError): ...
 
 @final
 class Formation:

@@ -1,10 +1,14 @@
 //! The one mapping from core errors (and panics) to the Python exceptions declared in
-//! `bearingrs/errors.py`.
+//! [`crate::exceptions`].
 
 use crate::convert::trajectory_dict;
+use crate::exceptions::{
+    instance, AssumptionViolated, InternalError, InvalidInput, NumericalError, OutOfMemory,
+    RiccatiError, SimulationDiverged, SimulationInterrupted,
+};
 use bearing_core::CoreError;
+use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
 /// Builds the Python exception for a core error, with its structured fields as attributes.
 pub fn to_pyerr(py: Python<'_>, err: CoreError) -> PyErr {
@@ -14,69 +18,68 @@ pub fn to_pyerr(py: Python<'_>, err: CoreError) -> PyErr {
     }
 }
 
-fn build(py: Python<'_>, mut err: CoreError) -> PyResult<PyErr> {
-    let module = py.import("bearingrs.errors")?;
-    let attrs = PyDict::new(py);
-    // The partial trajectory moves into NumPy arrays (the message does not show it).
-    let partial = match &mut err {
-        CoreError::Diverged { partial, .. } | CoreError::Interrupted { partial, .. } => {
-            std::mem::take(&mut **partial)
+/// One arm per variant, each naming every field, so that a new variant or field does not
+/// compile until it is mapped.
+fn build(py: Python<'_>, err: CoreError) -> PyResult<PyErr> {
+    let message = err.to_string();
+    let exc = match err {
+        CoreError::InvalidInput { field, message: _ } => {
+            let exc = instance::<InvalidInput>(py, message)?;
+            exc.setattr("field", field)?;
+            exc
         }
-        _ => Default::default(),
-    };
-    let name = match &err {
-        CoreError::InvalidInput { field, .. } => {
-            attrs.set_item("field", field)?;
-            "InvalidInput"
+        CoreError::AssumptionViolated {
+            assumption,
+            message: _,
+        } => {
+            let exc = instance::<AssumptionViolated>(py, message)?;
+            exc.setattr("assumption", assumption)?;
+            exc
         }
-        CoreError::AssumptionViolated { assumption, .. } => {
-            attrs.set_item("assumption", assumption)?;
-            "AssumptionViolated"
-        }
-        CoreError::Riccati { .. } => "RiccatiError",
-        CoreError::Numerical { routine, .. } => {
-            attrs.set_item("routine", routine)?;
-            "NumericalError"
+        CoreError::Riccati { message: _ } => instance::<RiccatiError>(py, message)?,
+        CoreError::Numerical {
+            routine,
+            message: _,
+        } => {
+            let exc = instance::<NumericalError>(py, message)?;
+            exc.setattr("routine", routine)?;
+            exc
         }
         CoreError::Diverged {
             time,
             follower,
             suggested_dt,
-            ..
+            partial,
         } => {
-            attrs.set_item("time", time)?;
-            attrs.set_item("follower", follower)?;
-            attrs.set_item("suggested_dt", suggested_dt)?;
-            attrs.set_item("partial", trajectory_dict(py, partial)?)?;
-            "SimulationDiverged"
+            let exc = instance::<SimulationDiverged>(py, message)?;
+            exc.setattr("time", time)?;
+            exc.setattr("follower", follower)?;
+            exc.setattr("suggested_dt", suggested_dt)?;
+            // The samples move into NumPy arrays (the message does not show them).
+            exc.setattr("partial", trajectory_dict(py, *partial)?)?;
+            exc
+        }
+        CoreError::Interrupted { time, partial } => {
+            let exc = instance::<SimulationInterrupted>(py, message)?;
+            exc.setattr("time", time)?;
+            exc.setattr("partial", trajectory_dict(py, *partial)?)?;
+            exc
         }
         CoreError::OutOfMemory {
             field,
             bytes,
             available,
         } => {
-            attrs.set_item("field", field)?;
-            attrs.set_item("bytes", bytes)?;
-            attrs.set_item("available", available)?;
-            "OutOfMemory"
+            let exc = instance::<OutOfMemory>(py, message)?;
+            exc.setattr("field", field)?;
+            exc.setattr("bytes", bytes)?;
+            exc.setattr("available", available)?;
+            exc
         }
         // Only reached when a caller stopped core work without keeping the Python error
         // that asked it to (see `run_interruptible`).
-        CoreError::Cancelled { .. } => {
-            return Ok(pyo3::exceptions::PyKeyboardInterrupt::new_err(
-                err.to_string(),
-            ));
-        }
-        CoreError::Interrupted { time, .. } => {
-            attrs.set_item("time", time)?;
-            attrs.set_item("partial", trajectory_dict(py, partial)?)?;
-            "SimulationInterrupted"
-        }
+        CoreError::Cancelled { routine: _ } => return Ok(PyKeyboardInterrupt::new_err(message)),
     };
-    let exc = module.getattr(name)?.call1((err.to_string(),))?;
-    for (k, v) in attrs.iter() {
-        exc.setattr(k.extract::<String>()?.as_str(), v)?;
-    }
     Ok(PyErr::from_value(exc))
 }
 
@@ -94,11 +97,7 @@ pub fn guard<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 
 /// The Python exception for a caught panic.
 pub fn internal_error(py: Python<'_>, message: String) -> PyErr {
-    match py
-        .import("bearingrs.errors")
-        .and_then(|m| m.getattr("InternalError"))
-        .and_then(|c| c.call1((format!("internal error in the Rust core: {message}"),)))
-    {
+    match instance::<InternalError>(py, format!("internal error in the Rust core: {message}")) {
         Ok(exc) => PyErr::from_value(exc),
         Err(e) => e,
     }

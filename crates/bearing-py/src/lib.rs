@@ -3,6 +3,7 @@
 mod certify;
 mod convert;
 mod errors;
+mod exceptions;
 mod formation;
 mod generators;
 mod leader;
@@ -19,6 +20,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "BEARING_UNIT_TOLERANCE",
         bearing_core::formation::BEARING_UNIT_TOLERANCE,
     )?;
+    exceptions::register(m)?;
     m.add_class::<formation::PyFormation>()?;
     m.add_class::<leader::PyLeaderSystem>()?;
     m.add_class::<models::PyModel>()?;
