@@ -1,12 +1,13 @@
 """Type stubs of the compiled core (checked by mypy.stubtest in the test command)."""
 
-from typing import Any, Callable, final
+from typing import Any, Callable, NoReturn, final
 
 import numpy as np
 import numpy.typing as npt
 
 __all__ = [
     "BEARING_UNIT_TOLERANCE",
+    "_CORE_ERROR_VARIANTS",
     "AssumptionViolated",
     "BearingError",
     "Formation",
@@ -21,6 +22,7 @@ __all__ = [
     "SimulationDiverged",
     "SimulationInterrupted",
     "__version__",
+    "_raise_core_error",
     "canonical_problem",
     "canonical_scenario",
     "generate_lattice_2d",
@@ -160,6 +162,12 @@ class Model:
     def acceleration(self, q: _F64, qdot: _F64, tau: _F64) -> _F64: ...
 
 def seed_example_data() -> dict[str, Any]: ...
+
+# Test support, not API (tests/test_error_mapping.py): the CoreError variants by name, and
+# the Python exception each maps to, raised from the variant's fields given as keywords.
+_CORE_ERROR_VARIANTS: tuple[str, ...]
+
+def _raise_core_error(variant: str, **fields: Any) -> NoReturn: ...
 def canonical_problem(name: str, nx: int = 10, ny: int = 10, seed: int = 1) -> dict[str, Any]: ...
 def canonical_scenario(
     name: str, nx: int = 10, ny: int = 10, seed: int = 1

@@ -2,6 +2,7 @@
 
 mod certify;
 mod convert;
+mod error_samples;
 mod errors;
 mod exceptions;
 mod formation;
@@ -11,6 +12,7 @@ mod models;
 mod simulate;
 
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 /// The compiled core of bearingrs.
 #[pymodule]
@@ -21,6 +23,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         bearing_core::formation::BEARING_UNIT_TOLERANCE,
     )?;
     exceptions::register(m)?;
+    m.add(
+        "_CORE_ERROR_VARIANTS",
+        PyTuple::new(m.py(), error_samples::CORE_ERROR_VARIANTS)?,
+    )?;
+    m.add_function(wrap_pyfunction!(error_samples::raise_core_error, m)?)?;
     m.add_class::<formation::PyFormation>()?;
     m.add_class::<leader::PyLeaderSystem>()?;
     m.add_class::<models::PyModel>()?;
