@@ -336,46 +336,39 @@ pub fn canonical_scenario<'py>(
     let name = name.to_string();
     let sc = run(py, move || canonical(&name, nx, ny, seed))?;
     let out = PyDict::new(py);
-    let fm = &sc.formation;
-    let nf = fm.n_followers();
     out.set_item(
         "formation",
         PyFormation {
             inner: Arc::clone(&sc.formation),
         },
     )?;
-    out.set_item("S", to_py2(py, sc.leader.s()))?;
-    out.set_item("F", to_py2(py, sc.leader.f()))?;
-    out.set_item("eta0", sc.leader.eta0().as_slice().to_vec())?;
-    let spec = |m: &bearing_core::Model| {
-        (
-            m.kind().to_string(),
-            bearing_core::ElModel::theta(m).to_vec(),
-        )
-    };
     if sc.models.iter().all(|m| *m == sc.models[0]) {
-        out.set_item("model", spec(&sc.models[0]))?;
+        out.set_item("model", model_spec(&sc.models[0]))?;
     } else {
-        out.set_item("models", sc.models.iter().map(spec).collect::<Vec<_>>())?;
+        out.set_item(
+            "models",
+            sc.models.iter().map(model_spec).collect::<Vec<_>>(),
+        )?;
     }
-    put_gains_and_initial(py, &out, &sc)?;
-    let (key, list) = match &sc.initial.parameters {
-        InitialParameters::ThetaHat(v) => ("theta_hat", v),
-        InitialParameters::ThetaTilde(v) => ("theta_tilde", v),
-    };
+    put_leader_gains_and_initial(py, &out, &sc)?;
+    let (key, list) = initial_parameters(&sc);
     let r = list.first().map_or(0, |v| v.len());
     if list.iter().all(|v| v.len() == r) {
-        out.set_item(key, shaped2(py, list.concat(), nf, r))?;
+        out.set_item(
+            key,
+            shaped2(py, list.concat(), sc.formation.n_followers(), r),
+        )?;
     } else {
         out.set_item(key, list.clone())?;
     }
     Ok((PyScenario { inner: sc }, out))
 }
 
+/// `sc` as plain lists and arrays: the formation as `n`, `edges`, `bearings`, `leaders`,
+/// one model spec per follower and the parameter vectors as a list.
 fn scenario_dict<'py>(py: Python<'py>, sc: &Scenario) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     let fm = &sc.formation;
-    let d = fm.dim();
     out.set_item("n", fm.n())?;
     out.set_item(
         "edges",
@@ -386,40 +379,48 @@ fn scenario_dict<'py>(py: Python<'py>, sc: &Scenario) -> PyResult<Bound<'py, PyD
     )?;
     out.set_item(
         "bearings",
-        shaped2(py, fm.bearings().to_vec(), fm.edges().len(), d),
+        shaped2(py, fm.bearings().to_vec(), fm.edges().len(), fm.dim()),
     )?;
     out.set_item("leaders", fm.leaders().to_vec())?;
-    out.set_item("S", to_py2(py, sc.leader.s()))?;
-    out.set_item("F", to_py2(py, sc.leader.f()))?;
-    out.set_item("eta0", sc.leader.eta0().as_slice().to_vec())?;
-    let models: Vec<(String, Vec<f64>)> = sc
-        .models
-        .iter()
-        .map(|m| {
-            (
-                m.kind().to_string(),
-                bearing_core::ElModel::theta(m).to_vec(),
-            )
-        })
-        .collect();
-    out.set_item("models", models)?;
-    put_gains_and_initial(py, &out, sc)?;
-    match &sc.initial.parameters {
-        InitialParameters::ThetaHat(v) => out.set_item("theta_hat", v.clone())?,
-        InitialParameters::ThetaTilde(v) => out.set_item("theta_tilde", v.clone())?,
-    }
+    out.set_item(
+        "models",
+        sc.models.iter().map(model_spec).collect::<Vec<_>>(),
+    )?;
+    put_leader_gains_and_initial(py, &out, sc)?;
+    let (key, list) = initial_parameters(sc);
+    out.set_item(key, list.clone())?;
     Ok(out)
 }
 
-/// The gains and the initial positions, velocities and observer states of `sc` into `out`
-/// (the parameter estimates differ between the two callers).
-fn put_gains_and_initial<'py>(
+/// A model as `(kind, theta)`, how both serialisers give it.
+fn model_spec(m: &bearing_core::Model) -> (String, Vec<f64>) {
+    (
+        m.kind().to_string(),
+        bearing_core::ElModel::theta(m).to_vec(),
+    )
+}
+
+/// The key (`theta_hat` or `theta_tilde`) and the vectors of the initial parameters.
+fn initial_parameters(sc: &Scenario) -> (&'static str, &Vec<Vec<f64>>) {
+    match &sc.initial.parameters {
+        InitialParameters::ThetaHat(v) => ("theta_hat", v),
+        InitialParameters::ThetaTilde(v) => ("theta_tilde", v),
+    }
+}
+
+/// The leader system, the gains and the initial positions, velocities and observer states
+/// of `sc` into `out`: what both serialisers give alike (the formation, the models and the
+/// parameter estimates each give in their own form).
+fn put_leader_gains_and_initial<'py>(
     py: Python<'py>,
     out: &Bound<'py, PyDict>,
     sc: &Scenario,
 ) -> PyResult<()> {
     let fm = &sc.formation;
     let (d, nf, nl, w) = (fm.dim(), fm.n_followers(), fm.n_leaders(), sc.leader.w());
+    out.set_item("S", to_py2(py, sc.leader.s()))?;
+    out.set_item("F", to_py2(py, sc.leader.f()))?;
+    out.set_item("eta0", sc.leader.eta0().as_slice().to_vec())?;
     out.set_item("observer_gain", sc.controller.observer_gain())?;
     let ks: Vec<Bound<'py, PyAny>> = sc.controller.k_s().iter().map(|m| to_py2(py, m)).collect();
     let kt: Vec<Bound<'py, PyAny>> = sc
