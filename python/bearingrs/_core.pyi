@@ -1,17 +1,28 @@
 """Type stubs of the compiled core (checked by mypy.stubtest in the test command)."""
 
-from typing import Any, Callable, final
+from typing import Any, Callable, NoReturn, final
 
 import numpy as np
 import numpy.typing as npt
 
 __all__ = [
     "BEARING_UNIT_TOLERANCE",
+    "_CORE_ERROR_VARIANTS",
+    "AssumptionViolated",
+    "BearingError",
     "Formation",
+    "InternalError",
+    "InvalidInput",
     "LeaderSystem",
     "Model",
+    "NumericalError",
+    "OutOfMemory",
+    "RiccatiError",
     "Scenario",
+    "SimulationDiverged",
+    "SimulationInterrupted",
     "__version__",
+    "_raise_core_error",
     "canonical_problem",
     "canonical_scenario",
     "generate_lattice_2d",
@@ -26,6 +37,40 @@ BEARING_UNIT_TOLERANCE: float
 
 _F64 = npt.NDArray[np.float64]
 _I64 = npt.NDArray[np.int64]
+
+# The exception classes (re-exported, with their docstrings, by bearingrs.errors).
+class BearingError(Exception): ...
+
+class InvalidInput(BearingError, ValueError):
+    field: str
+    def __init__(self, message: str = "", field: str | None = None) -> None: ...
+
+class AssumptionViolated(BearingError, ValueError):
+    assumption: str
+
+class RiccatiError(BearingError, ValueError): ...
+
+class NumericalError(BearingError, ArithmeticError):
+    routine: str
+
+class SimulationDiverged(BearingError, ArithmeticError):
+    time: float
+    follower: int
+    suggested_dt: float
+    partial: dict[str, Any] | None
+    result: Any
+
+class SimulationInterrupted(BearingError, KeyboardInterrupt):
+    time: float
+    partial: dict[str, Any] | None
+    result: Any
+
+class OutOfMemory(BearingError, MemoryError):
+    field: str
+    bytes: int
+    available: int | None
+
+class InternalError(BearingError, RuntimeError): ...
 
 @final
 class Formation:
@@ -117,6 +162,12 @@ class Model:
     def acceleration(self, q: _F64, qdot: _F64, tau: _F64) -> _F64: ...
 
 def seed_example_data() -> dict[str, Any]: ...
+
+# Test support, not API (tests/test_error_mapping.py): the CoreError variants by name, and
+# the Python exception each maps to, raised from the variant's fields given as keywords.
+_CORE_ERROR_VARIANTS: tuple[str, ...]
+
+def _raise_core_error(variant: str, **fields: Any) -> NoReturn: ...
 def canonical_problem(name: str, nx: int = 10, ny: int = 10, seed: int = 1) -> dict[str, Any]: ...
 def canonical_scenario(
     name: str, nx: int = 10, ny: int = 10, seed: int = 1

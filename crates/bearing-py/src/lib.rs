@@ -2,7 +2,9 @@
 
 mod certify;
 mod convert;
+mod error_samples;
 mod errors;
+mod exceptions;
 mod formation;
 mod generators;
 mod leader;
@@ -10,6 +12,7 @@ mod models;
 mod simulate;
 
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 /// The compiled core of bearingrs.
 #[pymodule]
@@ -19,6 +22,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "BEARING_UNIT_TOLERANCE",
         bearing_core::paper::formation::BEARING_UNIT_TOLERANCE,
     )?;
+    exceptions::register(m)?;
+    m.add(
+        "_CORE_ERROR_VARIANTS",
+        PyTuple::new(m.py(), error_samples::CORE_ERROR_VARIANTS)?,
+    )?;
+    m.add_function(wrap_pyfunction!(error_samples::raise_core_error, m)?)?;
     m.add_class::<formation::PyFormation>()?;
     m.add_class::<leader::PyLeaderSystem>()?;
     m.add_class::<models::PyModel>()?;
