@@ -111,7 +111,6 @@ class LeaderSystem:
     def dim(self) -> int: ...
 
 @final
-@final
 class Scenario:
     def __new__(
         cls,
