@@ -14,6 +14,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import _core
 from ._cli_exit import (
     EXIT_ASSUMPTION,
     EXIT_DIVERGED,
@@ -169,7 +170,7 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
     if cert is not None:
         log.attempt("certificate.txt", _write, out / "certificate.txt", str(cert) + "\n")
     dt, t_final = settings["dt"], settings["t_final"]
-    steps = int(np.ceil(t_final / dt - 1e-9))
+    steps = _core.step_count(t_final, dt)
     result = None
     start = time.perf_counter()
     try:

@@ -3,11 +3,11 @@ distance, and the checks a run's arguments pass."""
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
+from . import _core
 from ._arrays import finite_scalar, integer
 from ._value import Value
 from .errors import InvalidInput
@@ -29,7 +29,7 @@ def _run_arguments(t_final: Any, dt: Any, sample_every: Any) -> tuple[float, flo
         raise InvalidInput(
             f"dt: {h:.6g} exceeds t_final = {t:.6g}; the run would end at t = {h:.6g}, past t_final"
         )
-    steps = math.ceil(t / h - 1e-9)
+    steps = _core.step_count(t, h)
     if steps > MAX_STEPS:
         raise InvalidInput(
             f"dt: t_final / dt = {t / h:.6g} steps; expected at most {MAX_STEPS:.0e}"

@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
+
 
 def _fmt(x: Any) -> str:
     if isinstance(x, bool):
@@ -259,9 +261,10 @@ class Certificate:
     def envelope_at(self, t: Any) -> np.ndarray:
         """The bound on ``|q~_f(t)|`` before the paper relaxes it:
         ``exp(-lambda t) |q~_f(0)| + (1 - exp(-lambda t)) D_bar / lambda``."""
-        lam = self.lambda_min_bff
-        e = np.exp(-lam * np.asarray(t, dtype=float))
-        return e * self.q_tilde0 + (1 - e) * self.D_bar / lam
+        times = np.asarray(t, dtype=float)
+        flat = np.ascontiguousarray(times.reshape(-1))
+        envelope = _core.envelope_at(self.lambda_min_bff, self.q_tilde0, self.D_bar, flat)
+        return envelope.reshape(times.shape)
 
     def to_dict(self) -> dict[str, Any]:
         """Every term as plain data."""

@@ -2,8 +2,27 @@
 
 use bearing_core::analysis::certificate::Certificate;
 use bearing_core::analysis::check::CheckItem;
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+
+/// The envelope of Proposition 1's proof at each time of `t` (the core's formula).
+#[pyfunction]
+pub fn envelope_at<'py>(
+    py: Python<'py>,
+    lambda_min_bff: f64,
+    q_tilde0: f64,
+    d_bar: f64,
+    t: PyReadonlyArray1<'py, f64>,
+) -> Bound<'py, PyArray1<f64>> {
+    let t = t.as_array();
+    t.iter()
+        .map(|&t| {
+            bearing_core::analysis::certificate::envelope_at(lambda_min_bff, q_tilde0, d_bar, t)
+        })
+        .collect::<Vec<f64>>()
+        .into_pyarray(py)
+}
 
 /// The check items as a list of dicts.
 pub fn items_to_py(py: Python<'_>, items: Vec<CheckItem>) -> PyResult<Bound<'_, PyList>> {

@@ -33,6 +33,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<models::PyModel>()?;
     m.add_class::<simulate::PyScenario>()?;
     m.add_function(wrap_pyfunction!(simulate::seed_example_data, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::step_count, m)?)?;
+    m.add_function(wrap_pyfunction!(certify::envelope_at, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::canonical_problem, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::canonical_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(generators::generate_lattice_2d, m)?)?;

@@ -284,6 +284,12 @@ impl PyScenario {
 }
 
 /// The seed example's data, from the core's canonical problem, as plain arrays.
+/// Number of RK4 steps of `dt` that reach `t_final` (the core's rule).
+#[pyfunction]
+pub fn step_count(t_final: f64, dt: f64) -> usize {
+    bearing_core::engine::simulate::step_count(t_final, dt)
+}
+
 #[pyfunction]
 pub fn seed_example_data(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let sc = run(py, bearing_core::problems::seed_example)?;

@@ -118,9 +118,16 @@ impl Certificate {
     /// The time-dependent envelope the paper's proof gives before it is relaxed:
     /// `e^{-lambda t} |q_tilde_f(0)| + (1 - e^{-lambda t}) D_bar / lambda`.
     pub fn envelope_at(&self, t: f64) -> f64 {
-        let e = (-self.lambda_min_bff * t).exp();
-        e * self.q_tilde0 + (1.0 - e) * self.d_bar / self.lambda_min_bff
+        envelope_at(self.lambda_min_bff, self.q_tilde0, self.d_bar, t)
     }
+}
+
+/// `e^{-lambda t} q_tilde0 + (1 - e^{-lambda t}) d_bar / lambda`: the bound on `|q_tilde_f(t)|`
+/// of the proof of Proposition 1 before it is relaxed to a constant (the one definition,
+/// which the Python certificate reads for its figures too).
+pub fn envelope_at(lambda: f64, q_tilde0: f64, d_bar: f64, t: f64) -> f64 {
+    let e = (-lambda * t).exp();
+    e * q_tilde0 + (1.0 - e) * d_bar / lambda
 }
 
 /// How a proven bound on `lambda_min(matrix)` came about, for a premise's detail.

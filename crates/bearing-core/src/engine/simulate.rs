@@ -19,6 +19,13 @@ const RK4_STABILITY_RADIUS: f64 = 2.5;
 /// Default bound on the memory the samples may take: 8 GiB.
 pub const DEFAULT_MAX_OUTPUT_BYTES: usize = 8 << 30;
 
+/// Number of RK4 steps of `dt` that reach `t_final`: `ceil(t_final / dt)`, forgiving the
+/// rounding of `t_final / dt` (`0.3 / 0.1` is `2.9999999999999996`, three steps, not four).
+/// The one definition, which the Python settings read too.
+pub fn step_count(t_final: f64, dt: f64) -> usize {
+    (t_final / dt - 1e-9).ceil().max(0.0) as usize
+}
+
 /// How to run a simulation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimOptions {
@@ -43,9 +50,9 @@ impl SimOptions {
         }
     }
 
-    /// Number of RK4 steps: `ceil(t_final / dt)`, forgiving rounding of `t_final / dt`.
+    /// Number of RK4 steps: [`step_count`].
     pub fn n_steps(&self) -> usize {
-        (self.t_final / self.dt - 1e-9).ceil().max(0.0) as usize
+        step_count(self.t_final, self.dt)
     }
 
     /// Number of samples including the initial state.
