@@ -32,6 +32,7 @@ pub use error::{CoreError, Result};
 pub use paper::control::Controller;
 pub use paper::formation::Formation;
 pub use paper::leader::LeaderSystem;
-pub use paper::models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlanar};
+pub use paper::models::kinds::*;
+pub use paper::models::{ElModel, Model, ModelKind, RegressorArgs};
 pub use paper::scenario::{Initial, InitialObserver, InitialParameters, InitialVelocity, Scenario};
 pub use trajectory::Trajectory;

@@ -2,7 +2,7 @@
 
 use crate::convert::{shaped2, try_flat1};
 use crate::errors::run;
-use bearing_core::{CoreError, ElModel, Model};
+use bearing_core::{CoreError, ElModel, Model, RegressorArgs};
 use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
 
@@ -136,7 +136,7 @@ impl PyModel {
                 ("zeta_dot", &zeta_dot),
             ],
             r,
-            |m, v, out| m.regressor(&v[0], &v[1], &v[2], &v[3], out),
+            |m, v, out| m.regressor(RegressorArgs::new(m, &v[0], &v[1], &v[2], &v[3]), out),
         )
     }
     /// `qddot = M^{-1} (tau - C qdot - D qdot)`, as a `(d, 1)` array.

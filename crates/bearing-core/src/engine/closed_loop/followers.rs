@@ -3,7 +3,7 @@
 //! and model type.
 
 use super::law::{Dim, Fixed, Runtime};
-use crate::paper::models::{ConsistentPlanar, ElModel, Model, PointMass, SeedPlanar};
+use crate::paper::models::{for_each_model, ElModel, Model};
 
 /// The followers' models, by concrete type when every follower has the same kind, so that
 /// the hot loop is compiled for that model (its regressor inlined) rather than dispatching;
@@ -17,15 +17,6 @@ pub(super) struct Followers {
     pub(super) stride: usize,
     /// Number of followers.
     pub(super) n: usize,
-}
-
-/// The followers' model list, by type.
-#[derive(Debug, Clone)]
-pub(super) enum Kinds {
-    Seed(Vec<SeedPlanar>),
-    Consistent(Vec<ConsistentPlanar>),
-    PointMass(Vec<PointMass>),
-    Mixed(Vec<Model>),
 }
 
 /// The models of every follower as the hot loop reads them: `get(i)` is follower `i`'s.
@@ -90,33 +81,6 @@ impl Followers {
     }
 }
 
-impl Kinds {
-    pub(super) fn new(models: &[Model]) -> Self {
-        // every model of variant `$v`, or none
-        macro_rules! all_of {
-            ($v:path) => {
-                models
-                    .iter()
-                    .map(|m| match m {
-                        $v(m) => Some(m.clone()),
-                        _ => None,
-                    })
-                    .collect::<Option<Vec<_>>>()
-                    .filter(|v| !v.is_empty())
-            };
-        }
-        if let Some(v) = all_of!(Model::SeedPlanar) {
-            Kinds::Seed(v)
-        } else if let Some(v) = all_of!(Model::ConsistentPlanar) {
-            Kinds::Consistent(v)
-        } else if let Some(v) = all_of!(Model::PointMass) {
-            Kinds::PointMass(v)
-        } else {
-            Kinds::Mixed(models.to_vec())
-        }
-    }
-}
-
 /// Work over every follower, compiled for one dimension pair and one model type.
 pub(super) trait Visitor {
     type Out;
@@ -128,46 +92,90 @@ pub(super) trait Visitor {
     ) -> Self::Out;
 }
 
-/// Calls `v` with `d` and `w` as compile-time constants where they are common (`d` in 2, 3;
-/// `w` in 2, 3, 4) and with the concrete model type when the followers share one.
-pub(super) fn dispatch<V: Visitor>(models: &Followers, d: usize, w: usize, v: V) -> V::Out {
-    macro_rules! by_w {
-        ($dim:expr, $m:expr) => {
-            match w {
-                2 => v.run($dim, Fixed::<2>, $m),
-                3 => v.run($dim, Fixed::<3>, $m),
-                4 => v.run($dim, Fixed::<4>, $m),
-                _ => v.run($dim, Runtime(w), $m),
+/// Generates [`Kinds`] and the two dispatches from the model registry: one list variant and
+/// one match arm per model type, compiled for the dimensions the registry gives it.
+macro_rules! declare_kinds {
+    ($($file:ident :: $ty:ident in $dims:tt),+ $(,)?) => {
+        /// The followers' model list, by type (`Mixed` when the kinds differ).
+        #[derive(Debug, Clone)]
+        pub(super) enum Kinds {
+            $($ty(Vec<crate::paper::models::$ty>),)+
+            Mixed(Vec<Model>),
+        }
+
+        impl Kinds {
+            pub(super) fn new(models: &[Model]) -> Self {
+                $(
+                    // every model of this variant, or none
+                    if let Some(v) = models
+                        .iter()
+                        .map(|m| match m {
+                            Model::$ty(m) => Some(m.clone()),
+                            #[allow(unreachable_patterns)]
+                            _ => None,
+                        })
+                        .collect::<Option<Vec<_>>>()
+                        .filter(|v| !v.is_empty())
+                    {
+                        return Kinds::$ty(v);
+                    }
+                )+
+                Kinds::Mixed(models.to_vec())
             }
-        };
-    }
-    macro_rules! by_d {
-        ($m:expr) => {
-            match d {
-                2 => by_w!(Fixed::<2>, $m),
-                3 => by_w!(Fixed::<3>, $m),
-                _ => by_w!(Runtime(d), $m),
+        }
+
+        /// Calls `v` with `d` and `w` as compile-time constants where they are common (`d`
+        /// in 2, 3; `w` in 2, 3, 4) and with the concrete model type when the followers share
+        /// one. A model registered for one dimension is compiled for that one only (the
+        /// scenario refuses it in any other).
+        pub(super) fn dispatch<V: Visitor>(models: &Followers, d: usize, w: usize, v: V) -> V::Out {
+            macro_rules! by_w {
+                ($dim:expr, $m:expr) => {
+                    match w {
+                        2 => v.run($dim, Fixed::<2>, $m),
+                        3 => v.run($dim, Fixed::<3>, $m),
+                        4 => v.run($dim, Fixed::<4>, $m),
+                        _ => v.run($dim, Runtime(w), $m),
+                    }
+                };
             }
-        };
-    }
-    match &models.kind {
-        // the planar models exist in d = 2 only (the scenario checks it)
-        Kinds::Seed(m) => by_w!(Fixed::<2>, models.view(m)),
-        Kinds::Consistent(m) => by_w!(Fixed::<2>, models.view(m)),
-        Kinds::PointMass(m) => by_d!(models.view(m)),
-        Kinds::Mixed(m) => by_d!(models.view(m)),
-    }
+            macro_rules! by_d {
+                (2, $m:expr) => {
+                    by_w!(Fixed::<2>, $m)
+                };
+                (3, $m:expr) => {
+                    by_w!(Fixed::<3>, $m)
+                };
+                (any, $m:expr) => {
+                    match d {
+                        2 => by_w!(Fixed::<2>, $m),
+                        3 => by_w!(Fixed::<3>, $m),
+                        _ => by_w!(Runtime(d), $m),
+                    }
+                };
+            }
+            match &models.kind {
+                $(Kinds::$ty(m) => by_d!($dims, models.view(m)),)+
+                Kinds::Mixed(m) => by_d!(any, models.view(m)),
+            }
+        }
+
+        /// Calls `v` with `d` and `w` read at run time and the concrete model type: one
+        /// compiled copy per model type for the paths off the hot loop (the arithmetic, and
+        /// so every bit of the result, is the same as the fixed dimensions').
+        pub(super) fn dispatch_runtime<V: Visitor>(
+            models: &Followers,
+            d: usize,
+            w: usize,
+            v: V,
+        ) -> V::Out {
+            let (d, w) = (Runtime(d), Runtime(w));
+            match &models.kind {
+                $(Kinds::$ty(list) => v.run(d, w, models.view(list)),)+
+                Kinds::Mixed(list) => v.run(d, w, models.view(list)),
+            }
+        }
+    };
 }
 
-/// Calls `v` with `d` and `w` read at run time and the concrete model type: one compiled
-/// copy per model type for the paths off the hot loop (the arithmetic, and so every bit of
-/// the result, is the same as the fixed dimensions').
-pub(super) fn dispatch_runtime<V: Visitor>(models: &Followers, d: usize, w: usize, v: V) -> V::Out {
-    let (d, w) = (Runtime(d), Runtime(w));
-    match &models.kind {
-        Kinds::Seed(list) => v.run(d, w, models.view(list)),
-        Kinds::Consistent(list) => v.run(d, w, models.view(list)),
-        Kinds::PointMass(list) => v.run(d, w, models.view(list)),
-        Kinds::Mixed(list) => v.run(d, w, models.view(list)),
-    }
-}
+for_each_model!(declare_kinds);

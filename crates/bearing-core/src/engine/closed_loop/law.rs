@@ -8,7 +8,7 @@
 
 use crate::engine::pair::Pair;
 use crate::limits::{record_len, MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS};
-use crate::paper::models::ElModel;
+use crate::paper::models::{ElModel, RegressorArgs};
 
 /// A dimension, either fixed at compile time or read at run time.
 pub(super) trait Dim: Copy + Send + Sync {
@@ -303,17 +303,14 @@ impl Law<'_> {
         // tau = Y theta_hat - Lambda_s s; theta_hat_dot = -Lambda_theta Y^T s.
         let th = own.theta_hat;
         let mut y_theta = [0.0; MAX_DIM];
-        model.regressor_products(
+        let x = RegressorArgs {
             terms,
-            qi,
-            qdi,
-            &rates.zeta[..d],
-            &zeta_dot[..d],
-            th,
-            &rates.s[..d],
-            &mut y_theta[..d],
-            theta_dot,
-        );
+            q: qi,
+            qdot: qdi,
+            zeta: &rates.zeta[..d],
+            zeta_dot: &zeta_dot[..d],
+        };
+        model.regressor_products(x, th, &rates.s[..d], &mut y_theta[..d], theta_dot);
         let ks = &gains.k_s[..d * d];
         for p in 0..d {
             let mut ks_s = ks[p * d] * rates.s[0];

@@ -66,11 +66,11 @@ fn one_shared_model_steps_like_one_per_follower() {
     let (shared, y) = compiled(&sc);
     assert!(shared.models.is_shared());
     let mut each = shared.clone();
-    let Kinds::Seed(list) = &shared.models.kind else {
+    let Kinds::SeedPlanar(list) = &shared.models.kind else {
         panic!("seed models")
     };
     each.models = Followers {
-        kind: Kinds::Seed(vec![list[0].clone(); sc.formation.n_followers()]),
+        kind: Kinds::SeedPlanar(vec![list[0].clone(); sc.formation.n_followers()]),
         stride: 1,
         n: sc.formation.n_followers(),
     };
@@ -176,7 +176,7 @@ fn planar_neighbour_loop_is_the_generic_one_bit_for_bit() {
     sys.pack_all(&y, &mut agents);
     let stage = sys.stage(&y, &agents);
     let law = sys.law();
-    let Kinds::Seed(list) = &sys.models.kind else {
+    let Kinds::SeedPlanar(list) = &sys.models.kind else {
         panic!("the lattice's followers have the seed model");
     };
     let models = sys.models.view(list);

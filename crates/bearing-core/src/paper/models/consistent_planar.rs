@@ -1,7 +1,7 @@
 //! The seed's planar inertia with the Coriolis matrix derived from its Christoffel symbols,
 //! so that every Euler-Lagrange property holds.
 
-use super::{check_damping, check_planar_inertia, check_theta, ElModel};
+use super::{check_damping, check_planar_inertia, check_theta, ElModel, ModelKind, RegressorArgs};
 use crate::error::Result;
 
 /// Default parameters `(a, b, d_1, m_2, d_2)`, the seed's values.
@@ -67,15 +67,14 @@ impl ElModel for ConsistentPlanar {
         [s, c]
     }
     #[inline]
-    fn regressor_with(
-        &self,
-        terms: [f64; 2],
-        _q: &[f64],
-        qdot: &[f64],
-        zeta: &[f64],
-        zeta_dot: &[f64],
-        out: &mut [f64],
-    ) {
+    fn regressor(&self, x: RegressorArgs<'_>, out: &mut [f64]) {
+        let RegressorArgs {
+            terms,
+            qdot,
+            zeta,
+            zeta_dot,
+            ..
+        } = x;
         let [s, c] = terms;
         let h = 0.5 * s;
         out.copy_from_slice(&[
@@ -94,17 +93,20 @@ impl ElModel for ConsistentPlanar {
     #[inline(always)]
     fn regressor_products(
         &self,
-        terms: [f64; 2],
-        _q: &[f64],
-        qdot: &[f64],
-        zeta: &[f64],
-        zeta_dot: &[f64],
+        x: RegressorArgs<'_>,
         theta_hat: &[f64],
         s: &[f64],
         y_theta: &mut [f64],
         yt_s: &mut [f64],
     ) {
-        // The non-zero entries of `regressor_with` alone (structural zeros are not folded
+        let RegressorArgs {
+            terms,
+            qdot,
+            zeta,
+            zeta_dot,
+            ..
+        } = x;
+        // The non-zero entries of `regressor` alone (structural zeros are not folded
         // by the compiler): row 1 holds columns 0-2, row 2 columns 1, 3 and 4.
         let [sn, c] = terms;
         let h = 0.5 * sn;
@@ -142,5 +144,14 @@ impl ElModel for ConsistentPlanar {
     }
     fn inertia_lower_bound(&self) -> f64 {
         (self.theta[0] - self.theta[1].abs()).min(self.theta[3])
+    }
+}
+
+impl ModelKind for ConsistentPlanar {
+    const KIND: &'static str = "consistent_planar";
+    /// `theta` as [`ConsistentPlanar::new`] reads it; the dimension is not read (the model is planar
+    /// and the scenario refuses it in any other dimension, naming the follower).
+    fn from_theta(_dim: usize, theta: &[f64]) -> Result<Self> {
+        ConsistentPlanar::new(theta)
     }
 }

@@ -1,17 +1,64 @@
 //! Euler-Lagrange follower models `M(q) qdd + C(q, qd) qd + D qd = tau` with their linear
-//! parameterisation `Y(q, qd, zeta, zeta_dot) theta = M zeta_dot + C zeta + D qd`.
+//! parameterisation `Y(q, qd, zeta, zeta_dot) theta = M zeta_dot + C zeta + D qd`, and the
+//! registry from which the `Model` enum and the engine's per-type dispatch are generated.
 
-mod consistent_planar;
-mod point_mass;
 pub mod properties;
-mod seed_planar;
-
-pub use consistent_planar::ConsistentPlanar;
-pub use point_mass::PointMass;
-pub use seed_planar::SeedPlanar;
 
 use crate::error::{CoreError, Result};
 use crate::limits::MAX_REGRESSOR;
+
+/// The registry: every model type, after the file that holds it, with the configuration
+/// dimensions the hot loop is compiled for (`2`, `3` or `any`). The `Model` enum, its kind
+/// names and constructor, and the engine's lists and dispatch by type are all generated from
+/// this list (`$then` receives it), so a new model is its file and one line here.
+macro_rules! for_each_model {
+    ($then:ident) => {
+        $then! {
+            seed_planar::SeedPlanar in 2,
+            consistent_planar::ConsistentPlanar in 2,
+            point_mass::PointMass in any,
+        }
+    };
+}
+pub(crate) use for_each_model;
+
+/// The arguments of the regressor `Y(q, qd, zeta, zeta_dot)`, one `Copy` value: the four
+/// state slices and the model's [`ElModel::configuration_terms`] of `q`, computed once per
+/// evaluation and shared with the dynamics. Passed by value into `#[inline(always)]` code it
+/// costs nothing over separate arguments: after inlining the fields are the same registers.
+#[derive(Debug, Clone, Copy)]
+pub struct RegressorArgs<'a> {
+    /// [`ElModel::configuration_terms`] of `q` (of the model the arguments are for).
+    pub terms: [f64; 2],
+    /// Configuration `q` (`d`).
+    pub q: &'a [f64],
+    /// Velocity `qd` (`d`).
+    pub qdot: &'a [f64],
+    /// The auxiliary signal `zeta` (`d`).
+    pub zeta: &'a [f64],
+    /// Its derivative `zeta_dot` (`d`).
+    pub zeta_dot: &'a [f64],
+}
+
+impl<'a> RegressorArgs<'a> {
+    /// The arguments at a state, with `model`'s configuration terms of `q`.
+    #[inline(always)]
+    pub fn new<M: ElModel + ?Sized>(
+        model: &M,
+        q: &'a [f64],
+        qdot: &'a [f64],
+        zeta: &'a [f64],
+        zeta_dot: &'a [f64],
+    ) -> Self {
+        RegressorArgs {
+            terms: model.configuration_terms(q),
+            q,
+            qdot,
+            zeta,
+            zeta_dot,
+        }
+    }
+}
 
 /// What every Euler-Lagrange model provides. Matrices are written row-major into `out`.
 pub trait ElModel {
@@ -40,16 +87,8 @@ pub trait ElModel {
     fn configuration_terms(&self, _q: &[f64]) -> [f64; 2] {
         [0.0; 2]
     }
-    /// [`ElModel::regressor`] given [`ElModel::configuration_terms`] of `q`.
-    fn regressor_with(
-        &self,
-        terms: [f64; 2],
-        q: &[f64],
-        qdot: &[f64],
-        zeta: &[f64],
-        zeta_dot: &[f64],
-        out: &mut [f64],
-    );
+    /// Regressor `Y(q, qd, zeta, zeta_dot)` (`d x r`) at `x`.
+    fn regressor(&self, x: RegressorArgs<'_>, out: &mut [f64]);
     /// [`ElModel::acceleration`] given [`ElModel::configuration_terms`] of `q`.
     fn acceleration_with(
         &self,
@@ -60,31 +99,22 @@ pub trait ElModel {
         out: &mut [f64],
     );
     /// `Y theta_hat` (`d` values) into `y_theta` and `Y^T s` (`r` values) into `yt_s` for
-    /// the regressor `Y(q, qd, zeta, zeta_dot)`: the two products the adaptive law needs.
-    /// Models override it to form `Y` in a buffer of their own size, so that after inlining
-    /// its structural zeros cost nothing.
+    /// the regressor `Y` at `x`: the two products the adaptive law needs. Models override it
+    /// to form `Y` in a buffer of their own size, so that after inlining its structural
+    /// zeros cost nothing.
     #[inline(always)]
     fn regressor_products(
         &self,
-        terms: [f64; 2],
-        q: &[f64],
-        qdot: &[f64],
-        zeta: &[f64],
-        zeta_dot: &[f64],
+        x: RegressorArgs<'_>,
         theta_hat: &[f64],
         s: &[f64],
         y_theta: &mut [f64],
         yt_s: &mut [f64],
     ) {
         let mut y = [0.0; MAX_REGRESSOR];
-        let y = &mut y[..zeta.len() * theta_hat.len()];
-        self.regressor_with(terms, q, qdot, zeta, zeta_dot, y);
+        let y = &mut y[..x.zeta.len() * theta_hat.len()];
+        self.regressor(x, y);
         regressor_times(y, theta_hat, s, y_theta, yt_s);
-    }
-    /// Regressor `Y(q, qd, zeta, zeta_dot)` (`d x r`).
-    #[inline(always)]
-    fn regressor(&self, q: &[f64], qdot: &[f64], zeta: &[f64], zeta_dot: &[f64], out: &mut [f64]) {
-        self.regressor_with(self.configuration_terms(q), q, qdot, zeta, zeta_dot, out)
     }
     /// Acceleration of the true model, `qdd = M^{-1} (tau - C qd - D qd)`.
     #[inline(always)]
@@ -95,133 +125,132 @@ pub trait ElModel {
     fn inertia_lower_bound(&self) -> f64;
 }
 
-/// One follower's model. An enum rather than a trait object so that the hot loop dispatches
-/// with a predictable branch and models can be cloned and compared.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Model {
-    /// The seed's planar model, exactly as printed.
-    SeedPlanar(SeedPlanar),
-    /// The planar model with the Coriolis matrix from the Christoffel symbols of `M`.
-    ConsistentPlanar(ConsistentPlanar),
-    /// A point mass in any dimension.
-    PointMass(PointMass),
+/// What the registry needs of a model type beyond [`ElModel`]: its name in scenario files
+/// and its constructor from that name's data.
+pub trait ModelKind: ElModel + Sized {
+    /// The kind name (`point_mass`), as scenario files and the Python classes spell it.
+    const KIND: &'static str;
+    /// Builds the model from its dimension (the formation's) and parameters, validating
+    /// them; errors name the field (`theta[3]`, `dim`).
+    fn from_theta(dim: usize, theta: &[f64]) -> Result<Self>;
 }
 
+/// `match` over the variants `$ty` of [`Model`], binding the model to `$m` in `$e`.
 macro_rules! dispatch {
-    ($self:ident, $m:ident => $e:expr) => {
+    ($self:ident, [$($ty:ident),+], $m:ident => $e:expr) => {
         match $self {
-            Model::SeedPlanar($m) => $e,
-            Model::ConsistentPlanar($m) => $e,
-            Model::PointMass($m) => $e,
+            $(Model::$ty($m) => $e,)+
         }
     };
 }
 
-impl Model {
-    /// A short name of the model kind (`seed_planar`, `consistent_planar`, `point_mass`).
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Model::SeedPlanar(_) => "seed_planar",
-            Model::ConsistentPlanar(_) => "consistent_planar",
-            Model::PointMass(_) => "point_mass",
-        }
-    }
+/// Declares the model files and generates [`Model`] and its impls from the registry.
+macro_rules! declare_models {
+    ($($file:ident :: $ty:ident in $dims:tt),+ $(,)?) => {
+        $(
+            mod $file;
+            pub use $file::$ty;
+        )+
 
-    /// Builds a model from its kind name, dimension and parameters.
-    pub fn from_kind(kind: &str, dim: usize, theta: &[f64]) -> Result<Self> {
-        match kind {
-            "seed_planar" => Ok(Model::SeedPlanar(SeedPlanar::new(theta)?)),
-            "consistent_planar" => Ok(Model::ConsistentPlanar(ConsistentPlanar::new(theta)?)),
-            "point_mass" => {
-                if theta.len() != 2 {
-                    return Err(CoreError::invalid(
-                        "theta",
-                        format!(
-                            "{} values; a point mass has theta = (mass, damping)",
-                            theta.len()
-                        ),
-                    ));
+        /// Every registered model type, for a re-export by name.
+        pub mod kinds {
+            $(pub use super::$ty;)+
+        }
+
+        /// The kind names of the registered models, in registry order.
+        pub const KINDS: &[&str] = &[$(<$ty as ModelKind>::KIND),+];
+
+        /// One follower's model. An enum rather than a trait object so that the hot loop
+        /// dispatches with a predictable branch and models can be cloned and compared.
+        #[derive(Debug, Clone, PartialEq)]
+        pub enum Model {
+            $(
+                #[doc = concat!("A [`", stringify!($ty), "`].")]
+                $ty($ty),
+            )+
+        }
+
+        impl Model {
+            /// The model's kind name ([`ModelKind::KIND`] of its type).
+            pub fn kind(&self) -> &'static str {
+                match self {
+                    $(Model::$ty(_) => <$ty as ModelKind>::KIND,)+
                 }
-                Ok(Model::PointMass(PointMass::new(dim, theta[0], theta[1])?))
             }
-            other => Err(CoreError::invalid(
-                "kind",
-                format!(
-                    "unknown model kind {other:?}; expected seed_planar, consistent_planar or \
-                     point_mass"
-                ),
-            )),
+
+            /// Builds a model from its kind name, dimension and parameters.
+            pub fn from_kind(kind: &str, dim: usize, theta: &[f64]) -> Result<Self> {
+                $(
+                    if kind == <$ty as ModelKind>::KIND {
+                        return <$ty as ModelKind>::from_theta(dim, theta).map(Model::$ty);
+                    }
+                )+
+                Err(CoreError::invalid(
+                    "kind",
+                    format!("unknown model kind {kind:?}; expected one of {}", KINDS.join(", ")),
+                ))
+            }
         }
-    }
+
+        impl ElModel for Model {
+            fn dim(&self) -> usize {
+                dispatch!(self, [$($ty),+], m => m.dim())
+            }
+            fn theta(&self) -> &[f64] {
+                dispatch!(self, [$($ty),+], m => m.theta())
+            }
+            fn inertia(&self, q: &[f64], out: &mut [f64]) {
+                dispatch!(self, [$($ty),+], m => m.inertia(q, out))
+            }
+            fn inertia_rate(&self, q: &[f64], qdot: &[f64], out: &mut [f64]) {
+                dispatch!(self, [$($ty),+], m => m.inertia_rate(q, qdot, out))
+            }
+            fn coriolis(&self, q: &[f64], qdot: &[f64], out: &mut [f64]) {
+                dispatch!(self, [$($ty),+], m => m.coriolis(q, qdot, out))
+            }
+            fn damping(&self, q: &[f64], out: &mut [f64]) {
+                dispatch!(self, [$($ty),+], m => m.damping(q, out))
+            }
+            #[inline(always)]
+            fn configuration_terms(&self, q: &[f64]) -> [f64; 2] {
+                dispatch!(self, [$($ty),+], m => m.configuration_terms(q))
+            }
+            #[inline(always)]
+            fn regressor(&self, x: RegressorArgs<'_>, out: &mut [f64]) {
+                dispatch!(self, [$($ty),+], m => m.regressor(x, out))
+            }
+            #[inline(always)]
+            fn regressor_products(
+                &self,
+                x: RegressorArgs<'_>,
+                theta_hat: &[f64],
+                s: &[f64],
+                y_theta: &mut [f64],
+                yt_s: &mut [f64],
+            ) {
+                dispatch!(self, [$($ty),+], m => m.regressor_products(
+                    x, theta_hat, s, y_theta, yt_s
+                ))
+            }
+            #[inline(always)]
+            fn acceleration_with(
+                &self,
+                terms: [f64; 2],
+                q: &[f64],
+                qdot: &[f64],
+                tau: &[f64],
+                out: &mut [f64],
+            ) {
+                dispatch!(self, [$($ty),+], m => m.acceleration_with(terms, q, qdot, tau, out))
+            }
+            fn inertia_lower_bound(&self) -> f64 {
+                dispatch!(self, [$($ty),+], m => m.inertia_lower_bound())
+            }
+        }
+    };
 }
 
-impl ElModel for Model {
-    fn dim(&self) -> usize {
-        dispatch!(self, m => m.dim())
-    }
-    fn theta(&self) -> &[f64] {
-        dispatch!(self, m => m.theta())
-    }
-    fn inertia(&self, q: &[f64], out: &mut [f64]) {
-        dispatch!(self, m => m.inertia(q, out))
-    }
-    fn inertia_rate(&self, q: &[f64], qdot: &[f64], out: &mut [f64]) {
-        dispatch!(self, m => m.inertia_rate(q, qdot, out))
-    }
-    fn coriolis(&self, q: &[f64], qdot: &[f64], out: &mut [f64]) {
-        dispatch!(self, m => m.coriolis(q, qdot, out))
-    }
-    fn damping(&self, q: &[f64], out: &mut [f64]) {
-        dispatch!(self, m => m.damping(q, out))
-    }
-    #[inline(always)]
-    fn configuration_terms(&self, q: &[f64]) -> [f64; 2] {
-        dispatch!(self, m => m.configuration_terms(q))
-    }
-    #[inline(always)]
-    fn regressor_with(
-        &self,
-        terms: [f64; 2],
-        q: &[f64],
-        qdot: &[f64],
-        zeta: &[f64],
-        zeta_dot: &[f64],
-        out: &mut [f64],
-    ) {
-        dispatch!(self, m => m.regressor_with(terms, q, qdot, zeta, zeta_dot, out))
-    }
-    #[inline(always)]
-    fn regressor_products(
-        &self,
-        terms: [f64; 2],
-        q: &[f64],
-        qdot: &[f64],
-        zeta: &[f64],
-        zeta_dot: &[f64],
-        theta_hat: &[f64],
-        s: &[f64],
-        y_theta: &mut [f64],
-        yt_s: &mut [f64],
-    ) {
-        dispatch!(self, m => m.regressor_products(
-            terms, q, qdot, zeta, zeta_dot, theta_hat, s, y_theta, yt_s
-        ))
-    }
-    #[inline(always)]
-    fn acceleration_with(
-        &self,
-        terms: [f64; 2],
-        q: &[f64],
-        qdot: &[f64],
-        tau: &[f64],
-        out: &mut [f64],
-    ) {
-        dispatch!(self, m => m.acceleration_with(terms, q, qdot, tau, out))
-    }
-    fn inertia_lower_bound(&self) -> f64 {
-        dispatch!(self, m => m.inertia_lower_bound())
-    }
-}
+for_each_model!(declare_models);
 
 /// `Y theta` into `y_theta` and `Y^T s` into `yt_s` for a row-major `d x r` regressor `y`.
 #[inline(always)]

@@ -1,6 +1,6 @@
 //! A point mass with linear damping in any dimension: the simplest Euler-Lagrange agent.
 
-use super::{check_damping, ElModel};
+use super::{check_damping, ElModel, ModelKind, RegressorArgs};
 use crate::error::{CoreError, Result};
 use crate::limits::MAX_DIM;
 
@@ -64,15 +64,8 @@ impl ElModel for PointMass {
         diagonal(self.dim, self.theta[1], out);
     }
     #[inline]
-    fn regressor_with(
-        &self,
-        _terms: [f64; 2],
-        _q: &[f64],
-        qdot: &[f64],
-        _zeta: &[f64],
-        zeta_dot: &[f64],
-        out: &mut [f64],
-    ) {
+    fn regressor(&self, x: RegressorArgs<'_>, out: &mut [f64]) {
+        let (qdot, zeta_dot) = (x.qdot, x.zeta_dot);
         for k in 0..self.dim {
             out[2 * k] = zeta_dot[k];
             out[2 * k + 1] = qdot[k];
@@ -81,16 +74,13 @@ impl ElModel for PointMass {
     #[inline(always)]
     fn regressor_products(
         &self,
-        _terms: [f64; 2],
-        _q: &[f64],
-        qdot: &[f64],
-        _zeta: &[f64],
-        zeta_dot: &[f64],
+        x: RegressorArgs<'_>,
         theta_hat: &[f64],
         s: &[f64],
         y_theta: &mut [f64],
         yt_s: &mut [f64],
     ) {
+        let (qdot, zeta_dot) = (x.qdot, x.zeta_dot);
         // Y = [zeta_dot, qd] row by row: Y theta = m zeta_dot + c qd, Y^T s = (zeta_dot.s, qd.s).
         let (m, c) = (theta_hat[0], theta_hat[1]);
         let (mut zs, mut vs) = (0.0, 0.0);
@@ -118,6 +108,23 @@ impl ElModel for PointMass {
     }
     fn inertia_lower_bound(&self) -> f64 {
         self.theta[0]
+    }
+}
+
+impl ModelKind for PointMass {
+    const KIND: &'static str = "point_mass";
+    /// `theta = (mass, damping)` in dimension `dim`.
+    fn from_theta(dim: usize, theta: &[f64]) -> Result<Self> {
+        if theta.len() != 2 {
+            return Err(CoreError::invalid(
+                "theta",
+                format!(
+                    "{} values; a point mass has theta = (mass, damping)",
+                    theta.len()
+                ),
+            ));
+        }
+        PointMass::new(dim, theta[0], theta[1])
     }
 }
 

@@ -1,6 +1,6 @@
 //! Numerical checks of Properties 2.1 to 2.3 of a model at random states.
 
-use super::{ElModel, Model};
+use super::{ElModel, Model, RegressorArgs};
 use bearing_linalg::Rng;
 use nalgebra::DMatrix;
 
@@ -78,7 +78,7 @@ pub fn check_properties_with(
         model.coriolis(&q, &qd, &mut c);
         model.damping(&q, &mut dm);
         model.inertia_rate(&q, &qd, &mut rate);
-        model.regressor(&q, &qd, &z, &zd, &mut y);
+        model.regressor(RegressorArgs::new(model, &q, &qd, &z, &zd), &mut y);
         let mm = DMatrix::from_row_slice(d, d, &m);
         let asym = (&mm - mm.transpose()).amax();
         rep.max_inertia_asymmetry = rep.max_inertia_asymmetry.max(asym);

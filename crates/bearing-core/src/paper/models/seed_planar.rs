@@ -1,6 +1,6 @@
 //! The seed paper's planar model, with `M`, `C`, `D` exactly as printed in its example.
 
-use super::{check_damping, check_planar_inertia, check_theta, ElModel};
+use super::{check_damping, check_planar_inertia, check_theta, ElModel, ModelKind, RegressorArgs};
 use crate::error::Result;
 
 /// The seed's default parameters, in the seed's order.
@@ -70,15 +70,14 @@ impl ElModel for SeedPlanar {
         [s, c]
     }
     #[inline]
-    fn regressor_with(
-        &self,
-        terms: [f64; 2],
-        _q: &[f64],
-        qdot: &[f64],
-        zeta: &[f64],
-        zeta_dot: &[f64],
-        out: &mut [f64],
-    ) {
+    fn regressor(&self, x: RegressorArgs<'_>, out: &mut [f64]) {
+        let RegressorArgs {
+            terms,
+            qdot,
+            zeta,
+            zeta_dot,
+            ..
+        } = x;
         let [s, c] = terms;
         out.copy_from_slice(&[
             zeta_dot[0],
@@ -102,17 +101,20 @@ impl ElModel for SeedPlanar {
     #[inline(always)]
     fn regressor_products(
         &self,
-        terms: [f64; 2],
-        _q: &[f64],
-        qdot: &[f64],
-        zeta: &[f64],
-        zeta_dot: &[f64],
+        x: RegressorArgs<'_>,
         theta_hat: &[f64],
         s: &[f64],
         y_theta: &mut [f64],
         yt_s: &mut [f64],
     ) {
-        // The non-zero entries of `regressor_with` alone: row 1 holds columns 0-4, row 2
+        let RegressorArgs {
+            terms,
+            qdot,
+            zeta,
+            zeta_dot,
+            ..
+        } = x;
+        // The non-zero entries of `regressor` alone: row 1 holds columns 0-4, row 2
         // columns 5-7. A product with a structural zero is not folded by the compiler
         // (0 x inf is NaN), so the dense product would cost twice the multiplications.
         let [sn, c] = terms;
@@ -151,5 +153,14 @@ impl ElModel for SeedPlanar {
     }
     fn inertia_lower_bound(&self) -> f64 {
         (self.theta[0] - self.theta[1].abs()).min(self.theta[5])
+    }
+}
+
+impl ModelKind for SeedPlanar {
+    const KIND: &'static str = "seed_planar";
+    /// `theta` as [`SeedPlanar::new`] reads it; the dimension is not read (the model is planar
+    /// and the scenario refuses it in any other dimension, naming the follower).
+    fn from_theta(_dim: usize, theta: &[f64]) -> Result<Self> {
+        SeedPlanar::new(theta)
     }
 }

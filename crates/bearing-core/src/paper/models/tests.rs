@@ -40,7 +40,7 @@ fn property_2_2_regressor_reproduces_the_dynamics() {
             model.inertia(&q, &mut m);
             model.coriolis(&q, &qd, &mut c);
             model.damping(&q, &mut dm);
-            model.regressor(&q, &qd, &z, &zd, &mut y);
+            model.regressor(RegressorArgs::new(&model, &q, &qd, &z, &zd), &mut y);
             let lhs: Vec<f64> = (0..d)
                 .map(|k| matvec(&m, &zd, d)[k] + matvec(&c, &z, d)[k] + matvec(&dm, &qd, d)[k])
                 .collect();
@@ -213,9 +213,9 @@ fn regressor_products_are_y_theta_and_y_transpose_s() {
                 rng.vec(d, 5.0),
             );
             let (th, s) = (rng.vec(r, 3.0), rng.vec(d, 2.0));
-            model.regressor(&q, &qd, &z, &zd, &mut y);
-            let terms = model.configuration_terms(&q);
-            model.regressor_products(terms, &q, &qd, &z, &zd, &th, &s, &mut yth, &mut yts);
+            model.regressor(RegressorArgs::new(&model, &q, &qd, &z, &zd), &mut y);
+            let x = RegressorArgs::new(&model, &q, &qd, &z, &zd);
+            model.regressor_products(x, &th, &s, &mut yth, &mut yts);
             for p in 0..d {
                 let want: f64 = (0..r).map(|k| y[p * r + k] * th[k]).sum();
                 assert!((yth[p] - want).abs() <= 1e-12 * (1.0 + want.abs()));
