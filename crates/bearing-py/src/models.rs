@@ -6,7 +6,7 @@ use bearing_core::{CoreError, ElModel, Model, RegressorArgs};
 use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
 
-/// An Euler-Lagrange model (`seed_planar`, `consistent_planar` or `point_mass`).
+/// An Euler-Lagrange model of any registered kind (`bearing_core::paper::models::KINDS`).
 #[pyclass(frozen, name = "Model", module = "bearingrs._core")]
 pub struct PyModel {
     pub inner: Model,
@@ -108,14 +108,25 @@ impl PyModel {
             m.coriolis(&v[0], &v[1], out)
         })
     }
-    /// `D(q)`.
+    /// `D(q, qdot)`.
     fn damping<'py>(
         &self,
         py: Python<'py>,
         q: PyReadonlyArray1<'_, f64>,
+        qdot: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let d = self.inner.dim();
-        self.eval(py, &[("q", &q)], d, |m, v, out| m.damping(&v[0], out))
+        self.eval(py, &[("q", &q), ("qdot", &qdot)], d, |m, v, out| {
+            m.damping(&v[0], &v[1], out)
+        })
+    }
+    /// The restoring force `g(q)`, as a `(d, 1)` array.
+    fn restoring<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.eval(py, &[("q", &q)], 1, |m, v, out| m.restoring(&v[0], out))
     }
     /// `Y(q, qdot, zeta, zeta_dot)`, `(d, r)`.
     fn regressor<'py>(
@@ -139,7 +150,7 @@ impl PyModel {
             |m, v, out| m.regressor(RegressorArgs::new(m, &v[0], &v[1], &v[2], &v[3]), out),
         )
     }
-    /// `qddot = M^{-1} (tau - C qdot - D qdot)`, as a `(d, 1)` array.
+    /// `qddot = M^{-1} (tau - C qdot - D qdot - g)`, as a `(d, 1)` array.
     fn acceleration<'py>(
         &self,
         py: Python<'py>,

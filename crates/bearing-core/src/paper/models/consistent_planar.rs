@@ -58,7 +58,7 @@ impl ElModel for ConsistentPlanar {
         let h = 0.5 * self.theta[1] * q[1].sin();
         out.copy_from_slice(&[-h * qdot[1], -h * qdot[0], h * qdot[0], 0.0]);
     }
-    fn damping(&self, _q: &[f64], out: &mut [f64]) {
+    fn damping(&self, _q: &[f64], _qdot: &[f64], out: &mut [f64]) {
         out.copy_from_slice(&[self.theta[2], 0.0, 0.0, self.theta[4]]);
     }
     #[inline]

@@ -1,5 +1,6 @@
-//! Euler-Lagrange follower models `M(q) qdd + C(q, qd) qd + D qd = tau` with their linear
-//! parameterisation `Y(q, qd, zeta, zeta_dot) theta = M zeta_dot + C zeta + D qd`, and the
+//! Euler-Lagrange follower models `M(q) qdd + C(q, qd) qd + D(q, qd) qd + g(q) = tau` with
+//! their linear parameterisation `Y(q, qd, zeta, zeta_dot) theta = M zeta_dot + C zeta +
+//! D qd + g` (the paper's Property 2.2; `g = 0` in the paper's models), and the
 //! registry from which the `Model` enum and the engine's per-type dispatch are generated.
 
 pub mod properties;
@@ -17,6 +18,7 @@ macro_rules! for_each_model {
             seed_planar::SeedPlanar in 2,
             consistent_planar::ConsistentPlanar in 2,
             point_mass::PointMass in any,
+            marine_vehicle::MarineVehicle in 3,
         }
     };
 }
@@ -79,8 +81,15 @@ pub trait ElModel {
     fn inertia_rate(&self, q: &[f64], qdot: &[f64], out: &mut [f64]);
     /// Coriolis and centripetal matrix `C(q, qd)` (`d x d`).
     fn coriolis(&self, q: &[f64], qdot: &[f64], out: &mut [f64]);
-    /// Damping matrix `D(q)` (`d x d`).
-    fn damping(&self, q: &[f64], out: &mut [f64]);
+    /// Damping matrix `D(q, qd)` (`d x d`): the paper's `D_i(q_i)`, here also allowed to
+    /// depend on the velocity (quadratic drag), which Property 2.2 still covers as long as
+    /// `D(q, qd) qd` is linear in the parameters.
+    fn damping(&self, q: &[f64], qdot: &[f64], out: &mut [f64]);
+    /// Restoring force `g(q)` (`d`): gravity, buoyancy. Zero in the paper's model, and
+    /// otherwise carried by the regressor like the damping.
+    fn restoring(&self, _q: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+    }
     /// Terms of the configuration that the regressor and the dynamics share, computed once
     /// per evaluation (`sin q_2`, `cos q_2` for the planar models; unused otherwise).
     #[inline(always)]
@@ -116,7 +125,7 @@ pub trait ElModel {
         self.regressor(x, y);
         regressor_times(y, theta_hat, s, y_theta, yt_s);
     }
-    /// Acceleration of the true model, `qdd = M^{-1} (tau - C qd - D qd)`.
+    /// Acceleration of the true model, `qdd = M^{-1} (tau - C qd - D qd - g)`.
     #[inline(always)]
     fn acceleration(&self, q: &[f64], qdot: &[f64], tau: &[f64], out: &mut [f64]) {
         self.acceleration_with(self.configuration_terms(q), q, qdot, tau, out)
@@ -208,8 +217,11 @@ macro_rules! declare_models {
             fn coriolis(&self, q: &[f64], qdot: &[f64], out: &mut [f64]) {
                 dispatch!(self, [$($ty),+], m => m.coriolis(q, qdot, out))
             }
-            fn damping(&self, q: &[f64], out: &mut [f64]) {
-                dispatch!(self, [$($ty),+], m => m.damping(q, out))
+            fn damping(&self, q: &[f64], qdot: &[f64], out: &mut [f64]) {
+                dispatch!(self, [$($ty),+], m => m.damping(q, qdot, out))
+            }
+            fn restoring(&self, q: &[f64], out: &mut [f64]) {
+                dispatch!(self, [$($ty),+], m => m.restoring(q, out))
             }
             #[inline(always)]
             fn configuration_terms(&self, q: &[f64]) -> [f64; 2] {

@@ -60,7 +60,7 @@ impl ElModel for PointMass {
     fn coriolis(&self, _q: &[f64], _qdot: &[f64], out: &mut [f64]) {
         out.fill(0.0);
     }
-    fn damping(&self, _q: &[f64], out: &mut [f64]) {
+    fn damping(&self, _q: &[f64], _qdot: &[f64], out: &mut [f64]) {
         diagonal(self.dim, self.theta[1], out);
     }
     #[inline]

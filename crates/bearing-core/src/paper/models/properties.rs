@@ -13,8 +13,8 @@ pub struct PropertyReport {
     pub min_inertia_eigenvalue: f64,
     /// Property 2.1: largest `|M - M^T|` entry found (must be 0).
     pub max_inertia_asymmetry: f64,
-    /// Property 2.2: largest `|Y theta - (M zeta_dot + C zeta + D qdot)|`, relative to
-    /// `1 + |M zeta_dot + C zeta + D qdot|`.
+    /// Property 2.2: largest `|Y theta - (M zeta_dot + C zeta + D qdot + g)|`, relative to
+    /// `1 + |M zeta_dot + C zeta + D qdot + g|`.
     pub max_regressor_residual: f64,
     /// Property 2.3: largest entry of `|N + N^T|`, `N = dM/dt - 2C`, relative to
     /// `1 + |N|`.
@@ -52,11 +52,12 @@ pub fn check_properties_with(
     let d = model.dim();
     let r = model.n_params();
     let mut rng = Rng::new(seed);
-    let (mut m, mut c, mut dm, mut rate) = (
+    let (mut m, mut c, mut dm, mut rate, mut g) = (
         vec![0.0; d * d],
         vec![0.0; d * d],
         vec![0.0; d * d],
         vec![0.0; d * d],
+        vec![0.0; d],
     );
     let mut y = vec![0.0; d * r];
     let mut rep = PropertyReport {
@@ -76,7 +77,8 @@ pub fn check_properties_with(
         let zd = rng.vec(d, v_scale);
         model.inertia(&q, &mut m);
         model.coriolis(&q, &qd, &mut c);
-        model.damping(&q, &mut dm);
+        model.damping(&q, &qd, &mut dm);
+        model.restoring(&q, &mut g);
         model.inertia_rate(&q, &qd, &mut rate);
         model.regressor(RegressorArgs::new(model, &q, &qd, &z, &zd), &mut y);
         let mm = DMatrix::from_row_slice(d, d, &m);
@@ -95,7 +97,7 @@ pub fn check_properties_with(
         let mut lhs_norm: f64 = 0.0;
         let mut res: f64 = 0.0;
         for a in 0..d {
-            let mut lhs = 0.0;
+            let mut lhs = g[a];
             for b in 0..d {
                 lhs += m[a * d + b] * zd[b] + c[a * d + b] * z[b] + dm[a * d + b] * qd[b];
             }
@@ -122,7 +124,7 @@ pub fn check_properties_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::paper::models::{ConsistentPlanar, PointMass, SeedPlanar};
+    use crate::paper::models::{ConsistentPlanar, MarineVehicle, PointMass, SeedPlanar};
 
     #[test]
     fn the_printed_model_fails_only_property_2_3() {
@@ -140,6 +142,10 @@ mod tests {
         for m in [
             Model::ConsistentPlanar(ConsistentPlanar::default()),
             Model::PointMass(PointMass::new(3, 2.0, 0.1).unwrap()),
+            Model::MarineVehicle(
+                MarineVehicle::new(&[30.0, 35.0, 40.0, 2.0, 3.0, 4.0, 1.0, 1.5, 2.0, -5.0])
+                    .unwrap(),
+            ),
         ] {
             let rep = check_properties(&m, 500, 10.0, 10.0, 2);
             assert!(rep.max_skew_violation < 1e-15 && rep.max_regressor_residual < 1e-14);

@@ -61,7 +61,7 @@ impl ElModel for SeedPlanar {
         let s = q[1].sin();
         out.copy_from_slice(&[c11 * s * qdot[1], c12 * s * qdot[0], c21 * s * qdot[0], 0.0]);
     }
-    fn damping(&self, _q: &[f64], out: &mut [f64]) {
+    fn damping(&self, _q: &[f64], _qdot: &[f64], out: &mut [f64]) {
         out.copy_from_slice(&[self.theta[4], 0.0, 0.0, self.theta[7]]);
     }
     #[inline]
