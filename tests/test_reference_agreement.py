@@ -47,6 +47,16 @@ def test_point_masses_in_3d():
     compare(sc, 5.0, 5e-3, 20)
 
 
+def test_marine_vehicles_in_3d():
+    # added mass, quadratic damping and the restoring force through the reference's generic path
+    sc = with_models(
+        br.scenarios.lattice_3d(),
+        br.models.MarineVehicle(1.0, [0.2, 0.3, 0.5], 0.3, [0.1, 0.2, 0.1], 0.5),
+    )
+    assert {m.kind for m in sc.model_list()} == {"marine_vehicle"}
+    compare(sc, 5.0, 5e-3, 20)
+
+
 def test_heterogeneous_followers():
     sc = br.scenarios.heterogeneous_planar()
     kinds = {m.kind for m in sc.model_list()}

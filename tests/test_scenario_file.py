@@ -10,6 +10,8 @@ import pytest
 import bearingrs as br
 from bearingrs import scenario_file
 
+from conftest import with_models
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 SEED_TOML = ROOT / "scenarios" / "seed_example.toml"
 CORRECTED_TOML = ROOT / "scenarios" / "seed_example_corrected.toml"
@@ -191,3 +193,19 @@ def test_to_xarray(seed):
     assert ds["q"].shape == res.q.shape and list(ds["follower"].values) == [2, 3, 4, 5]
     assert np.array_equal(ds["time"].values, res.t)
     assert np.array_equal(ds["V1"].values, res.V1)
+
+
+def test_a_marine_vehicle_scenario_saves_loads_and_simulates(tmp_path):
+    lattice = br.scenarios.lattice_3d()
+    heavy = br.models.MarineVehicle(2.0, [0.5, 0.5, 1.0], 0.4, 0.2, -0.3)
+    light = br.models.MarineVehicle([1.0, 1.1, 1.2], 0.1, [0.3, 0.2, 0.1], 0.0, 0.5)
+    models = [heavy if k % 2 else light for k in range(len(lattice.formation.followers))]
+    sc = with_models(lattice, models)
+    path = sc.save(tmp_path / "marine.toml")
+    assert 'kind = "marine_vehicle"' in path.read_text()
+    back = br.Scenario.load(path)
+    same_scenario(sc, back)
+    assert back.model_list() == sc.model_list()
+    ra = sc.simulate(0.2, 1e-2, 5, progress=False)
+    rb = back.simulate(0.2, 1e-2, 5, progress=False)
+    assert np.array_equal(ra.q, rb.q) and np.all(np.isfinite(rb.q))

@@ -16,7 +16,7 @@ from ._settings import Settings
 from .errors import BearingError, InvalidInput
 from .formation import Formation
 from .leader import LeaderSystem
-from .models import Model, from_spec
+from .models import Model, from_spec, kinds, model_class
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -187,7 +187,7 @@ def _from_document(doc: dict, path: str, where: dict[str, str], build: Callable[
             raise _fail(
                 path,
                 f"{key}.kind",
-                "missing; expected seed_planar, consistent_planar or point_mass",
+                f"missing; expected one of {', '.join(kinds())}",
             )
         try:
             model = from_spec(
@@ -349,9 +349,10 @@ def _section_of(message: str) -> str:
 
 
 def _default_theta(kind: str):
-    from .models import CONSISTENT_THETA, SEED_THETA
-
-    return {"seed_planar": SEED_THETA, "consistent_planar": CONSISTENT_THETA}.get(kind, (1.0, 0.0))
+    try:
+        return model_class(kind)._default_theta
+    except BearingError:
+        return (1.0, 0.0)  # an unknown kind: from_spec names it
 
 
 def load(path: str | pathlib.Path, build: Callable[..., Any]):

@@ -38,7 +38,7 @@ def to_document(scenario, settings: Any = None) -> dict:
     doc["models"] = []
     for m, members in groups:
         entry: dict[str, Any] = {"kind": m.kind, "theta": m.theta.tolist()}
-        if m.kind == "point_mass":
+        if type(m)._dim is None:  # a kind of any dimension records its own
             entry["dim"] = m.dim
         entry["followers"] = members
         doc["models"].append(entry)

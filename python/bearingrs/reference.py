@@ -15,117 +15,47 @@ __all__ = [
     "simulate",
 ]
 
-# kind -> (dim or None for any, number of parameters, default theta or None)
-_KINDS = {
-    "seed_planar": (2, 8, (2.35, 0.16, -0.16, -0.08, 0.3, 0.1, 0.08, 0.5)),
-    "consistent_planar": (2, 5, (2.35, 0.16, 0.3, 0.1, 0.5)),
-    "point_mass": (None, 2, None),
-}
 _DENSE_TARGET_MAX = 4000  # n_f * d up to which the target is solved densely
 _DENSE_V2_MAX = 60  # w * n_f up to which P_f comes from the dense Kronecker system
 _MODAL_V2_MAX = 2000  # n_f up to which P_f comes from the eigen-decomposition of L_ff
 _PAIRWISE_MAX = 5000  # n up to which min_distance is the O(n^2) chunked scan
 
 
+def _model(kind: str, dim: int):
+    """The registered model class of ``kind``, checked for dimension ``dim``. The reference
+    of each model is its class's NumPy code (``_reference_*``), never the Rust core's."""
+    from .models import _REGISTRY
+
+    if kind not in _REGISTRY:
+        raise ValueError(f"unknown model kind {kind!r}; expected one of {sorted(_REGISTRY)}")
+    cls = _REGISTRY[kind]
+    if cls._dim is not None and cls._dim != dim:
+        raise ValueError(f"model {kind!r} needs dim = {cls._dim}, got {dim}")
+    return cls
+
+
 def _kind(kind: str, dim: int) -> int:
     """Validate a model kind for dimension ``dim``; return its number of parameters."""
-    if kind not in _KINDS:
-        raise ValueError(f"unknown model kind {kind!r}; expected one of {sorted(_KINDS)}")
-    kdim, r, _ = _KINDS[kind]
-    if kdim is not None and kdim != dim:
-        raise ValueError(f"model {kind!r} needs dim = {kdim}, got {dim}")
-    return r
+    cls = _model(kind, dim)
+    return 2 if cls._n_params is None else cls._n_params
 
 
-# ----------------------------------------------------------------------------------------------
-# Euler-Lagrange models, batched over g agents sharing a kind. Arrays are component-first:
-# q, qd, z, zd are (d, g); M, C, D are (d, d, g); Y is (d, r, g); theta is (r, g).
-# ----------------------------------------------------------------------------------------------
-def _coeffs(kind, theta):
-    """Constant model coefficients from theta (r, g) as a dict of (g,) arrays.
-
-    consistent_planar is seed_planar with the Coriolis coefficients (c1, c2, c3) =
-    (-b/2, -b/2, b/2) given by the Christoffel symbols of M.
-    """
-    if kind == "point_mass":
-        return {"m": theta[0], "c": theta[1]}
-    if kind == "seed_planar":
-        a, b, k1, k2, d1, m2, k3, d2 = theta
-    else:
-        a, b, d1, m2, d2 = theta
-        k1, k2, k3 = -0.5 * b, -0.5 * b, 0.5 * b
-    return {"a": a, "b": b, "k1": k1, "k2": k2, "k3": k3, "d1": d1, "m2": m2, "d2": d2}
-
-
-def _model_batch(kind, theta, q, qd):
-    """True model matrices M, C, D, each (d, d, g)."""
-    d, g = q.shape
-    p = _coeffs(kind, theta)
-    if kind == "point_mass":
-        eye = np.eye(d)[:, :, None]
-        return eye * p["m"], np.zeros((d, d, g)), eye * p["c"]
-    s2, c2 = np.sin(q[1]), np.cos(q[1])
-    M, C, D = np.zeros((2, 2, g)), np.zeros((2, 2, g)), np.zeros((2, 2, g))
-    M[0, 0] = p["a"] + p["b"] * c2
-    M[1, 1] = p["m2"]
-    C[0, 0] = p["k1"] * s2 * qd[1]
-    C[0, 1] = p["k2"] * s2 * qd[0]
-    C[1, 0] = p["k3"] * s2 * qd[0]
-    D[0, 0] = p["d1"]
-    D[1, 1] = p["d2"]
-    return M, C, D
-
-
-def _dynamics_batch(kind, p, q, qd):
-    """diag(M) and C qd + D qd, both (d, g), written out (every supported M is diagonal)."""
-    if kind == "point_mass":
-        return np.broadcast_to(p["m"], q.shape), p["c"] * qd
-    s2 = np.sin(q[1])
-    mdiag = np.empty_like(q)
-    mdiag[0] = p["a"] + p["b"] * np.cos(q[1])
-    mdiag[1] = p["m2"]
-    h = np.empty_like(q)
-    h[0] = (p["k1"] + p["k2"]) * s2 * qd[0] * qd[1] + p["d1"] * qd[0]
-    h[1] = p["k3"] * s2 * qd[0] * qd[0] + p["d2"] * qd[1]
-    return mdiag, h
-
-
-def _regressor_batch(kind, q, qd, z, zd):
-    """Regressor Y (d, r, g) with Y theta = M zd + C z + D qd."""
-    if kind == "point_mass":
-        return np.stack([zd, qd], axis=1)
-    s2, c2 = np.sin(q[1]), np.cos(q[1])
-    Y = np.zeros((2, _KINDS[kind][1], q.shape[1]))
-    Y[0, 0] = zd[0]
-    if kind == "seed_planar":
-        Y[0, 1] = c2 * zd[0]
-        Y[0, 2] = s2 * qd[1] * z[0]
-        Y[0, 3] = s2 * qd[0] * z[1]
-        Y[0, 4] = qd[0]
-        Y[1, 5] = zd[1]
-        Y[1, 6] = s2 * qd[0] * z[0]
-        Y[1, 7] = qd[1]
-    else:
-        Y[0, 1] = c2 * zd[0] - 0.5 * s2 * (qd[1] * z[0] + qd[0] * z[1])
-        Y[0, 2] = qd[0]
-        Y[1, 1] = 0.5 * s2 * qd[0] * z[0]
-        Y[1, 3] = zd[1]
-        Y[1, 4] = qd[1]
-    return Y
-
-
-def model_matrices(kind, theta, q, qdot):
-    """(M, C, D) of one agent of model ``kind`` with true parameters ``theta`` at (q, qdot)."""
+def model_matrices(kind, theta, q, qdot, restoring=False):
+    """(M, C, D) of one agent of model ``kind`` with true parameters ``theta`` at (q, qdot);
+    (M, C, D, g) with the restoring force ``g`` when ``restoring``."""
     q = np.asarray(q, dtype=float).reshape(-1, 1)
     theta = np.asarray(theta, dtype=float)
-    if theta.shape != (_kind(kind, q.shape[0]),):
-        raise ValueError(f"theta for {kind!r} must have {_KINDS[kind][1]} entries")
+    r = _kind(kind, q.shape[0])
+    if theta.shape != (r,):
+        raise ValueError(f"theta for {kind!r} must have {r} entries")
     qd = np.asarray(qdot, dtype=float).reshape(-1, 1)
-    return tuple(A[:, :, 0] for A in _model_batch(kind, theta[:, None], q, qd))
+    M, C, D, g = _model(kind, q.shape[0])._reference_matrices(theta[:, None], q, qd)
+    out = (M[:, :, 0], C[:, :, 0], D[:, :, 0])
+    return (*out, g[:, 0]) if restoring else out
 
 
 def regressor(kind, theta_len_or_dim, q, qdot, zeta, zeta_dot):
-    """Regressor Y (d x r) of one agent: Y theta = M(q) zeta_dot + C(q, qdot) zeta + D qdot.
+    """Regressor Y (d x r) of one agent: Y theta = M(q) zeta_dot + C(q, qdot) zeta + D qdot + g.
 
     The dimension is taken from ``q``; ``theta_len_or_dim`` is accepted for API compatibility
     and, unless None, must equal either r or d of the model (it is otherwise unused).
@@ -135,7 +65,7 @@ def regressor(kind, theta_len_or_dim, q, qdot, zeta, zeta_dot):
     if theta_len_or_dim is not None and int(theta_len_or_dim) not in (r, q.size):
         raise ValueError(f"theta_len_or_dim = {theta_len_or_dim} is neither r = {r} nor d")
     args = [np.asarray(x, dtype=float).reshape(-1, 1) for x in (q, qdot, zeta, zeta_dot)]
-    return _regressor_batch(kind, *args)[:, :, 0]
+    return _model(kind, q.size)._reference_regressor(*args)[:, :, 0]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -330,7 +260,7 @@ def simulate(
     The state (eta, leader positions, follower q, qdot, eta_hat, theta_hat) is one autonomous
     ODE; every RK4 stage is evaluated for all agents before the next. Followers are the
     non-leaders in ascending order; ``models`` (tuples (kind, theta), theta None = the kind's
-    default), ``k_s``, ``k_theta`` (matrices or scalars), ``qdot0``, ``eta_hat0`` and
+    default; the kind's class provides the reference's NumPy model), ``k_s``, ``k_theta`` (matrices or scalars), ``qdot0``, ``eta_hat0`` and
     ``theta_hat0`` are per follower. Bearings are used as given (not re-normalised). Every
     supported model has a diagonal inertia matrix, which the acceleration solve exploits.
 
@@ -398,7 +328,8 @@ def simulate(
         r = _kind(kind, d)
         idx = np.array([i for i, k in enumerate(kinds) if k == kind], dtype=np.int64)
         sel = slice(idx[0], idx[-1] + 1) if np.all(np.diff(idx) == 1) else idx
-        th_true = [_KINDS[kind][2] if models[i][1] is None else models[i][1] for i in idx]
+        cls = _model(kind, d)
+        th_true = [cls._default_theta if models[i][1] is None else models[i][1] for i in idx]
         theta = np.array(th_true, dtype=float).reshape(-1, r).T
         _, ks, ks_diag = _gain_stack(k_s, idx, d)
         kt_g, kt, kt_diag = _gain_stack(k_theta, idx, r)
@@ -406,11 +337,11 @@ def simulate(
         groups.append(
             {
                 "kind": kind,
+                "cls": cls,
                 "idx": idx,
                 "sel": sel,
                 "r": r,
                 "theta": theta,
-                "p": _coeffs(kind, theta),
                 "ks": ks,
                 "ks_diag": ks_diag,
                 "kt": kt,
@@ -466,12 +397,12 @@ def simulate(
         for gr in groups:
             sel = gr["sel"]
             q_i, qd_i, s_i = Q[:, :nf][:, sel], qd[:, sel], s[:, sel]
-            Y = _regressor_batch(gr["kind"], q_i, qd_i, zeta[:, sel], zeta_dot[:, sel])
+            Y = gr["cls"]._reference_regressor(q_i, qd_i, zeta[:, sel], zeta_dot[:, sel])
             th = y[gr["th"]].reshape(gr["r"], -1)
             tau_i = np.einsum("drg,rg->dg", Y, th) - _apply(gr["ks"], gr["ks_diag"], s_i)
             ys = np.einsum("drg,dg->rg", Y, s_i)
             out[gr["th"]] = -_apply(gr["kt"], gr["kt_diag"], ys).ravel()
-            mdiag, hterm = _dynamics_batch(gr["kind"], gr["p"], q_i, qd_i)
+            mdiag, hterm = gr["cls"]._reference_dynamics(gr["theta"], q_i, qd_i)
             qdd[:, sel] = (tau_i - hterm) / mdiag
             tau[:, sel] = tau_i
         return (out, s, tau) if extras else out
@@ -559,7 +490,7 @@ def simulate(
         for gr in groups:
             sel = gr["sel"]
             th = y[gr["th"]].reshape(gr["r"], -1)
-            M = _model_batch(gr["kind"], gr["theta"], qf[:, sel], qd[:, sel])[0]
+            M = gr["cls"]._reference_matrices(gr["theta"], qf[:, sel], qd[:, sel])[0]
             tt = th - gr["theta"]
             v1 += np.einsum("ag,abg,bg->", s[:, sel], M, s[:, sel])
             v1 += np.einsum("ag,gab,bg->", tt, gr["kt_inv"], tt)

@@ -441,7 +441,7 @@ pub fn check_interruptible(
         ));
         out.push(item(
             "Property 2.2",
-            "Y theta = M zeta_dot + C zeta + D qdot (largest relative residual)",
+            "Y theta = M zeta_dot + C zeta + D qdot + g (largest relative residual)",
             rep.max_regressor_residual,
             "<=",
             1e-9,
