@@ -108,3 +108,18 @@ def test_scenario_check_covers_the_model():
     mine = [i for i in report.items if i.name.startswith("Property 2.") and "marine" in i.detail]
     assert sorted(i.name for i in mine) == ["Property 2.1", "Property 2.2", "Property 2.3"]
     assert all(i.passed for i in mine), mine
+
+
+@pytest.mark.parametrize(
+    ("fields", "field"),
+    [
+        ({"mass": True}, "mass"),
+        ({"mass": "3"}, "mass"),
+        ({"mass": 1.0, "linear_damping": [True, 1.0, 1.0]}, "linear_damping"),
+        ({"mass": 1.0, "weight_minus_buoyancy": True}, "weight_minus_buoyancy"),
+    ],
+)
+def test_marine_vehicle_takes_real_numbers_only(fields, field):
+    # booleans and strings are refused, not read as numbers
+    with pytest.raises(br.errors.InvalidInput, match=field):
+        br.models.MarineVehicle(**fields)

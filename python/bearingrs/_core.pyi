@@ -7,6 +7,8 @@ import numpy.typing as npt
 
 __all__ = [
     "BEARING_UNIT_TOLERANCE",
+    "CONSISTENT_THETA",
+    "SEED_THETA",
     "_CORE_ERROR_VARIANTS",
     "AssumptionViolated",
     "BearingError",
@@ -25,11 +27,13 @@ __all__ = [
     "_raise_core_error",
     "canonical_problem",
     "canonical_scenario",
+    "envelope_at",
     "generate_lattice_2d",
     "generate_lattice_3d",
     "generate_random_geometric",
     "generate_ring",
     "seed_example_data",
+    "step_count",
 ]
 
 __version__: str
@@ -162,6 +166,10 @@ class Model:
     def acceleration(self, q: _F64, qdot: _F64, tau: _F64) -> _F64: ...
 
 def seed_example_data() -> dict[str, Any]: ...
+
+SEED_THETA: tuple[float, ...]
+CONSISTENT_THETA: tuple[float, ...]
+
 def step_count(t_final: float, dt: float) -> int: ...
 def envelope_at(
     lambda_min_bff: float, q_tilde0: float, d_bar: float, t: npt.NDArray[np.float64]

@@ -16,12 +16,13 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import _core
-from ._arrays import float_array, integer
+from ._arrays import finite_scalar, float_array, integer
 from ._value import Value, read_only
 from .errors import InvalidInput
 
-SEED_THETA = (2.35, 0.16, -0.16, -0.08, 0.3, 0.1, 0.08, 0.5)
-CONSISTENT_THETA = (2.35, 0.16, 0.3, 0.1, 0.5)
+# the core's defaults (their one home), as tuples of floats
+SEED_THETA: tuple[float, ...] = tuple(_core.SEED_THETA)
+CONSISTENT_THETA: tuple[float, ...] = tuple(_core.CONSISTENT_THETA)
 
 
 #: Every model class with a kind, by kind name (filled as the classes are defined).
@@ -326,13 +327,12 @@ class MarineVehicle(Model):
         weight_minus_buoyancy: float = 0.0,
     ) -> None:
         def axes(name: str, value: Any) -> np.ndarray:
-            v = np.asarray(value, dtype=float)
-            if v.ndim == 0:
-                v = np.full(3, float(v))
+            # real numbers only (no booleans or strings), finite, one or one per axis
+            v = float_array(name, value, 1, at_least_1d=True, names=("axes",))
+            if v.shape == (1,):
+                v = np.full(3, v[0])
             if v.shape != (3,):
                 raise InvalidInput(f"{name}: shape {v.shape}; expected a number or 3 values")
-            if not np.all(np.isfinite(v)):
-                raise InvalidInput(f"{name}: not finite")
             return v
 
         m, a = axes("mass", mass), axes("added_mass", added_mass)
@@ -350,9 +350,7 @@ class MarineVehicle(Model):
             if np.any(bad):
                 k = int(np.argmax(bad))
                 raise InvalidInput(f"{name}[{k}]: {v[k]}; expected {least}")
-        wb = float(weight_minus_buoyancy)
-        if not np.isfinite(wb):
-            raise InvalidInput("weight_minus_buoyancy: not finite")
+        wb = finite_scalar("weight_minus_buoyancy", weight_minus_buoyancy)
         super().__init__(3, [*(m + a), *dl, *dq, wb])
 
     @classmethod

@@ -260,9 +260,10 @@ def simulate(
     The state (eta, leader positions, follower q, qdot, eta_hat, theta_hat) is one autonomous
     ODE; every RK4 stage is evaluated for all agents before the next. Followers are the
     non-leaders in ascending order; ``models`` (tuples (kind, theta), theta None = the kind's
-    default; the kind's class provides the reference's NumPy model), ``k_s``, ``k_theta`` (matrices or scalars), ``qdot0``, ``eta_hat0`` and
-    ``theta_hat0`` are per follower. Bearings are used as given (not re-normalised). Every
-    supported model has a diagonal inertia matrix, which the acceleration solve exploits.
+    default; the kind's class provides the reference's NumPy model), ``k_s``, ``k_theta``
+    (matrices or scalars), ``qdot0``, ``eta_hat0`` and ``theta_hat0`` are per follower.
+    Bearings are used as given (not re-normalised). Every supported model has a diagonal
+    inertia matrix, which the acceleration solve exploits.
 
     Time grid: n_steps = ceil(t_final/dt - 1e-9) steps of dt, step k at time k*dt; samples at
     k % sample_every == 0 and at the final step. Returned arrays (K samples), user numbering:

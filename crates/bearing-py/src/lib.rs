@@ -22,6 +22,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "BEARING_UNIT_TOLERANCE",
         bearing_core::paper::formation::BEARING_UNIT_TOLERANCE,
     )?;
+    // the models' default parameters have their home in the core; Python reads them here
+    m.add(
+        "SEED_THETA",
+        PyTuple::new(m.py(), bearing_core::paper::models::SEED_THETA)?,
+    )?;
+    m.add(
+        "CONSISTENT_THETA",
+        PyTuple::new(m.py(), bearing_core::paper::models::CONSISTENT_THETA)?,
+    )?;
     exceptions::register(m)?;
     m.add(
         "_CORE_ERROR_VARIANTS",

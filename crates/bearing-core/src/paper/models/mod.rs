@@ -24,6 +24,11 @@ macro_rules! for_each_model {
 }
 pub(crate) use for_each_model;
 
+// The planar models' default parameters (the seed example's), which the bindings hand to
+// Python as the one definition.
+pub use consistent_planar::CONSISTENT_THETA;
+pub use seed_planar::SEED_THETA;
+
 /// The arguments of the regressor `Y(q, qd, zeta, zeta_dot)`, one `Copy` value: the four
 /// state slices and the model's [`ElModel::configuration_terms`] of `q`, computed once per
 /// evaluation and shared with the dynamics. Passed by value into `#[inline(always)]` code it
