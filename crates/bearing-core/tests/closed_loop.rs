@@ -71,7 +71,9 @@ fn lyapunov_functions_do_not_increase_for_consistent_models() {
     );
     // Heterogeneous planar followers without the printed model: replace it.
     let mut sc = heterogeneous_planar().unwrap();
-    sc.models[0] = Model::ConsistentPlanar(Default::default());
+    let mut models: Vec<Model> = sc.models.iter().cloned().collect();
+    models[0] = Model::ConsistentPlanar(Default::default());
+    sc.models = models.into();
     sc.controller = bearing_core::Controller::new(
         1.5,
         sc.controller.k_s().to_vec(),

@@ -5,6 +5,7 @@ use crate::errors::{guard, internal_error, run, to_pyerr};
 use crate::formation::PyFormation;
 use crate::leader::PyLeaderSystem;
 use crate::models::PyModel;
+use bearing_core::paper::models::FollowerModels;
 use bearing_core::paper::scenario::{InitialObserver, InitialParameters, InitialVelocity};
 use bearing_core::{
     simulate_watched, Controller, CoreError, Initial, Progress, Scenario, SimOptions,
@@ -104,12 +105,11 @@ pub(crate) fn build(
         observer,
         parameters,
     };
-    // One model for several followers is shared: expanded here, in the core's memory, rather
-    // than as one Python object per follower.
-    let models = if models.len() == 1 && nf > 1 {
-        vec![models[0].inner.clone(); nf]
+    // One model for several followers crosses once and is stored once, shared.
+    let models = if models.len() == 1 {
+        FollowerModels::shared(models[0].inner.clone(), nf)
     } else {
-        models.iter().map(|m| m.inner.clone()).collect()
+        FollowerModels::each(models.iter().map(|m| m.inner.clone()).collect())
     };
     Scenario::new(fm, leader.inner.clone(), models, controller, initial)
 }
@@ -348,7 +348,7 @@ pub fn canonical_scenario<'py>(
             inner: Arc::clone(&sc.formation),
         },
     )?;
-    if sc.models.iter().all(|m| *m == sc.models[0]) {
+    if sc.models.stored().len() == 1 {
         out.set_item("model", model_spec(&sc.models[0]))?;
     } else {
         out.set_item(

@@ -3,7 +3,7 @@
 
 use crate::error::Result;
 use crate::paper::laplacian::{laplacian_dense, Block};
-use crate::paper::models::{ElModel, Model};
+use crate::paper::models::{ElModel, FollowerModels};
 use crate::paper::scenario::Scenario;
 use bearing_linalg::lyapunov::{is_hurwitz, solve_continuous_lyapunov};
 use nalgebra::DMatrix;
@@ -40,7 +40,13 @@ impl V1 {
     /// `V1` of the followers with `models` (the scenario's) from their positions `q_f`,
     /// sliding variables `s_f` (row-major `n_f x d`) and the concatenated parameter
     /// estimates.
-    pub fn evaluate(&mut self, models: &[Model], q: &[f64], s: &[f64], theta_hat: &[f64]) -> f64 {
+    pub fn evaluate(
+        &mut self,
+        models: &FollowerModels,
+        q: &[f64],
+        s: &[f64],
+        theta_hat: &[f64],
+    ) -> f64 {
         let d = self.mass.len().isqrt();
         let mut total = 0.0;
         let mut off = 0;

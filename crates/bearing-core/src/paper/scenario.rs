@@ -5,7 +5,7 @@ use crate::limits::{MAX_DIM, MAX_LEADER_STATE, MAX_PARAMS, MAX_REGRESSOR};
 use crate::paper::control::Controller;
 use crate::paper::formation::Formation;
 use crate::paper::leader::LeaderSystem;
-use crate::paper::models::{ElModel, Model};
+use crate::paper::models::{ElModel, FollowerModels};
 use std::sync::Arc;
 
 /// Followers' initial velocities, given directly or through the sliding variable
@@ -59,8 +59,8 @@ pub struct Scenario {
     pub formation: Arc<Formation>,
     /// The leader system.
     pub leader: LeaderSystem,
-    /// One model per follower (followers ascending).
-    pub models: Vec<Model>,
+    /// Follower `i`'s model at `models[i]` (followers ascending), stored once when shared.
+    pub models: FollowerModels,
     /// The gains.
     pub controller: Controller,
     /// The initial condition.
@@ -91,10 +91,11 @@ impl Scenario {
     pub fn new(
         formation: impl Into<Arc<Formation>>,
         leader: LeaderSystem,
-        models: Vec<Model>,
+        models: impl Into<FollowerModels>,
         controller: Controller,
         initial: Initial,
     ) -> Result<Self> {
+        let models = models.into();
         let formation = formation.into();
         let d = formation.dim();
         let (nf, nl, w) = (formation.n_followers(), formation.n_leaders(), leader.w());
@@ -141,7 +142,8 @@ impl Scenario {
                 format!("{} models for {nf} followers", models.len()),
             ));
         }
-        for (i, m) in models.iter().enumerate() {
+        // each stored model once: a shared one is checked once, not once per follower
+        for (i, m) in models.stored().iter().enumerate() {
             if m.n_params() > MAX_PARAMS || m.n_params() * m.dim() > MAX_REGRESSOR {
                 return Err(CoreError::invalid(
                     format!("models[{i}]"),

@@ -3,6 +3,7 @@
 //! and model type.
 
 use super::law::{Dim, Fixed, Runtime};
+use crate::paper::models::FollowerModels;
 use crate::paper::models::{for_each_model, ElModel, Model};
 
 /// The followers' models, by concrete type when every follower has the same kind, so that
@@ -54,15 +55,16 @@ impl<'a, M> Models<'a, M> {
 }
 
 impl Followers {
-    pub(super) fn new(models: &[Model]) -> Self {
-        let n = models.len();
-        let shared = models
-            .first()
-            .is_some_and(|m0| models.iter().all(|m| m == m0));
-        let models = if shared { &models[..1] } else { models };
-        let kind = Kinds::new(models);
-        let stride = usize::from(!shared);
-        Followers { kind, stride, n }
+    pub(super) fn new(models: &FollowerModels) -> Self {
+        // the scenario stores a shared model once: the engine reads it with stride 0
+        let stored = models.stored();
+        let kind = Kinds::new(stored);
+        let stride = usize::from(stored.len() != 1);
+        Followers {
+            kind,
+            stride,
+            n: models.len(),
+        }
     }
 
     /// Whether one model is stored for every follower.

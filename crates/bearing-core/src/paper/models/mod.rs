@@ -3,7 +3,10 @@
 //! D qd + g` (the paper's Property 2.2; `g = 0` in the paper's models), and the
 //! registry from which the `Model` enum and the engine's per-type dispatch are generated.
 
+mod follower_models;
 pub mod properties;
+
+pub use follower_models::{FollowerModels, Iter as FollowerModelsIter};
 
 use crate::error::{CoreError, Result};
 use crate::limits::MAX_REGRESSOR;
