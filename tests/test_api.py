@@ -204,3 +204,19 @@ def test_errors_subclass_builtins():
     assert issubclass(br.SimulationDiverged, br.BearingError)
     assert issubclass(br.SimulationInterrupted, KeyboardInterrupt)
     assert issubclass(br.InternalError, RuntimeError)
+
+
+def test_an_initial_choice_crosses_the_boundary_as_one_named_value():
+    # Initial keeps at most one of each pair; the core is handed the one given, by name,
+    # and a name outside the pair is refused rather than guessed
+    sc = br.scenarios.seed_example()
+    args = sc._core_args()
+    nf, d = sc.formation.n_followers, sc.formation.dim
+    for name in ("follower_velocities", "s"):
+        given = dict(args, velocity=(name, np.full((nf, d), 0.5)))
+        core = br._core.Scenario(**given)
+        qdot0 = core.simulate(0.0, 1e-3)["qdot"][0]
+        if name == "follower_velocities":
+            assert np.array_equal(qdot0[sc.formation.followers], np.full((nf, d), 0.5))
+    with pytest.raises(br.errors.InvalidInput, match=r"initial.*follower_velocities"):
+        br._core.Scenario(**dict(args, velocity=("velocities", np.zeros((nf, d)))))

@@ -126,12 +126,9 @@ class Scenario:
         k_theta: list[_F64],
         leader_positions: _F64,
         follower_positions: _F64,
-        follower_velocities: _F64 | None,
-        s: _F64 | None,
-        eta_hat: _F64 | None,
-        eta_tilde: _F64 | None,
-        theta_hat: list[_F64] | None,
-        theta_tilde: list[_F64] | None,
+        velocity: tuple[str, _F64] | None = None,
+        observer: tuple[str, _F64] | None = None,
+        parameters: tuple[str, list[_F64]] | None = None,
     ) -> Scenario: ...
     def simulate(
         self,

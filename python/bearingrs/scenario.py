@@ -23,6 +23,11 @@ from .result import Result
 __all__ = ["MAX_STEPS", "Controller", "Initial", "Scenario", "Settings", "gain_text", "simulate"]
 
 
+def _given(*choices: tuple[str, Any]) -> tuple[str, Any] | None:
+    """The one ``(name, value)`` of ``choices`` whose value is given, or ``None``."""
+    return next(((name, v) for name, v in choices if v is not None), None)
+
+
 class Scenario(Value):
     """A complete problem: formation, leader system, follower models, gains, initial state,
     and optionally how to run it (``settings``).
@@ -206,12 +211,12 @@ class Scenario(Value):
             # row k of the user's leader positions is leaders[k]; the core's are ascending
             leader_positions=f._leader_rows_to_core(i.leader_positions),
             follower_positions=i.follower_positions,
-            follower_velocities=i.follower_velocities,
-            s=i.s,
-            eta_hat=i.eta_hat,
-            eta_tilde=i.eta_tilde,
-            theta_hat=vectors(i.theta_hat),
-            theta_tilde=vectors(i.theta_tilde),
+            # Initial holds at most one of each pair (its rule); it crosses as (name, value)
+            velocity=_given(("follower_velocities", i.follower_velocities), ("s", i.s)),
+            observer=_given(("eta_hat", i.eta_hat), ("eta_tilde", i.eta_tilde)),
+            parameters=_given(
+                ("theta_hat", vectors(i.theta_hat)), ("theta_tilde", vectors(i.theta_tilde))
+            ),
         )
 
     def simulate(

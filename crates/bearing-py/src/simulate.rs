@@ -17,23 +17,17 @@ use pyo3::types::{PyDict, PyList};
 use std::sync::Arc;
 use std::time::Duration;
 
-fn at_most_one<T>(
-    field: &str,
-    a: Option<T>,
-    b: Option<T>,
-    names: (&str, &str),
-) -> bearing_core::Result<Option<(bool, T)>> {
-    match (a, b) {
-        (Some(_), Some(_)) => Err(CoreError::invalid(
-            field,
-            format!(
-                "both {} and {} were given; give at most one",
-                names.0, names.1
-            ),
-        )),
-        (Some(x), None) => Ok(Some((true, x))),
-        (None, Some(x)) => Ok(Some((false, x))),
-        (None, None) => Ok(None),
+/// Which of two initial quantities a tagged choice gives: `Ok(true)` for `names.0`,
+/// `Ok(false)` for `names.1`. That at most one is given is `Initial`'s rule (Python), which
+/// hands over one tagged value; a tag outside the two is refused.
+fn which(tag: &str, names: (&str, &str)) -> bearing_core::Result<bool> {
+    if tag == names.0 || tag == names.1 {
+        Ok(tag == names.0)
+    } else {
+        Err(CoreError::invalid(
+            "initial",
+            format!("{tag:?}; expected {:?} or {:?}", names.0, names.1),
+        ))
     }
 }
 
@@ -48,12 +42,9 @@ pub(crate) fn build(
     k_theta: &[PyReadonlyArray2<'_, f64>],
     leader_positions: &PyReadonlyArray2<'_, f64>,
     follower_positions: &PyReadonlyArray2<'_, f64>,
-    follower_velocities: Option<&PyReadonlyArray2<'_, f64>>,
-    s: Option<&PyReadonlyArray2<'_, f64>>,
-    eta_hat: Option<&PyReadonlyArray2<'_, f64>>,
-    eta_tilde: Option<&PyReadonlyArray2<'_, f64>>,
-    theta_hat: Option<&Vec<PyReadonlyArray1<'_, f64>>>,
-    theta_tilde: Option<&Vec<PyReadonlyArray1<'_, f64>>>,
+    velocity: Option<&(String, PyReadonlyArray2<'_, f64>)>,
+    observer: Option<&(String, PyReadonlyArray2<'_, f64>)>,
+    parameters: Option<&(String, Vec<PyReadonlyArray1<'_, f64>>)>,
 ) -> bearing_core::Result<Scenario> {
     let fm = formation.inner.clone();
     let nf = fm.n_followers();
@@ -63,35 +54,26 @@ pub(crate) fn build(
         k_s.iter().map(matrix).collect(),
         k_theta.iter().map(matrix).collect(),
     )?;
-    let velocity = match at_most_one(
-        "initial",
-        follower_velocities.map(|a| flat2(a).0),
-        s.map(|a| flat2(a).0),
-        ("follower_velocities", "s"),
-    )? {
-        Some((true, v)) => InitialVelocity::Velocities(v),
-        Some((false, v)) => InitialVelocity::Sliding(v),
+    let velocity = match velocity {
+        Some((tag, v)) if which(tag, ("follower_velocities", "s"))? => {
+            InitialVelocity::Velocities(flat2(v).0)
+        }
+        Some((_, v)) => InitialVelocity::Sliding(flat2(v).0),
         None => InitialVelocity::Sliding(vec![0.0; nf * d]),
     };
-    let observer = match at_most_one(
-        "initial",
-        eta_hat.map(|a| flat2(a).0),
-        eta_tilde.map(|a| flat2(a).0),
-        ("eta_hat", "eta_tilde"),
-    )? {
-        Some((true, v)) => InitialObserver::EtaHat(v),
-        Some((false, v)) => InitialObserver::EtaTilde(v),
+    let observer = match observer {
+        Some((tag, v)) if which(tag, ("eta_hat", "eta_tilde"))? => {
+            InitialObserver::EtaHat(flat2(v).0)
+        }
+        Some((_, v)) => InitialObserver::EtaTilde(flat2(v).0),
         None => InitialObserver::EtaTilde(vec![0.0; nf * w]),
     };
     let to_vecs = |v: &Vec<PyReadonlyArray1<'_, f64>>| v.iter().map(flat1).collect::<Vec<_>>();
-    let parameters = match at_most_one(
-        "initial",
-        theta_hat.map(to_vecs),
-        theta_tilde.map(to_vecs),
-        ("theta_hat", "theta_tilde"),
-    )? {
-        Some((true, v)) => InitialParameters::ThetaHat(v),
-        Some((false, v)) => InitialParameters::ThetaTilde(v),
+    let parameters = match parameters {
+        Some((tag, v)) if which(tag, ("theta_hat", "theta_tilde"))? => {
+            InitialParameters::ThetaHat(to_vecs(v))
+        }
+        Some((_, v)) => InitialParameters::ThetaTilde(to_vecs(v)),
         None => InitialParameters::ThetaHat(
             (0..nf)
                 .map(|i| vec![0.0; models[i.min(models.len() - 1)].inner.n_params_()])
@@ -148,7 +130,7 @@ pub struct PyScenario {
 impl PyScenario {
     #[new]
     #[pyo3(signature = (formation, leader, models, observer_gain, k_s, k_theta, leader_positions,
-        follower_positions, follower_velocities, s, eta_hat, eta_tilde, theta_hat, theta_tilde))]
+        follower_positions, velocity=None, observer=None, parameters=None))]
     #[allow(clippy::too_many_arguments)]
     fn new<'py>(
         py: Python<'py>,
@@ -160,12 +142,9 @@ impl PyScenario {
         k_theta: Vec<PyReadonlyArray2<'py, f64>>,
         leader_positions: PyReadonlyArray2<'py, f64>,
         follower_positions: PyReadonlyArray2<'py, f64>,
-        follower_velocities: Option<PyReadonlyArray2<'py, f64>>,
-        s: Option<PyReadonlyArray2<'py, f64>>,
-        eta_hat: Option<PyReadonlyArray2<'py, f64>>,
-        eta_tilde: Option<PyReadonlyArray2<'py, f64>>,
-        theta_hat: Option<Vec<PyReadonlyArray1<'py, f64>>>,
-        theta_tilde: Option<Vec<PyReadonlyArray1<'py, f64>>>,
+        velocity: Option<(String, PyReadonlyArray2<'py, f64>)>,
+        observer: Option<(String, PyReadonlyArray2<'py, f64>)>,
+        parameters: Option<(String, Vec<PyReadonlyArray1<'py, f64>>)>,
     ) -> PyResult<Self> {
         let built = guard(|| {
             build(
@@ -177,12 +156,9 @@ impl PyScenario {
                 &k_theta,
                 &leader_positions,
                 &follower_positions,
-                follower_velocities.as_ref(),
-                s.as_ref(),
-                eta_hat.as_ref(),
-                eta_tilde.as_ref(),
-                theta_hat.as_ref(),
-                theta_tilde.as_ref(),
+                velocity.as_ref(),
+                observer.as_ref(),
+                parameters.as_ref(),
             )
         })
         .map_err(|m| internal_error(py, m))?;
