@@ -192,11 +192,11 @@ def run_task(
 
     A pure function of its arguments (``wall_time`` aside): the same arguments give the same
     numbers on any machine, thread or worker. The record has ``status`` ``"ok"``,
-    ``"diverged"`` (:class:`SimulationDiverged`; the certificate columns are kept) or
+    ``"diverged"`` (:class:`~bearingrs.SimulationDiverged`; the certificate columns are kept) or
     ``"error"`` (any other exception, with its type and message in ``error``).
 
     ``stop``, a ``threading.Event`` shared by the runs of one campaign on one process, ends
-    the run with :class:`RunStopped` (no record) once set, before it starts or at its next
+    the run with ``RunStopped`` (no record) once set, before it starts or at its next
     progress check.
     """
     if stop is not None and stop.is_set():

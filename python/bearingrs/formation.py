@@ -88,7 +88,7 @@ class Formation(Value):
 
     Agents keep the user's numbering ``0 .. n-1``; followers are the other agents in
     ascending order. Leaders keep the order they were given in: wherever leader positions
-    are given or returned (``target``, :class:`Initial`, files), row ``k`` belongs to
+    are given or returned (``target``, :class:`~bearingrs.Initial`, files), row ``k`` belongs to
     ``leaders[k]``.
 
     A formation is an immutable value: ``==`` compares it by value, pickling rebuilds it, and

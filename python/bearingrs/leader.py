@@ -74,7 +74,8 @@ class LeaderSystem(Value):
 
     def riccati(self) -> np.ndarray:
         """``P`` solving ``P S^T + S P - P F^T F P + I = 0`` (symmetric positive definite,
-        with ``S^T - F^T F P`` Hurwitz). Raises :class:`RiccatiError` when none exists."""
+        with ``S^T - F^T F P`` Hurwitz). Raises :class:`~bearingrs.RiccatiError` when none
+        exists."""
         return read_only(self._core.riccati()["P"])
 
     def riccati_report(self) -> dict:

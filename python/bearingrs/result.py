@@ -18,6 +18,7 @@ class ParameterEstimates(Sequence):
     """
 
     def __init__(self, stacked: np.ndarray, n_params: Any):
+        #: Every follower's estimates side by side, ``(K, sum_i r_i)``.
         self.stacked = np.asarray(stacked, dtype=float)
         counts = np.asarray(n_params, dtype=np.int64).reshape(-1)
         self.offsets = np.concatenate(([0], np.cumsum(counts)))
@@ -339,7 +340,7 @@ def save(result: Result, path: Any) -> Any:
 def load(path: Any, max_bytes: int | None = None) -> Result:
     """Reads a result written by :meth:`Result.save`, with its scenario.
 
-    Nothing in the file is trusted (see :mod:`bearingrs._result_file`): the archive's sizes
+    Nothing in the file is trusted (see ``bearingrs._result_file``): the archive's sizes
     are checked before it is read, arrays are parsed from their headers (never unpickled)
     and checked for dtype and shape, and the scenario against the arrays. A file that is not
     a result (a scenario file, a damaged or crafted archive) raises

@@ -34,8 +34,8 @@ def seed_example() -> Scenario:
 
     Agents are numbered from 0 (the paper's agent ``k`` is ``k - 1``): leaders 0 and 1,
     followers 2 to 5; the twelve printed bearings; the leader system ``S`` (``omega =
-    pi/2``), ``F``, ``eta(0) = (10, 1, 0)``; the printed model (:class:`SeedPlanar`) for
-    every follower.
+    pi/2``), ``F``, ``eta(0) = (10, 1, 0)``; the printed model
+    (:class:`~bearingrs.models.SeedPlanar`) for every follower.
 
     The paper leaves out the gains, the leaders' positions and the followers' initial
     positions. Chosen here:

@@ -8,9 +8,9 @@ threads, batch jobs). Importing this module imports neither pyplot nor a backend
 is imported when the first figure is made through it. Every plot function draws into a
 given ``ax=`` and forwards its ``**kwargs`` to its main artists.
 
-The rooms: :mod:`._style` (colours, the pyplot switch), :mod:`._drawing` (shared drawing
-steps), :mod:`._graph` (figures in space), :mod:`._series` (figures over time),
-:mod:`._animation` and :mod:`._saving` (every figure of a run to files).
+The rooms: ``_style`` (colours, the pyplot switch), ``_drawing`` (shared drawing steps),
+``_graph`` (figures in space), ``_series`` (figures over time), ``_animation`` and
+``_saving`` (every figure of a run to files).
 """
 
 from __future__ import annotations

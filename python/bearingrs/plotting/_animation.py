@@ -68,7 +68,7 @@ class FormationAnimation:
     trails travelled so far, the target formation (hollow markers, dashed edges) and the
     time in the title; the view is fixed and of equal scale, 3-D results are drawn in 3-D.
 
-    In a notebook the object plays inline (:meth:`_repr_html_`, matplotlib's JavaScript
+    In a notebook the object plays inline (``_repr_html_``, matplotlib's JavaScript
     player with the frames embedded); :meth:`save` writes a GIF (Pillow), an MP4 or other
     video (ffmpeg, where installed) or a self-contained HTML page. No display and no
     pyplot are needed. Made by :func:`bearingrs.plotting.animate` and

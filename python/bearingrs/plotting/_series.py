@@ -180,13 +180,13 @@ def plot_min_distance(
 ) -> Figure:
     """Draw the least inter-agent distance over time with the safety distance and bounds.
 
-    With a certificate (:meth:`Scenario.certificate`), also draws the certified lower bound
-    ``d* - c e(t)`` (``d*`` the least target distance, ``e(t) = certificate.envelope_at(t)``
-    the bound on ``|q~_f(t)|``, ``c = sqrt(2)``, or 1 with a single follower; gid
-    ``"certified_bound"``) and the paper's constant bound ``d* - sqrt(n) envelope`` (gid
-    ``"paper_bound"``) when it is above 0. Bounds below 0 are named in the legend with their
-    value. When the certificate's premises fail the legend says so: the curves are then no
-    guarantee.
+    With a certificate (:meth:`Scenario.certificate <bearingrs.Scenario.certificate>`),
+    also draws the certified lower bound ``d* - c e(t)`` (``d*`` the least target distance,
+    ``e(t) = certificate.envelope_at(t)`` the bound on ``|q~_f(t)|``, ``c = sqrt(2)``, or 1
+    with a single follower; gid ``"certified_bound"``) and the paper's constant bound
+    ``d* - sqrt(n) envelope`` (gid ``"paper_bound"``) when it is above 0. Bounds below 0 are
+    named in the legend with their value. When the certificate's premises fail the legend
+    says so: the curves are then no guarantee.
 
     Parameters
     ----------
