@@ -14,7 +14,7 @@ cargo test --workspace --quiet
 # the team's phase protocol model-checked by loom: `--cfg loom` changes every crate's flags,
 # so it builds in a directory of its own
 RUSTFLAGS="--cfg loom" CARGO_TARGET_DIR=target/loom cargo test -p bearing-core --lib --quiet loom_model
-python3 -m ruff check python tests
-python3 -m ruff format --check python tests
+python3 -m ruff check python tests scripts docs examples
+python3 -m ruff format --check python tests scripts docs examples
 python3 -m mypy.stubtest bearingrs._core --allowlist scripts/stubtest-allowlist.txt
 python3 -m pytest -q

@@ -1,4 +1,5 @@
-"""Shared helpers: the independent NumPy reference driven from a Scenario."""
+"""Shared helpers: the independent NumPy reference driven from a Scenario; tools a test needs;
+the example notebooks, executed once a session."""
 
 from __future__ import annotations
 
@@ -98,3 +99,61 @@ def with_models(sc: br.Scenario, models, theta_hat=None) -> br.Scenario:
 @pytest.fixture
 def seed():
     return br.scenarios.seed_example()
+
+
+def require(module: str, hint: str) -> None:
+    """Skips a test whose tool is not installed; in CI, where the test command installs it,
+    the test fails instead, so that a missing install step cannot pass as a skip."""
+    import importlib.util
+    import os
+
+    if importlib.util.find_spec(module) is not None:
+        return
+    message = f"{module} is needed ({hint})"
+    if os.environ.get("CI"):
+        pytest.fail(message + "; scripts/test.sh installs it")
+    pytest.skip(message)
+
+
+def _build_docs():
+    """scripts/build_docs.py as a module: the notebooks run as the site build runs them."""
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parent.parent / "scripts" / "build_docs.py"
+    spec = importlib.util.spec_from_file_location("build_docs", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+build_docs = _build_docs()
+
+
+class ExecutedExamples:
+    """Each example notebook executed at most once a session, on first use, into one
+    folder: the notebook tests read them and the site is built from them."""
+
+    def __init__(self, folder):
+        self.folder = folder
+        self._runs: dict = {}
+
+    def run(self, path):
+        """``(executed notebook path, seconds)``; re-raises the execution's error."""
+        if path.name not in self._runs:
+            out = self.folder / path.name
+            try:
+                self._runs[path.name] = (out, build_docs.execute_notebook(path, out))
+            except Exception as error:
+                self._runs[path.name] = error
+        run = self._runs[path.name]
+        if isinstance(run, Exception):
+            raise run
+        return run
+
+
+@pytest.fixture(scope="session")
+def executed_examples(tmp_path_factory):
+    require("nbclient", 'the docs extra: pip install ".[docs]"')
+    require("ipykernel", 'the docs extra: pip install ".[docs]"')
+    return ExecutedExamples(tmp_path_factory.mktemp("examples"))
