@@ -23,7 +23,8 @@ def inputs(draw):
     w = draw(st.integers(1, 3))
     S = np.array(draw(st.lists(st.lists(finite, min_size=w, max_size=w), min_size=w, max_size=w)))
     F = np.array(draw(st.lists(st.lists(finite, min_size=w, max_size=w), min_size=d, max_size=d)))
-    kind = draw(st.sampled_from(["point_mass", "consistent_planar", "seed_planar"]))
+    kinds = ["point_mass", "consistent_planar", "seed_planar", "marine_vehicle"]
+    kind = draw(st.sampled_from(kinds))
     mass = draw(anything)
     gain = draw(anything)
     k_s = draw(anything)
@@ -45,6 +46,8 @@ def test_every_call_succeeds_finitely_or_raises_a_bearing_error(data):
             model = br.models.PointMass(d, mass, 0.1)
         elif kind == "consistent_planar":
             model = br.models.ConsistentPlanar([2.0, 0.1, 0.1, mass, 0.1])
+        elif kind == "marine_vehicle":
+            model = br.models.MarineVehicle(mass, 0.5, 0.2, 0.1, mass)
         else:
             model = br.models.SeedPlanar()
         nf = f.n_followers
