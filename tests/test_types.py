@@ -1,8 +1,10 @@
 """Types a user's checker sees: ``mypy --strict`` passes on every Python example of the
-README and docs/, as a user would run it on code that uses bearingrs."""
+README and docs/ and on the example notebooks' code, as a user would run it on code that
+uses bearingrs."""
 
 from __future__ import annotations
 
+import json
 import pathlib
 import re
 import subprocess
@@ -21,6 +23,12 @@ def test_the_examples_pass_mypy_strict(tmp_path):
             path.write_text("\n".join(blocks))
             written.append(path)
     assert written, "the README has examples"
+    for notebook in sorted((ROOT / "examples").glob("*.ipynb")):
+        cells = json.loads(notebook.read_text())["cells"]
+        code = ["".join(c["source"]) for c in cells if c["cell_type"] == "code"]
+        path = tmp_path / f"notebook_{notebook.stem}.py"
+        path.write_text("\n\n".join(code) + "\n")
+        written.append(path)
     # the package as a user has it: errors inside it are its own business (silent), what
     # the examples see of it is checked strictly
     done = subprocess.run(
@@ -31,6 +39,8 @@ def test_the_examples_pass_mypy_strict(tmp_path):
             "--strict",
             "--follow-imports=silent",
             "--no-incremental",
+            # the notebooks use pandas, networkx and python-control, which ship no types
+            "--ignore-missing-imports",
             *map(str, written),
         ],
         capture_output=True,
