@@ -4,17 +4,8 @@
 use bearing_core::paper::laplacian::{bearing_laplacian_sparse, laplacian_sparse, Block};
 use bearing_core::testing::dirichlet_grid;
 use bearing_linalg::eigen::{lambda_max, lambda_min_psd, LanczosOptions};
-use bearing_linalg::sparse::CsrMatrix;
+use bearing_linalg::test_problems::{close, dense_extremes};
 use std::f64::consts::PI;
-
-fn dense_extremes(a: &CsrMatrix) -> (f64, f64) {
-    let ev = a.to_dense().symmetric_eigenvalues();
-    (ev.min(), ev.max())
-}
-
-fn close(a: f64, b: f64, rtol: f64) -> bool {
-    (a - b).abs() <= rtol * b.abs()
-}
 
 #[test]
 fn dirichlet_grid_spectra_follow_the_closed_form() {

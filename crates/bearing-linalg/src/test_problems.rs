@@ -71,3 +71,15 @@ pub fn max_rel_diff(x: &[f64], y: &[f64]) -> f64 {
         .fold(0.0, f64::max)
         / scale
 }
+
+/// The least and largest eigenvalues of the symmetric `a` by the dense solver: the reference
+/// the sparse eigen-solvers' tests compare against.
+pub fn dense_extremes(a: &CsrMatrix) -> (f64, f64) {
+    let ev = a.to_dense().symmetric_eigenvalues();
+    (ev.min(), ev.max())
+}
+
+/// `|a - b| <= rtol |b|`.
+pub fn close(a: f64, b: f64, rtol: f64) -> bool {
+    (a - b).abs() <= rtol * b.abs()
+}

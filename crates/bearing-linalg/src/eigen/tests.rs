@@ -1,15 +1,6 @@
 use super::*;
-use crate::test_problems::{grid_laplacian, path_laplacian, random_spd};
+use crate::test_problems::{close, dense_extremes, grid_laplacian, path_laplacian, random_spd};
 use std::f64::consts::PI;
-
-fn dense_extremes(a: &CsrMatrix) -> (f64, f64) {
-    let ev = a.to_dense().symmetric_eigenvalues();
-    (ev.min(), ev.max())
-}
-
-fn close(a: f64, b: f64, rtol: f64) -> bool {
-    (a - b).abs() <= rtol * b.abs()
-}
 
 #[test]
 fn extremes_of_random_spd_match_the_dense_eigen_solver() {
