@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import bearingrs as br
+from bearingrs._campaign_stream import BATCH
 from bearingrs.campaign import Campaign, execute, load_runs
 from bearingrs.errors import CampaignBusy, InvalidFile
 
@@ -63,13 +64,13 @@ CHILD = textwrap.dedent(
         runs=runs, seed=9, safety_distance=2.0,
     )
     returned, lock = [], threading.Lock()
-    real = _campaign_stream.run_task
-    def task(*args, **kw):
-        record = real(*args, **kw)
+    real = _campaign_stream.run_tasks
+    def tasks(*args, **kw):
+        records = real(*args, **kw)
         with lock:
-            returned.append(record["key"])
-        return record
-    _campaign_stream.run_task = task
+            returned.extend(record["key"] for record in records)
+        return records
+    _campaign_stream.run_tasks = tasks
     hold = pathlib.Path(out + ".hold")
     def progress(done, total):
         if done == 1:
@@ -391,7 +392,7 @@ def test_a_campaign_of_three_million_runs_starts_at_once(monkeypatch, tmp_path):
     def counted(self, index):
         made.append(index)
         # an eager implementation fails here quickly instead of listing 3e6 runs
-        assert len(made) <= 100, "runs are made ahead of need"
+        assert len(made) <= 4 * BATCH, "runs are made ahead of need"
         return real(self, index)
 
     monkeypatch.setattr(Campaign, "run", counted)
@@ -409,14 +410,15 @@ def test_a_campaign_of_three_million_runs_starts_at_once(monkeypatch, tmp_path):
     assert totals == [3_000_000] * 3
     lines = lines_of(tmp_path / "runs.jsonl")
     assert lines[0]["runs"] == 3_000_000
-    assert 3 <= len(lines) - 1 <= 3 + 2  # the window of one worker: two runs ahead
-    assert max(made) < 10
+    # the window of one worker: two batches ahead, every finished run written
+    assert 3 <= len(lines) - 1 <= 2 * BATCH
+    assert max(made) < 3 * BATCH
     made.clear()
     done_before = {r["index"] for r in lines[1:]}
     # resuming skips what is done without making those runs again, and goes on as lazily
     with pytest.raises(Stop):
         execute(c, workers=1, out=tmp_path, progress=progress)
-    assert len(lines_of(tmp_path / "runs.jsonl")) - 1 >= 6 and max(made) < 20
+    assert len(lines_of(tmp_path / "runs.jsonl")) - 1 >= 6 and max(made) < 6 * BATCH
     assert made and not set(made) & done_before
 
 

@@ -173,10 +173,11 @@ def test_a_run_that_raises_is_recorded(monkeypatch, tmp_path):
     drawn = c.scenario(1).initial.follower_positions
     real = _sweep_metrics._simulate
 
-    def failing(scenario, settings, **kw):
-        if np.array_equal(scenario.initial.follower_positions, drawn):
+    def failing(scenarios, settings, tolerance, **kw):
+        # a batch holding the draw fails as a whole; its runs are then redone one by one
+        if any(np.array_equal(s.initial.follower_positions, drawn) for s in scenarios):
             raise br.NumericalError("injected failure for one draw")
-        return real(scenario, settings, **kw)
+        return real(scenarios, settings, tolerance, **kw)
 
     monkeypatch.setattr(_sweep_metrics, "_simulate", failing)
     frame = execute(c, out=tmp_path, progress=False)
@@ -215,10 +216,10 @@ def test_results_stream_to_the_file_and_a_rerun_skips_what_is_done(monkeypatch, 
     lock = threading.Lock()
     real = _sweep_metrics._simulate
 
-    def counting(scenario, settings, **kw):
+    def counting(scenarios, settings, tolerance, **kw):
         with lock:
-            calls.append(1)
-        return real(scenario, settings, **kw)
+            calls.extend([1] * len(scenarios))
+        return real(scenarios, settings, tolerance, **kw)
 
     monkeypatch.setattr(_sweep_metrics, "_simulate", counting)
     frame = execute(c, out=out, progress=False)

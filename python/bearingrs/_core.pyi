@@ -137,6 +137,19 @@ class Scenario:
         sample_every: int = 1,
         max_output_bytes: int | None = None,
         progress: Callable[[int, int], object] | None = None,
+        diagnostics: bool | None = None,
+    ) -> dict[str, Any]: ...
+    def simulate_ensemble(
+        self,
+        members: list[tuple[Any, ...]],
+        t_final: float,
+        dt: float,
+        sample_every: int = 1,
+        metrics_only: bool = False,
+        tolerance: float = 1.0,
+        diagnostics: bool | None = None,
+        max_output_bytes: int | None = None,
+        progress: Callable[[int, int], object] | None = None,
     ) -> dict[str, Any]: ...
     def check(self, samples: int = 1000) -> list[dict[str, Any]]: ...
     def certificate(self, safety_distance: float) -> dict[str, Any]: ...
@@ -165,6 +178,7 @@ class Model:
 def seed_example_data() -> dict[str, Any]: ...
 
 SEED_THETA: tuple[float, ...]
+PARALLEL_FOLLOWERS: int
 CONSISTENT_THETA: tuple[float, ...]
 
 def step_count(t_final: float, dt: float) -> int: ...

@@ -231,38 +231,8 @@ def _from_document(doc: dict, path: str, where: dict[str, str], build: Callable[
         seed = integer("seed", ini.pop("seed", 0), 0, 2**63 - 1)
     except InvalidInput as exc:
         raise _fail(path, "[initial].seed", str(exc).split(": ", 1)[-1]) from None
-    nf, d, w = len(followers), formation.dim, leader.w
     lp = _get(ini, "leader_positions", path, "initial")
-    shapes = {
-        "follower_positions": (nf, d),
-        "follower_velocities": (nf, d),
-        "s": (nf, d),
-        "eta_hat": (nf, w),
-        "eta_tilde": (nf, w),
-    }
-    values: dict[str, Any] = {}
-    for idx, name in enumerate(_DRAWN):
-        if name not in ini:
-            continue
-        spec = ini[name]
-        key = f"[initial].{name}"
-        if isinstance(spec, dict):
-            rng = np.random.default_rng([seed, idx])
-            if name in ("theta_hat", "theta_tilde"):
-                values[name] = [_draw(spec, (m.n_params,), rng, path, key) for m in models]
-            else:
-                draw = _draw(spec, shapes[name], rng, path, key)
-                around = spec.get("around", "target")
-                if name == "follower_positions" and around not in ("target", "origin"):
-                    raise _fail(path, f"{key}.around", f"{around!r}; expected 'target' or 'origin'")
-                if name == "follower_positions" and around == "target":
-                    try:
-                        draw = draw + np.asarray(formation.target(lp))[followers]
-                    except BearingError as exc:
-                        raise _fail(path, key, f"around = 'target': {exc}") from None
-                values[name] = draw
-        else:
-            values[name] = spec
+    values = draw_initial(ini, seed, formation, leader, models, lp, path)
     if "follower_positions" not in values:
         raise _fail(path, "[initial].follower_positions", "missing; expected a value")
     try:
@@ -367,3 +337,46 @@ def load(path: str | pathlib.Path, build: Callable[..., Any]):
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioFileError(f"{p}: not valid TOML ({exc})") from None
     return from_document(doc, str(p), build)
+
+
+def draw_initial(
+    table: dict, seed: int, formation: Any, leader: Any, models: list, lp: Any, path: str
+) -> dict[str, Any]:
+    """The fields of an ``[initial]`` table other than ``leader_positions``, every
+    distribution table drawn from ``seed`` (field ``k`` of :data:`_DRAWN` from
+    ``numpy.random.default_rng([seed, k])``, so that each field's draw depends on the seed
+    alone); ``follower_positions`` drawn ``around = "target"`` are offsets from the target
+    of the leaders at ``lp``. ``models`` has one entry per follower."""
+    followers = list(formation.followers)
+    nf, d, w = len(followers), formation.dim, leader.w
+    shapes = {
+        "follower_positions": (nf, d),
+        "follower_velocities": (nf, d),
+        "s": (nf, d),
+        "eta_hat": (nf, w),
+        "eta_tilde": (nf, w),
+    }
+    values: dict[str, Any] = {}
+    for idx, name in enumerate(_DRAWN):
+        if name not in table:
+            continue
+        spec = table[name]
+        key = f"[initial].{name}"
+        if isinstance(spec, dict):
+            rng = np.random.default_rng([seed, idx])
+            if name in ("theta_hat", "theta_tilde"):
+                values[name] = [_draw(spec, (m.n_params,), rng, path, key) for m in models]
+            else:
+                draw = _draw(spec, shapes[name], rng, path, key)
+                around = spec.get("around", "target")
+                if name == "follower_positions" and around not in ("target", "origin"):
+                    raise _fail(path, f"{key}.around", f"{around!r}; expected 'target' or 'origin'")
+                if name == "follower_positions" and around == "target":
+                    try:
+                        draw = draw + np.asarray(formation.target(lp))[followers]
+                    except BearingError as exc:
+                        raise _fail(path, key, f"around = 'target': {exc}") from None
+                values[name] = draw
+        else:
+            values[name] = spec
+    return values

@@ -170,10 +170,51 @@ def _stopper(stop):
     return check
 
 
-def _simulate(scenario, settings, progress=False):
-    # one indirection so that the tests can make a chosen run fail
-    return scenario.simulate(
-        settings.t_final, settings.dt, settings.sample_every, progress=progress
+def _simulate(scenarios, settings, tolerance, progress=False):
+    """The metrics of runs that differ only in their initial states, simulated as one
+    ensemble (member ``k`` is the run of ``scenarios[k]`` alone, bit for bit). One
+    indirection so that the tests can make chosen runs fail."""
+    return scenarios[0].simulate_ensemble(
+        [s.initial for s in scenarios],
+        t_final=settings.t_final,
+        dt=settings.dt,
+        sample_every=settings.sample_every,
+        metrics_only=True,
+        tolerance=tolerance,
+        progress=progress,
+    )
+
+
+#: What :func:`run_tasks` takes from an ensemble member's metrics for each of :data:`METRICS`.
+_FROM_ENSEMBLE = (
+    "final_position_error",
+    "max_position_error",
+    "max_formation_error",
+    "min_distance",
+    "convergence_time",
+)
+
+
+def _shared_key(run) -> tuple:
+    """What two runs of a campaign must share to go to one batch: their base and their
+    overrides outside ``[initial]``."""
+    return (
+        run.base,
+        sorted((k, repr(v)) for k, v in run.overrides.items() if not k.startswith("initial.")),
+    )
+
+
+def _shared(scenario, settings) -> tuple:
+    """What runs must share to be simulated as one ensemble: all but the initial state."""
+    models = scenario.models
+    return (
+        scenario.formation,
+        scenario.leader,
+        models if not isinstance(models, list) else tuple(models),
+        scenario.controller,
+        settings.t_final,
+        settings.dt,
+        settings.sample_every,
     )
 
 
@@ -191,49 +232,97 @@ def run_task(
     """Computes one run and returns its record; never raises for a failing run.
 
     A pure function of its arguments (``wall_time`` aside): the same arguments give the same
-    numbers on any machine, thread or worker. The record has ``status`` ``"ok"``,
-    ``"diverged"`` (:class:`~bearingrs.SimulationDiverged`; the certificate columns are kept) or
-    ``"error"`` (any other exception, with its type and message in ``error``).
+    numbers on any machine, thread or worker, alone or in a batch of :func:`run_tasks`. The
+    record has ``status`` ``"ok"``, ``"diverged"`` (:class:`~bearingrs.SimulationDiverged`;
+    the certificate columns are kept) or ``"error"`` (any other exception, with its type
+    and message in ``error``).
 
     ``stop``, a ``threading.Event`` shared by the runs of one campaign on one process, ends
     the run with ``RunStopped`` (no record) once set, before it starts or at its next
     progress check.
     """
+    return run_tasks([(base, overrides, seed, metrics, tolerance, index, key, inputs)], stop)[0]
+
+
+def run_tasks(tasks: Sequence[tuple], stop: Any = None) -> list[dict[str, Any]]:
+    """The records of several runs (each task the arguments of :func:`run_task`), equal to
+    theirs one by one: runs that share everything but their initial state (formation,
+    leader system, models, gains, run settings) are simulated as one ensemble, with the
+    set-up paid once and the members side by side in the core. ``wall_time`` of a run
+    simulated in an ensemble is the ensemble's time shared equally among its members."""
     if stop is not None and stop.is_set():
         raise RunStopped
-    record: dict[str, Any] = {
-        "index": int(index),
-        "key": key,
-        "seed": int(seed),
-        "inputs": dict(inputs or {}),
-        "status": "ok",
-        "error": "",
-    }
-    values = nan_metrics(metrics)
-    try:
-        scenario, settings, _ = build_document(base, overrides, seed, f"run {index}")
-        if "certificate" in metrics:
-            gamma = settings.safety_distance if settings.safety_distance is not None else 0.0
-            values.update(_certificate_columns(scenario.certificate(gamma)))
-        start = time.perf_counter()
-        if stop is None:
-            result = _simulate(scenario, settings)
-        else:
-            result = _simulate(scenario, settings, progress=_stopper(stop))
-        wall = time.perf_counter() - start
-        values.update(trajectory_metrics(result, metrics, tolerance))
-        if "wall_time" in metrics:
-            values["wall_time"] = wall
-    except SimulationInterrupted:
-        raise
-    except SimulationDiverged as exc:
+    records: list[dict[str, Any]] = []
+    values: list[dict[str, Any]] = []
+    groups: dict[tuple, list[tuple[int, Any]]] = {}
+    for j, (base, overrides, seed, metrics, tolerance, index, key, inputs) in enumerate(tasks):
+        record: dict[str, Any] = {
+            "index": int(index),
+            "key": key,
+            "seed": int(seed),
+            "inputs": dict(inputs or {}),
+            "status": "ok",
+            "error": "",
+        }
+        records.append(record)
+        values.append(nan_metrics(metrics))
+        try:
+            scenario, settings, _ = build_document(base, overrides, seed, f"run {index}")
+            if "certificate" in metrics:
+                gamma = settings.safety_distance if settings.safety_distance is not None else 0.0
+                values[j].update(_certificate_columns(scenario.certificate(gamma)))
+            share = (_shared(scenario, settings), tuple(metrics), float(tolerance))
+            groups.setdefault(share, []).append((j, scenario, settings))
+        except Exception as exc:  # a failing run is a row, not the end of the campaign
+            _failed(record, exc)
+    for (share, metrics, tolerance), members in groups.items():
+        _simulate_group(members, share, metrics, tolerance, records, values, stop)
+    for record, v in zip(records, values):
+        record["metrics"] = v
+    return records
+
+
+def _failed(record: dict[str, Any], exc: BaseException) -> None:
+    if isinstance(exc, SimulationDiverged):
         record["status"] = "diverged"
         record["error"] = f"SimulationDiverged: {exc}"
-    except Exception as exc:  # a failing run is a row, not the end of the campaign
+    else:
         record["status"] = "error"
         record["error"] = f"{type(exc).__name__}: {exc}"
-    record["metrics"] = values
-    return record
+
+
+def _simulate_group(members, share, metrics, tolerance, records, values, stop) -> None:
+    """Simulates runs that share everything but their initial state as one ensemble and
+    fills in their records; an ensemble refused as a whole (a member's bad input, an
+    injected failure) is redone one member at a time, so that only the failing run is
+    recorded as failing."""
+    scenarios = [sc for _, sc, _ in members]
+    settings = members[0][2]
+    progress = False if stop is None else _stopper(stop)
+    start = time.perf_counter()
+    try:
+        ensemble = _simulate(scenarios, settings, tolerance, progress=progress)
+    except (SimulationInterrupted, RunStopped):
+        raise
+    except Exception as exc:
+        if len(members) > 1:
+            for member in members:
+                _simulate_group([member], share, metrics, tolerance, records, values, stop)
+            return
+        _failed(records[members[0][0]], exc)
+        return
+    wall = (time.perf_counter() - start) / len(members)
+    for k, (j, _, _) in enumerate(members):
+        status = str(ensemble.status[k])
+        if status != "ok":
+            records[j]["status"] = status
+            records[j]["error"] = ensemble.errors[k]
+            continue
+        for m in _FROM_ENSEMBLE:
+            if m in metrics:
+                values[j][m] = float(ensemble.columns[m][k])
+        if "wall_time" in metrics:
+            values[j]["wall_time"] = wall
 
 
 # ----------------------------------------------------------------------------------------

@@ -184,8 +184,33 @@ class Scenario(Value):
         )
 
     def _core_args(self) -> dict[str, Any]:
-        i = self.initial
         k_s, k_theta = self._gains
+        f = self.formation
+        leader_positions, follower_positions, velocity, observer, parameters = self._initial_parts(
+            self.initial
+        )
+        return dict(
+            formation=f._core,
+            leader=self.leader._core,
+            # a shared model crosses once; the core gives it to every follower
+            models=self._core_models(self.models),
+            observer_gain=self.controller.observer_gain,
+            k_s=k_s,
+            k_theta=k_theta,
+            leader_positions=leader_positions,
+            follower_positions=follower_positions,
+            velocity=velocity,
+            observer=observer,
+            parameters=parameters,
+        )
+
+    @staticmethod
+    def _core_models(models: Any) -> list[Any]:
+        return [models._core] if isinstance(models, Model) else [m._core for m in models]
+
+    def _initial_parts(self, i: Initial) -> tuple[Any, ...]:
+        """An initial state as the core takes it: ``(leader_positions, follower_positions,
+        velocity, observer, parameters)``, the last three as ``(name, value)`` or ``None``."""
         f = self.formation
         if i.leader_positions.shape != (len(f.leaders), f.dim):
             raise InvalidInput(
@@ -196,27 +221,14 @@ class Scenario(Value):
         def vectors(v):
             return None if v is None else list(v)
 
-        return dict(
-            formation=f._core,
-            leader=self.leader._core,
-            # a shared model crosses once; the core gives it to every follower
-            models=(
-                [self.models._core]
-                if isinstance(self.models, Model)
-                else [m._core for m in self.models]
-            ),
-            observer_gain=self.controller.observer_gain,
-            k_s=k_s,
-            k_theta=k_theta,
+        return (
             # row k of the user's leader positions is leaders[k]; the core's are ascending
-            leader_positions=f._leader_rows_to_core(i.leader_positions),
-            follower_positions=i.follower_positions,
+            f._leader_rows_to_core(i.leader_positions),
+            i.follower_positions,
             # Initial holds at most one of each pair (its rule); it crosses as (name, value)
-            velocity=_given(("follower_velocities", i.follower_velocities), ("s", i.s)),
-            observer=_given(("eta_hat", i.eta_hat), ("eta_tilde", i.eta_tilde)),
-            parameters=_given(
-                ("theta_hat", vectors(i.theta_hat)), ("theta_tilde", vectors(i.theta_tilde))
-            ),
+            _given(("follower_velocities", i.follower_velocities), ("s", i.s)),
+            _given(("eta_hat", i.eta_hat), ("eta_tilde", i.eta_tilde)),
+            _given(("theta_hat", vectors(i.theta_hat)), ("theta_tilde", vectors(i.theta_tilde))),
         )
 
     def simulate(
@@ -226,10 +238,20 @@ class Scenario(Value):
         sample_every: int | None = None,
         progress: bool | Callable[[int, int], None] | None = None,
         max_output_bytes: int | None = None,
+        diagnostics: bool | None = None,
     ) -> Result:
         """Simulates the closed loop with fixed-step RK4; see :func:`bearingrs.simulate`.
         Arguments left out come from the scenario's :class:`Settings`."""
-        return simulate(self, t_final, dt, sample_every, progress, max_output_bytes)
+        return simulate(self, t_final, dt, sample_every, progress, max_output_bytes, diagnostics)
+
+    def simulate_ensemble(self, initials=None, **options: Any):
+        """Simulates many members (initial states, optionally models) of this scenario side
+        by side with its set-up paid once; see :func:`bearingrs.ensemble.simulate_ensemble`
+        for the arguments. Member ``k`` equals :meth:`simulate` of that member alone, bit
+        for bit."""
+        from .ensemble import simulate_ensemble
+
+        return simulate_ensemble(self, initials, **options)
 
     def save(self, path, header: str = ""):
         """Writes the scenario (and its settings, if any) as a TOML scenario file;
@@ -296,6 +318,7 @@ def simulate(
     sample_every: int | None = None,
     progress: bool | Callable[[int, int], None] | None = None,
     max_output_bytes: int | None = None,
+    diagnostics: bool | None = None,
 ) -> Result:
     """Simulates the closed loop of ``scenario`` with fixed-step RK4.
 
@@ -307,6 +330,15 @@ def simulate(
     core runs; Ctrl-C stops the run with :class:`SimulationInterrupted`. A run whose state
     becomes non-finite raises :class:`SimulationDiverged` with ``time``, ``follower``,
     ``suggested_dt`` and the partial ``result``.
+
+    ``diagnostics``: evaluate the observer's Lyapunov function ``V2`` at every sample
+    (``True``; refused above 2000 followers, whose eigenbasis of ``L_ff`` would take
+    ``n_f^2`` memory), never (``False``; ``V2`` is NaN), or only where it is cheap
+    (``None``, the default: up to 64 followers). ``V1`` is always evaluated.
+
+    The set-up every run of the scenario shares (the Riccati solution, the target,
+    ``V2``'s eigenbasis) is computed by its first run and kept with the scenario, so later
+    runs of the same object start at once.
     """
     if not isinstance(scenario, Scenario):
         raise InvalidInput(f"scenario: {type(scenario).__name__}; expected a Scenario")
@@ -331,10 +363,17 @@ def simulate(
             f"progress: {type(progress).__name__}; expected None, True, False or a callable "
             "progress(step, total)"
         )
+    if not (diagnostics is None or isinstance(diagnostics, (bool, np.bool_))):
+        raise InvalidInput(f"diagnostics: {diagnostics!r}; expected None, True or False")
     callback = _progress.resolve(progress, "simulating")
     try:
         data = scenario._core.simulate(
-            t_final, dt, int(sample_every), max_output_bytes=max_output_bytes, progress=callback
+            t_final,
+            dt,
+            int(sample_every),
+            max_output_bytes=max_output_bytes,
+            progress=callback,
+            diagnostics=None if diagnostics is None else bool(diagnostics),
         )
     except (SimulationDiverged, SimulationInterrupted) as exc:
         if exc.partial is not None:

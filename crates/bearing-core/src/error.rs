@@ -96,6 +96,18 @@ impl CoreError {
         }
     }
 
+    /// The error of member `k` of an ensemble: an input error's field is prefixed with
+    /// `members[k].` so that the message says which member was refused.
+    pub fn for_member(self, k: usize) -> Self {
+        match self {
+            CoreError::InvalidInput { field, message } => CoreError::InvalidInput {
+                field: format!("members[{k}].{field}"),
+                message,
+            },
+            other => other,
+        }
+    }
+
     /// Shorthand for [`CoreError::Numerical`].
     pub fn numerical(routine: impl Into<String>, message: impl Into<String>) -> Self {
         CoreError::Numerical {

@@ -1,7 +1,10 @@
 //! Sampled outputs of a simulation, flat row-major arrays in the user's agent numbering.
 
 /// What a simulation recorded at each of its `K` samples.
-#[derive(Debug, Clone, Default, PartialEq)]
+///
+/// Two trajectories are equal when they hold the same numbers bit for bit (so a `V2` left
+/// out, NaN, equals itself): the equality that determinism claims are about.
+#[derive(Debug, Clone, Default)]
 pub struct Trajectory {
     /// Number of agents `n`.
     pub n: usize,
@@ -39,6 +42,34 @@ pub struct Trajectory {
     pub v1: Vec<f64>,
     /// `V2 = eta_tilde^T P_f eta_tilde`, `(K,)` (NaN where `P_f` is not available).
     pub v2: Vec<f64>,
+}
+
+impl PartialEq for Trajectory {
+    fn eq(&self, other: &Self) -> bool {
+        fn bits(a: &[f64], b: &[f64]) -> bool {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+        }
+        (self.n, self.dim, self.n_followers, self.w)
+            == (other.n, other.dim, other.n_followers, other.w)
+            && self.n_params == other.n_params
+            && [
+                (&self.t, &other.t),
+                (&self.q, &other.q),
+                (&self.qdot, &other.qdot),
+                (&self.target, &other.target),
+                (&self.eta, &other.eta),
+                (&self.eta_hat, &other.eta_hat),
+                (&self.s, &other.s),
+                (&self.tau, &other.tau),
+                (&self.theta_hat, &other.theta_hat),
+                (&self.position_error, &other.position_error),
+                (&self.min_distance, &other.min_distance),
+                (&self.v1, &other.v1),
+                (&self.v2, &other.v2),
+            ]
+            .iter()
+            .all(|(a, b)| bits(a, b))
+    }
 }
 
 impl Trajectory {

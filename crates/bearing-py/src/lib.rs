@@ -2,6 +2,7 @@
 
 mod certify;
 mod convert;
+mod ensemble;
 mod error_samples;
 mod errors;
 mod exceptions;
@@ -10,6 +11,7 @@ mod generators;
 mod leader;
 mod models;
 mod simulate;
+mod watching;
 
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
@@ -30,6 +32,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add(
         "CONSISTENT_THETA",
         PyTuple::new(m.py(), bearing_core::paper::models::CONSISTENT_THETA)?,
+    )?;
+    // formations this large step each run over the threads: a campaign sends their runs
+    // one per task
+    m.add(
+        "PARALLEL_FOLLOWERS",
+        bearing_core::engine::closed_loop::PARALLEL_FOLLOWERS,
     )?;
     exceptions::register(m)?;
     m.add(

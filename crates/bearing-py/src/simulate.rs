@@ -5,16 +5,17 @@ use crate::errors::{guard, internal_error, run, to_pyerr};
 use crate::formation::PyFormation;
 use crate::leader::PyLeaderSystem;
 use crate::models::PyModel;
+use crate::watching::watched;
+use bearing_core::engine::ensemble::{simulate_ensemble, Keep};
+use bearing_core::engine::prepared::Prepared;
+use bearing_core::engine::simulate::V2Along;
 use bearing_core::paper::models::FollowerModels;
 use bearing_core::paper::scenario::{InitialObserver, InitialParameters, InitialVelocity};
-use bearing_core::{
-    simulate_watched, Controller, CoreError, Initial, Progress, Scenario, SimOptions,
-};
+use bearing_core::{simulate_watched, Controller, CoreError, Initial, Scenario, SimOptions};
 use numpy::{PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use std::time::Duration;
 
 /// Which of two initial quantities a tagged choice gives: `Ok(true)` for `names.0`,
@@ -29,6 +30,52 @@ fn which(tag: &str, names: (&str, &str)) -> bearing_core::Result<bool> {
             format!("{tag:?}; expected {:?} or {:?}", names.0, names.1),
         ))
     }
+}
+
+/// The initial state from its Python-side parts (arrays checked for shape by the scenario);
+/// parts left out take the defaults of `Initial`: `s(0) = 0`, `eta_tilde(0) = 0`,
+/// `theta_hat(0) = 0` (`n_params(i)` values for follower `i`).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn initial_from(
+    nf: usize,
+    d: usize,
+    w: usize,
+    n_params: &dyn Fn(usize) -> usize,
+    leader_positions: &PyReadonlyArray2<'_, f64>,
+    follower_positions: &PyReadonlyArray2<'_, f64>,
+    velocity: Option<&(String, PyReadonlyArray2<'_, f64>)>,
+    observer: Option<&(String, PyReadonlyArray2<'_, f64>)>,
+    parameters: Option<&(String, Vec<PyReadonlyArray1<'_, f64>>)>,
+) -> bearing_core::Result<Initial> {
+    let velocity = match velocity {
+        Some((tag, v)) if which(tag, ("follower_velocities", "s"))? => {
+            InitialVelocity::Velocities(flat2(v).0)
+        }
+        Some((_, v)) => InitialVelocity::Sliding(flat2(v).0),
+        None => InitialVelocity::Sliding(vec![0.0; nf * d]),
+    };
+    let observer = match observer {
+        Some((tag, v)) if which(tag, ("eta_hat", "eta_tilde"))? => {
+            InitialObserver::EtaHat(flat2(v).0)
+        }
+        Some((_, v)) => InitialObserver::EtaTilde(flat2(v).0),
+        None => InitialObserver::EtaTilde(vec![0.0; nf * w]),
+    };
+    let to_vecs = |v: &Vec<PyReadonlyArray1<'_, f64>>| v.iter().map(flat1).collect::<Vec<_>>();
+    let parameters = match parameters {
+        Some((tag, v)) if which(tag, ("theta_hat", "theta_tilde"))? => {
+            InitialParameters::ThetaHat(to_vecs(v))
+        }
+        Some((_, v)) => InitialParameters::ThetaTilde(to_vecs(v)),
+        None => InitialParameters::ThetaHat((0..nf).map(|i| vec![0.0; n_params(i)]).collect()),
+    };
+    Ok(Initial {
+        leader_positions: flat2(leader_positions).0,
+        follower_positions: flat2(follower_positions).0,
+        velocity,
+        observer,
+        parameters,
+    })
 }
 
 /// Builds and checks the core scenario from Python-side parts.
@@ -54,63 +101,37 @@ pub(crate) fn build(
         k_s.iter().map(matrix).collect(),
         k_theta.iter().map(matrix).collect(),
     )?;
-    let velocity = match velocity {
-        Some((tag, v)) if which(tag, ("follower_velocities", "s"))? => {
-            InitialVelocity::Velocities(flat2(v).0)
-        }
-        Some((_, v)) => InitialVelocity::Sliding(flat2(v).0),
-        None => InitialVelocity::Sliding(vec![0.0; nf * d]),
-    };
-    let observer = match observer {
-        Some((tag, v)) if which(tag, ("eta_hat", "eta_tilde"))? => {
-            InitialObserver::EtaHat(flat2(v).0)
-        }
-        Some((_, v)) => InitialObserver::EtaTilde(flat2(v).0),
-        None => InitialObserver::EtaTilde(vec![0.0; nf * w]),
-    };
-    let to_vecs = |v: &Vec<PyReadonlyArray1<'_, f64>>| v.iter().map(flat1).collect::<Vec<_>>();
-    let parameters = match parameters {
-        Some((tag, v)) if which(tag, ("theta_hat", "theta_tilde"))? => {
-            InitialParameters::ThetaHat(to_vecs(v))
-        }
-        Some((_, v)) => InitialParameters::ThetaTilde(to_vecs(v)),
-        None => InitialParameters::ThetaHat(
-            (0..nf)
-                .map(|i| vec![0.0; models[i.min(models.len() - 1)].inner.n_params_()])
-                .collect(),
-        ),
-    };
-    let initial = Initial {
-        leader_positions: flat2(leader_positions).0,
-        follower_positions: flat2(follower_positions).0,
+    let initial = initial_from(
+        nf,
+        d,
+        w,
+        &|i| models[i.min(models.len() - 1)].inner.n_params_(),
+        leader_positions,
+        follower_positions,
         velocity,
         observer,
         parameters,
-    };
-    // One model for several followers crosses once and is stored once, shared.
-    let models = if models.len() == 1 {
+    )?;
+    Scenario::new(
+        fm,
+        leader.inner.clone(),
+        follower_models(models, nf),
+        controller,
+        initial,
+    )
+}
+
+/// The followers' models from Python: one model for several followers crosses once and is
+/// stored once, shared.
+pub(crate) fn follower_models(models: &[PyRef<'_, PyModel>], nf: usize) -> FollowerModels {
+    if models.len() == 1 {
         FollowerModels::shared(models[0].inner.clone(), nf)
     } else {
         FollowerModels::each(models.iter().map(|m| m.inner.clone()).collect())
-    };
-    Scenario::new(fm, leader.inner.clone(), models, controller, initial)
-}
-
-/// `err` with a note (PEP 678, where Python has `add_note`) saying where the run stopped.
-fn with_note(py: Python<'_>, err: PyErr, p: Progress) -> PyErr {
-    let value = err.value(py);
-    if value.hasattr("add_note").unwrap_or(false) {
-        let note = format!(
-            "bearingrs: raised while simulating, at step {} of {}; the run stopped there",
-            p.step, p.total
-        );
-        // a note that cannot be added leaves the exception as it is
-        let _ = value.call_method1("add_note", (note,));
     }
-    err
 }
 
-trait NParams {
+pub(crate) trait NParams {
     fn n_params_(&self) -> usize;
 }
 impl NParams for bearing_core::Model {
@@ -124,6 +145,30 @@ impl NParams for bearing_core::Model {
 #[pyclass(frozen, name = "Scenario", module = "bearingrs._core")]
 pub struct PyScenario {
     pub inner: Scenario,
+    /// The runs' shared set-up, made by the first run (the scenario never changes).
+    prepared: OnceLock<Arc<Prepared>>,
+}
+
+impl PyScenario {
+    /// The set-up of this scenario's runs, computed on first use with the GIL released.
+    pub(crate) fn prepared(&self, py: Python<'_>) -> PyResult<Arc<Prepared>> {
+        if let Some(p) = self.prepared.get() {
+            return Ok(p.clone());
+        }
+        let sc = &self.inner;
+        let made = Arc::new(run(py, || Prepared::new(sc))?);
+        // two threads preparing at once both succeed; the first one set is kept
+        Ok(self.prepared.get_or_init(|| made).clone())
+    }
+}
+
+/// `diagnostics` of the Python API as the core's choice of when to evaluate `V2`.
+pub(crate) fn v2_along(diagnostics: Option<bool>) -> V2Along {
+    match diagnostics {
+        None => V2Along::WhereCheap,
+        Some(true) => V2Along::Always,
+        Some(false) => V2Along::Never,
+    }
 }
 
 #[pymethods]
@@ -164,6 +209,7 @@ impl PyScenario {
         .map_err(|m| internal_error(py, m))?;
         Ok(PyScenario {
             inner: built.map_err(|e| to_pyerr(py, e))?,
+            prepared: OnceLock::new(),
         })
     }
 
@@ -173,13 +219,64 @@ impl PyScenario {
     /// raised by `progress`, or by a signal handler other than Ctrl-C's, stops the run and
     /// propagates as itself (`SystemExit` and `KeyboardInterrupt` included), with a note
     /// saying where the run stopped.
-    #[pyo3(signature = (t_final, dt, sample_every=1, max_output_bytes=None, progress=None))]
+    ///
+    /// `diagnostics`: evaluate `V2` at every sample (`True`), never (`False`, NaN), or only
+    /// for small formations (`None`).
+    #[pyo3(signature = (t_final, dt, sample_every=1, max_output_bytes=None, progress=None,
+        diagnostics=None))]
+    #[allow(clippy::too_many_arguments)]
     fn simulate<'py>(
         &self,
         py: Python<'py>,
         t_final: f64,
         dt: f64,
         sample_every: i64,
+        max_output_bytes: Option<usize>,
+        progress: Option<Py<PyAny>>,
+        diagnostics: Option<bool>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        if sample_every < 1 {
+            return Err(to_pyerr(
+                py,
+                CoreError::invalid("sample_every", format!("{sample_every}; expected >= 1")),
+            ));
+        }
+        let mut opts = SimOptions::new(t_final, dt, sample_every as usize);
+        if let Some(b) = max_output_bytes {
+            opts.max_output_bytes = b;
+        }
+        opts.v2 = v2_along(diagnostics);
+        let sc = &self.inner;
+        let prepared = self.prepared(py)?;
+        // the watcher is called on this thread at most ten times a second, while a large
+        // run's time loop works on the thread pool: for Ctrl-C, which only this thread
+        // sees, and the progress bar
+        let outcome = watched(py, progress, |watch| {
+            simulate_watched(sc, &prepared, &opts, Duration::from_millis(100), watch)
+        })?;
+        trajectory_dict(py, outcome)
+    }
+
+    /// Simulates every member of an ensemble (tuples of the parts of an `Initial` and
+    /// optionally the followers' models) with this scenario's set-up, side by side on the
+    /// thread pool. Returns `{"members": [outcome, ...], "samples": {...}}` with every
+    /// array stacked along a leading member axis, or `"metrics"` (arrays over members) with
+    /// `metrics_only`. A member that diverges keeps its samples up to there (NaN after) and
+    /// does not stop the others; Ctrl-C stops the whole ensemble with
+    /// `SimulationInterrupted`.
+    #[pyo3(signature = (members, t_final, dt, sample_every=1, metrics_only=false,
+        tolerance=1.0, diagnostics=None, max_output_bytes=None, progress=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn simulate_ensemble<'py>(
+        &self,
+        py: Python<'py>,
+        members: Vec<crate::ensemble::MemberArgs<'py>>,
+        t_final: f64,
+        dt: f64,
+        sample_every: i64,
+        metrics_only: bool,
+        tolerance: f64,
+        diagnostics: Option<bool>,
         max_output_bytes: Option<usize>,
         progress: Option<Py<PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
@@ -193,43 +290,21 @@ impl PyScenario {
         if let Some(b) = max_output_bytes {
             opts.max_output_bytes = b;
         }
+        opts.v2 = v2_along(diagnostics);
         let sc = &self.inner;
-        // The first exception raised on the watching thread (by the callback or a signal
-        // handler other than the default Ctrl-C one), with the progress it was raised at.
-        let mut raised: Option<(PyErr, Progress)> = None;
-        let outcome = run(py, || {
-            // Called on this (the Python) thread at most ten times a second, while a large
-            // run's time loop works on the thread pool: for Ctrl-C, which only this thread
-            // sees, and the progress bar.
-            let mut watch = |p: Progress| {
-                if raised.is_some() {
-                    return false;
-                }
-                Python::attach(|py| {
-                    let err = match py.check_signals() {
-                        // Ctrl-C: the documented SimulationInterrupted, with the samples
-                        Err(e) if e.is_instance_of::<PyKeyboardInterrupt>(py) => return false,
-                        Err(e) => Some(e),
-                        Ok(()) => match &progress {
-                            Some(cb) => cb.call1(py, (p.step, p.total)).err(),
-                            None => None,
-                        },
-                    };
-                    match err {
-                        Some(e) => {
-                            raised = Some((e, p));
-                            false
-                        }
-                        None => true,
-                    }
-                })
-            };
-            simulate_watched(sc, &opts, Duration::from_millis(100), &mut watch)
-        });
-        if let Some((err, p)) = raised {
-            return Err(with_note(py, err, p));
-        }
-        trajectory_dict(py, outcome?)
+        let members = crate::ensemble::members(sc, &members).map_err(|e| to_pyerr(py, e))?;
+        let prepared = self.prepared(py)?;
+        let keep = if metrics_only {
+            Keep::Metrics { tolerance }
+        } else {
+            Keep::Samples
+        };
+        let runs = watched(py, progress, |watch| {
+            bearing_core::engine::watch::watched(Duration::from_millis(100), watch, |reporter| {
+                simulate_ensemble(sc, &prepared, &members, &opts, keep, reporter)
+            })
+        })?;
+        crate::ensemble::to_py(py, runs, keep, opts.n_samples())
     }
 
     /// Every assumption of the paper: a list of dicts with `name`, `condition`, `value`,
@@ -343,7 +418,13 @@ pub fn canonical_scenario<'py>(
     } else {
         out.set_item(key, list.clone())?;
     }
-    Ok((PyScenario { inner: sc }, out))
+    Ok((
+        PyScenario {
+            inner: sc,
+            prepared: OnceLock::new(),
+        },
+        out,
+    ))
 }
 
 /// `sc` as plain lists and arrays: the formation as `n`, `edges`, `bearings`, `leaders`,

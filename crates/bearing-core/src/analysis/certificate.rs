@@ -259,7 +259,7 @@ pub fn certificate_with(
     let bounded = nf > observer_limit.min(V2_FOLLOWER_LIMIT);
     if !bounded {
         let (v2_0, lambda_pf) = match V2::new(sc, &ric.p)? {
-            Some(mut v) => (v.evaluate(&eta_tilde), v.lambda_min_pf()?),
+            Some(v) => (v.evaluate(&eta_tilde), v.lambda_min_pf()?),
             None => (f64::NAN, f64::NAN),
         };
         observer = (v2_0, lambda_pf);

@@ -2,6 +2,7 @@
 //! (observer error), evaluated along trajectories.
 
 use crate::error::Result;
+use crate::limits::MAX_LEADER_STATE;
 use crate::paper::laplacian::{laplacian_dense, Block};
 use crate::paper::models::{ElModel, FollowerModels};
 use crate::paper::scenario::Scenario;
@@ -84,7 +85,6 @@ pub struct V2 {
     basis: DMatrix<f64>,
     /// `P_k` of every eigenvalue.
     blocks: Vec<DMatrix<f64>>,
-    xi: Vec<f64>,
 }
 
 impl V2 {
@@ -115,7 +115,6 @@ impl V2 {
             w,
             basis: eig.eigenvectors,
             blocks,
-            xi: vec![0.0; w],
         }))
     }
 
@@ -130,22 +129,27 @@ impl V2 {
     }
 
     /// `V2` from `eta_tilde_f`, row-major `n_f x w`.
-    pub fn evaluate(&mut self, eta_tilde: &[f64]) -> f64 {
+    ///
+    /// Takes `&self` so that the members of an ensemble share one basis.
+    pub fn evaluate(&self, eta_tilde: &[f64]) -> f64 {
         let w = self.w;
         let nf = self.blocks.len();
         let mut total = 0.0;
+        // the scenario bounds w by MAX_LEADER_STATE: the coordinates fit on the stack
+        let mut xi = [0.0; MAX_LEADER_STATE];
+        let xi = &mut xi[..w];
         for k in 0..nf {
-            self.xi.fill(0.0);
+            xi.fill(0.0);
             for i in 0..nf {
                 let t = self.basis[(i, k)];
                 for a in 0..w {
-                    self.xi[a] += t * eta_tilde[i * w + a];
+                    xi[a] += t * eta_tilde[i * w + a];
                 }
             }
             let pk = &self.blocks[k];
             for a in 0..w {
                 for b in 0..w {
-                    total += self.xi[a] * pk[(a, b)] * self.xi[b];
+                    total += xi[a] * pk[(a, b)] * xi[b];
                 }
             }
         }

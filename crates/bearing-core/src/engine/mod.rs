@@ -2,8 +2,11 @@
 //! simulation driver and the watched (interruptible) run.
 
 pub mod closed_loop;
+pub mod ensemble;
 pub mod heap;
 pub mod integrate;
 pub mod pair;
+pub mod prepared;
+pub mod run_metrics;
 pub mod simulate;
 pub mod watch;

@@ -1,16 +1,18 @@
 //! Fixed-step RK4 simulation of the closed loop with sampling, Lyapunov functions and
 //! divergence detection.
 
-use crate::analysis::energy::{V1, V2};
+use crate::analysis::energy::{V1, V2, V2_FOLLOWER_LIMIT};
 use crate::distance::min_pairwise_distance;
 use crate::engine::closed_loop::{ClosedLoop, Layout};
 use crate::engine::integrate::jacobian_spectral_radius;
+use crate::engine::prepared::Prepared;
+use crate::engine::run_metrics::RunMetrics;
 use crate::error::{CoreError, Result};
 use crate::paper::models::ElModel;
 use crate::paper::scenario::Scenario;
-use crate::paper::target::{target_followers, SolverOptions};
 use crate::trajectory::Trajectory;
 use nalgebra::DMatrix;
+use std::sync::Arc;
 
 /// RK4's stability region reaches about 2.78 along the negative real axis and 2.83 along
 /// the imaginary axis; a margin below both.
@@ -37,6 +39,43 @@ pub struct SimOptions {
     pub sample_every: usize,
     /// Refuse runs whose samples would take more memory than this.
     pub max_output_bytes: usize,
+    /// Whether `V2` is evaluated at every sample (NaN where it is not).
+    pub v2: V2Along,
+}
+
+/// Whether a run evaluates the observer's Lyapunov function `V2` at its samples. `V2` needs
+/// the eigenbasis of `L_ff` (`n_f^2` memory, a dense eigen-decomposition at set-up) and
+/// `n_f^2 w` work per sample, so it is evaluated by default only for small formations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum V2Along {
+    /// Up to [`V2_CHEAP_FOLLOWERS`] followers.
+    WhereCheap,
+    /// Always; refused above [`V2_FOLLOWER_LIMIT`] followers.
+    Always,
+    /// Never.
+    Never,
+}
+
+/// Up to this many followers `V2` costs at most about what an RK4 step does per sample
+/// (`n_f^2 w` against roughly `2400 n_f` operations), and its eigenbasis a few ms.
+pub const V2_CHEAP_FOLLOWERS: usize = 64;
+
+impl V2Along {
+    /// Whether a run of `n_followers` followers evaluates `V2`.
+    pub fn evaluates(self, n_followers: usize) -> Result<bool> {
+        match self {
+            V2Along::WhereCheap => Ok(n_followers <= V2_CHEAP_FOLLOWERS),
+            V2Along::Never => Ok(false),
+            V2Along::Always if n_followers > V2_FOLLOWER_LIMIT => Err(CoreError::invalid(
+                "diagnostics",
+                format!(
+                    "V2 is evaluated along a run of at most {V2_FOLLOWER_LIMIT} followers \
+                     (its eigenbasis takes n_f^2 memory); this formation has {n_followers}"
+                ),
+            )),
+            V2Along::Always => Ok(true),
+        }
+    }
 }
 
 impl SimOptions {
@@ -47,6 +86,7 @@ impl SimOptions {
             dt,
             sample_every,
             max_output_bytes: DEFAULT_MAX_OUTPUT_BYTES,
+            v2: V2Along::WhereCheap,
         }
     }
 
@@ -102,7 +142,7 @@ pub struct Progress {
 /// Everything a run needs besides the state, prepared once.
 struct Recorder {
     v1: V1,
-    v2: Option<V2>,
+    v2: Option<Arc<V2>>,
     target0: Vec<f64>,
     order: Vec<usize>,
     leader_buf: Vec<f64>,
@@ -168,7 +208,7 @@ fn record(
     traj.theta_hat.extend_from_slice(th);
     let qf = &y[l.q..l.q + nf * d];
     traj.v1.push(rec.v1.evaluate(&sc.models, qf, &diag.s, th));
-    let v2 = match rec.v2.as_mut() {
+    let v2 = match rec.v2.as_deref() {
         Some(v2) => {
             rec.eta_tilde.resize(nf * w, 0.0);
             for i in 0..nf {
@@ -216,10 +256,53 @@ pub fn simulate(
     progress: &mut dyn FnMut(Progress) -> bool,
 ) -> Result<Trajectory> {
     opts.check()?;
+    simulate_prepared(sc, &Prepared::new(sc)?, opts, progress)
+}
+
+/// [`simulate`] with the set-up of `prepared` (made for `sc`, or for a scenario that differs
+/// from it only in the followers' initial state and models): later runs of one scenario,
+/// and the members of an ensemble, pay for the Riccati solution, the target and `V2`'s
+/// eigenbasis once. Bit-identical to [`simulate`].
+pub fn simulate_prepared(
+    sc: &Scenario,
+    prepared: &Prepared,
+    opts: &SimOptions,
+    progress: &mut dyn FnMut(Progress) -> bool,
+) -> Result<Trajectory> {
+    run(sc, prepared, opts, progress, None)
+}
+
+/// [`simulate_prepared`] keeping only the campaign metrics: every sample is folded into
+/// `metrics` and dropped, so a run of any length takes constant memory. The trajectory
+/// returned (and the one of an error) holds no samples.
+pub fn simulate_metrics(
+    sc: &Scenario,
+    prepared: &Prepared,
+    opts: &SimOptions,
+    metrics: &mut RunMetrics,
+    progress: &mut dyn FnMut(Progress) -> bool,
+) -> Result<Trajectory> {
+    run(sc, prepared, opts, progress, Some(metrics))
+}
+
+fn run(
+    sc: &Scenario,
+    prepared: &Prepared,
+    opts: &SimOptions,
+    progress: &mut dyn FnMut(Progress) -> bool,
+    mut metrics: Option<&mut RunMetrics>,
+) -> Result<Trajectory> {
+    opts.check()?;
+    prepared.ensure_serves(sc)?;
     let fm = &sc.formation;
     let (n, d, nf, w) = (fm.n(), fm.dim(), fm.n_followers(), sc.leader.w());
     let r_total: usize = sc.models.iter().map(|m| m.n_params()).sum();
-    let k = opts.n_samples();
+    // with metrics only, one sample is held at a time
+    let k = if metrics.is_some() {
+        1
+    } else {
+        opts.n_samples()
+    };
     let per = Trajectory::bytes_per_sample(n, nf, d, w, r_total);
     if k.saturating_mul(per) > opts.max_output_bytes {
         return Err(CoreError::invalid(
@@ -236,23 +319,18 @@ pub fn simulate(
     // memory, ulimit -v, the cgroup): refused now, not aborted at the allocation or killed
     // when the pages are touched.
     crate::memory::ensure_available("sample_every", k.saturating_mul(per))?;
-    let riccati = sc.leader.riccati()?;
-    let p = riccati.p.clone();
-    let target0 = target_followers(
-        fm,
-        &sc.initial.leader_positions,
-        &SolverOptions::for_target(),
-    )?;
-    if fm.n_followers() >= crate::engine::heap::TRIM_FOLLOWERS {
-        // the target solve's freed work vectors, before the run's buffers come on top
-        crate::engine::heap::return_freed_memory();
-    }
-    let p_flat: Vec<f64> = (0..w * w).map(|i| p[(i / w, i % w)]).collect();
-    let mut sys = ClosedLoop::new(sc, &p_flat);
+    let p = prepared.p();
+    let target0 = prepared.target_for(sc)?.into_owned();
+    let v2 = if opts.v2.evaluates(nf)? {
+        prepared.v2(sc)?
+    } else {
+        None
+    };
+    let mut sys = ClosedLoop::new(sc, prepared.p_flat());
     let mut y = sys.initial_state(sc)?;
     let mut rec = Recorder {
         v1: V1::new(sc),
-        v2: V2::new(sc, &p)?,
+        v2,
         target0,
         order: Vec::with_capacity(n),
         leader_buf: vec![0.0; fm.n_leaders() * d],
@@ -280,6 +358,13 @@ pub fn simulate(
             ),
         ));
     }
+    let mut keep = |traj: &mut Trajectory| {
+        if let Some(m) = metrics.as_deref_mut() {
+            m.fold(traj);
+            traj.truncate(0);
+        }
+    };
+    keep(&mut traj);
     let n_steps = opts.n_steps();
     let report_every = (20_000 / nf.max(1)).max(1);
     let mut next = vec![0.0; y.len()];
@@ -303,7 +388,7 @@ pub fn simulate(
             return Err(CoreError::Diverged {
                 time: t,
                 follower,
-                suggested_dt: by_jacobian.min(suggested_step(sc, &p)).min(0.5 * opts.dt),
+                suggested_dt: by_jacobian.min(suggested_step(sc, p)).min(0.5 * opts.dt),
                 partial: Box::new(traj),
             });
         }
@@ -311,8 +396,9 @@ pub fn simulate(
         if step % opts.sample_every == 0 || step == n_steps {
             record(&mut traj, &mut rec, &mut sys, sc, &y, t);
             if let Some(slot) = traj.last_sample_non_finite() {
-                return Err(non_finite_outputs(sc, &p, opts, t, slot, traj));
+                return Err(non_finite_outputs(sc, p, opts, t, slot, traj));
             }
+            keep(&mut traj);
         }
         if step % report_every == 0
             && !progress(Progress {

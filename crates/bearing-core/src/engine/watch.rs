@@ -11,11 +11,12 @@
 //! progress and ask whether to stop.
 
 use crate::engine::closed_loop::splits_over_threads;
-use crate::engine::simulate::{simulate, Progress, SimOptions};
+use crate::engine::prepared::Prepared;
+use crate::engine::simulate::{simulate_prepared, Progress, SimOptions};
 use crate::error::Result;
 use crate::paper::scenario::Scenario;
 use crate::trajectory::Trajectory;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc::{channel, RecvTimeoutError};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -26,38 +27,55 @@ pub fn runs_on_pool(sc: &Scenario) -> bool {
     splits_over_threads(sc.formation.n_followers())
 }
 
-/// [`simulate`] with `watch` called on the calling thread at most every `every` with the
-/// latest progress (and once at the end); `watch` returns `false` to stop the run, which
-/// then ends with [`crate::CoreError::Interrupted`] as with [`simulate`]'s own callback.
-/// Results are bit-identical to [`simulate`]'s: only where the loop runs changes.
-pub fn simulate_watched(
-    sc: &Scenario,
-    opts: &SimOptions,
+/// What a job on the pool tells the watching thread, from any number of its threads.
+#[derive(Debug, Default)]
+pub struct Reporter {
+    latest: Mutex<Option<Progress>>,
+    done: AtomicUsize,
+    stop: AtomicBool,
+}
+
+impl Reporter {
+    /// Records the latest progress; `false` once the watcher has asked to stop.
+    pub fn report(&self, p: Progress) -> bool {
+        *self.latest.lock().unwrap_or_else(|e| e.into_inner()) = Some(p);
+        !self.stop.load(Ordering::Relaxed)
+    }
+
+    /// Adds `steps` to a count shared by the job's threads (of `total` in all) and records
+    /// it as the latest progress; `false` once the watcher has asked to stop.
+    pub fn advance(&self, steps: usize, total: usize) -> bool {
+        let step = self.done.fetch_add(steps, Ordering::Relaxed) + steps;
+        let mut latest = self.latest.lock().unwrap_or_else(|e| e.into_inner());
+        // threads finish their reports in any order: the count only grows
+        if latest.is_none_or(|p| p.step < step) {
+            *latest = Some(Progress { step, total });
+        }
+        drop(latest);
+        !self.stop.load(Ordering::Relaxed)
+    }
+
+    /// Whether the watcher has asked to stop.
+    pub fn stopping(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+/// Runs `job` on the rayon pool as one job while the calling thread wakes every `every` to
+/// pass the latest progress the job reported to `watch` (and once at the end); `watch`
+/// returns `false` to ask the job to stop, which [`Reporter::report`] then tells it.
+pub fn watched<T: Send>(
     every: Duration,
     watch: &mut dyn FnMut(Progress) -> bool,
-) -> Result<Trajectory> {
-    if !runs_on_pool(sc) {
-        let mut last = Instant::now();
-        return simulate(sc, opts, &mut |p| {
-            if last.elapsed() < every && p.step < p.total {
-                return true;
-            }
-            last = Instant::now();
-            watch(p)
-        });
-    }
-    let stop = AtomicBool::new(false);
-    let latest: Mutex<Option<Progress>> = Mutex::new(None);
+    job: impl FnOnce(&Reporter) -> T + Send,
+) -> T {
+    let reporter = Reporter::default();
     let (done_tx, done_rx) = channel::<()>();
     let mut outcome = None;
     rayon::in_place_scope(|scope| {
-        let (stop, latest, outcome) = (&stop, &latest, &mut outcome);
+        let (reporter, outcome) = (&reporter, &mut outcome);
         scope.spawn(move |_| {
-            let result = simulate(sc, opts, &mut |p| {
-                *latest.lock().unwrap_or_else(|e| e.into_inner()) = Some(p);
-                !stop.load(Ordering::Relaxed)
-            });
-            *outcome = Some(result);
+            *outcome = Some(job(reporter));
             // The receiver outlives this job (it waits in the same scope).
             let _ = done_tx.send(());
         });
@@ -65,27 +83,55 @@ pub fn simulate_watched(
             match done_rx.recv_timeout(every) {
                 Ok(()) | Err(RecvTimeoutError::Disconnected) => break,
                 Err(RecvTimeoutError::Timeout) => {
-                    let p = *latest.lock().unwrap_or_else(|e| e.into_inner());
+                    let p = *reporter.latest.lock().unwrap_or_else(|e| e.into_inner());
                     if let Some(p) = p {
                         if !watch(p) {
-                            stop.store(true, Ordering::Relaxed);
+                            reporter.stop.store(true, Ordering::Relaxed);
                         }
                     }
                 }
             }
         }
     });
-    if let Some(p) = *latest.lock().unwrap_or_else(|e| e.into_inner()) {
-        // the final report (the run's last call has step == total)
+    if let Some(p) = *reporter.latest.lock().unwrap_or_else(|e| e.into_inner()) {
+        // the final report (the job's last call has step == total)
         watch(p);
     }
     // A panic in the job is resumed by the scope before this point.
-    outcome.expect("the spawned run stores its outcome before the scope ends")
+    outcome.expect("the spawned job stores its outcome before the scope ends")
+}
+
+/// [`simulate_prepared`] with `watch` called on the calling thread at most every `every`
+/// with the latest progress (and once at the end); `watch` returns `false` to stop the run,
+/// which then ends with [`crate::CoreError::Interrupted`] as with [`simulate_prepared`]'s own
+/// callback. Results are bit-identical to [`simulate_prepared`]'s: only where the loop runs
+/// changes.
+pub fn simulate_watched(
+    sc: &Scenario,
+    prepared: &Prepared,
+    opts: &SimOptions,
+    every: Duration,
+    watch: &mut dyn FnMut(Progress) -> bool,
+) -> Result<Trajectory> {
+    if !runs_on_pool(sc) {
+        let mut last = Instant::now();
+        return simulate_prepared(sc, prepared, opts, &mut |p| {
+            if last.elapsed() < every && p.step < p.total {
+                return true;
+            }
+            last = Instant::now();
+            watch(p)
+        });
+    }
+    watched(every, watch, |reporter| {
+        simulate_prepared(sc, prepared, opts, &mut |p| reporter.report(p))
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::simulate::simulate;
     use crate::problems::planar_lattice;
     use crate::testing::pool;
 
@@ -98,10 +144,16 @@ mod tests {
         let mut calls = Vec::new();
         let watched = pool(2).install(|| {
             assert!(runs_on_pool(&sc));
-            simulate_watched(&sc, &opts, Duration::from_millis(1), &mut |p| {
-                calls.push(p);
-                true
-            })
+            simulate_watched(
+                &sc,
+                &Prepared::new(&sc).expect("set-up"),
+                &opts,
+                Duration::from_millis(1),
+                &mut |p| {
+                    calls.push(p);
+                    true
+                },
+            )
         });
         assert_eq!(watched.expect("watched"), plain);
         // the last report is the end of the run
@@ -114,8 +166,15 @@ mod tests {
         let sc = planar_lattice(23, 23, 3).expect("lattice");
         // long enough that the watcher is asked before the end
         let opts = SimOptions::new(1.0, 1e-5, 10_000);
-        let out = pool(2)
-            .install(|| simulate_watched(&sc, &opts, Duration::from_millis(1), &mut |_| false));
+        let out = pool(2).install(|| {
+            simulate_watched(
+                &sc,
+                &Prepared::new(&sc).expect("set-up"),
+                &opts,
+                Duration::from_millis(1),
+                &mut |_| false,
+            )
+        });
         match out {
             Err(crate::CoreError::Interrupted { time, partial }) => {
                 assert!(time < 1.0, "stopped at {time}");
