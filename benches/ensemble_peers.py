@@ -21,6 +21,7 @@ from bearingrs import reference
 __all__ = [
     "available",
     "inputs_from_scenario",
+    "jax_ensemble",
     "numpy_ensemble",
 ]
 
@@ -471,3 +472,282 @@ def available() -> bool:
     import importlib.util
 
     return importlib.util.find_spec("jax") is not None
+
+
+def _jax():
+    """jax and jax.numpy in double precision (the peers are compared to 1e-10)."""
+    import jax
+
+    # process-wide, and needed before the first array is made: the closed loop runs in float64
+    jax.config.update("jax_enable_x64", True)
+    return jax, jax.numpy
+
+
+def _jax_planar_coefficients(kind, theta):
+    """``(a, b, k1, k2, k3, d1, m2, d2)`` of the planar kinds, as the reference reads them."""
+    if kind == "seed_planar":
+        a, b, k1, k2, d1, m2, k3, d2 = theta
+        return a, b, k1, k2, k3, d1, m2, d2
+    a, b, d1, m2, d2 = theta
+    return a, b, -0.5 * b, -0.5 * b, 0.5 * b, d1, m2, d2
+
+
+def _jax_model(kind: str):
+    """``(regressor, dynamics)`` of one model kind in jax, for ``g`` followers of one member:
+    ``regressor(q, qd, z, zd)`` ``(d, r, g)`` and ``dynamics(theta, q, qd)`` giving
+    ``diag(M)`` and ``C qd + D qd + g``, each the model class's ``_reference_*`` rewritten
+    without in-place writes."""
+    _, jnp = _jax()
+
+    if kind in ("seed_planar", "consistent_planar"):
+
+        def dynamics(theta, q, qd):
+            a, b, k1, k2, k3, d1, m2, d2 = _jax_planar_coefficients(kind, theta)
+            s2 = jnp.sin(q[1])
+            mdiag = jnp.stack([a + b * jnp.cos(q[1]), jnp.broadcast_to(m2, q[1].shape)])
+            h = jnp.stack(
+                [(k1 + k2) * s2 * qd[0] * qd[1] + d1 * qd[0], k3 * s2 * qd[0] * qd[0] + d2 * qd[1]]
+            )
+            return mdiag, h
+
+        if kind == "seed_planar":
+
+            def regressor(q, qd, z, zd):
+                s2, c2 = jnp.sin(q[1]), jnp.cos(q[1])
+                o = jnp.zeros_like(q[0])
+                row0 = [zd[0], c2 * zd[0], s2 * qd[1] * z[0], s2 * qd[0] * z[1], qd[0], o, o, o]
+                row1 = [o, o, o, o, o, zd[1], s2 * qd[0] * z[0], qd[1]]
+                return jnp.stack([jnp.stack(row0), jnp.stack(row1)])
+
+        else:
+
+            def regressor(q, qd, z, zd):
+                s2, c2 = jnp.sin(q[1]), jnp.cos(q[1])
+                o = jnp.zeros_like(q[0])
+                y01 = c2 * zd[0] - 0.5 * s2 * (qd[1] * z[0] + qd[0] * z[1])
+                row0 = [zd[0], y01, qd[0], o, o]
+                row1 = [o, 0.5 * s2 * qd[0] * z[0], o, zd[1], qd[1]]
+                return jnp.stack([jnp.stack(row0), jnp.stack(row1)])
+
+        return regressor, dynamics
+    if kind == "point_mass":
+
+        def regressor(q, qd, z, zd):
+            return jnp.stack([zd, qd], axis=1)
+
+        def dynamics(theta, q, qd):
+            return jnp.broadcast_to(theta[0], q.shape), theta[1] * qd
+
+        return regressor, dynamics
+    if kind == "marine_vehicle":
+
+        def regressor(q, qd, z, zd):
+            Y = jnp.zeros((3, 10, q.shape[1]))
+            for i in range(3):
+                Y = Y.at[i, i].set(zd[i]).at[i, 3 + i].set(qd[i])
+                Y = Y.at[i, 6 + i].set(jnp.abs(qd[i]) * qd[i])
+            return Y.at[2, 9].set(1.0)
+
+        def dynamics(theta, q, qd):
+            damping = theta[3:6] + theta[6:9] * jnp.abs(qd)
+            restoring = jnp.zeros_like(qd).at[2].set(theta[9])
+            return theta[0:3], damping * qd + restoring
+
+        return regressor, dynamics
+    raise NotImplementedError(f"the jax peer has no model of kind {kind!r}")
+
+
+_JAX_RUNS: dict[tuple, Any] = {}
+
+
+def _jax_program(plan, t_final, dt, sample_every, metrics_only):
+    """``(run, arguments)``: ``run(*arguments)`` is the jitted ensemble (``vmap`` of one
+    member's run over the members), ``arguments`` its inputs on the device."""
+    jax, jnp = _jax()
+    lax = jax.lax
+    n, d, w, nf = plan["n"], plan["d"], plan["w"], plan["nf"]
+    mu = plan["mu"]
+    o_qd, o_eh, o_eta = plan["offsets"]
+    e_src, e_dst = plan["e_src"], plan["e_dst"]
+    E = e_src.size
+    inv = plan["inv"]
+    iu, ju = _pairs(n)
+    h = float(dt)
+    n_steps, samples = _grid(t_final, h, sample_every)
+    se = max(1, int(sample_every))
+    n_full, rest = n_steps // se, n_steps % se
+    dense_sum = nf * E <= _DENSE_SUM_MAX
+    groups = []
+    for gr in plan["groups"]:
+        regressor, dynamics = _jax_model(gr["kind"])
+        groups.append((gr, regressor, dynamics))
+
+    shared = {
+        "S": plan["S"],
+        "F": plan["F"],
+        "Lg": plan["Lg"],
+        "e_g": plan["e_g"],
+        "summing": np.eye(nf)[e_src].T if dense_sum else np.zeros((0, 0)),
+        "incidence": np.eye(n)[e_src] - np.eye(n)[e_dst] if dense_sum else np.zeros((0, 0)),
+        "gains": [
+            (
+                gr["ks"] if gr["ks_diag"] is None else gr["ks_diag"],
+                gr["kt"] if gr["kt_diag"] is None else gr["kt_diag"],
+            )
+            for gr in plan["groups"]
+        ],
+    }
+    member = {
+        "y0": plan["y0"],
+        "qstar0": plan["qstar0"],
+        "ql_ref": plan["ql_ref"],
+        "theta": [gr["theta"] for gr in plan["groups"]],
+    }
+
+    def apply(K, diagonal, x):
+        return K * x if diagonal else jnp.einsum("abg,bg->ag", K, x)
+
+    def rhs(y, theta, c):
+        Q = y[:o_qd].reshape(d, n)
+        qd = y[o_qd:o_eh].reshape(d, nf)
+        eh = y[o_eh:o_eta].reshape(w, nf)
+        eta = y[o_eta : o_eta + w]
+        vc = c["F"] @ eta
+        vhat = c["F"] @ eh
+        lead_v = jnp.broadcast_to(vc[:, None], (d, n - nf))
+        X = jnp.concatenate(
+            [Q, jnp.concatenate([qd, lead_v], 1), jnp.concatenate([vhat, lead_v], 1)], 0
+        )
+        diff = X @ c["incidence"].T if dense_sum else X[:, e_src] - X[:, e_dst]  # (3d, E)
+        pv = diff[: 2 * d].reshape(2, d, E)
+        e_g = c["e_g"]
+        pv = pv - e_g * jnp.einsum("ke,bke->be", e_g, pv)[:, None]
+        diff = jnp.concatenate([pv.reshape(2 * d, E), diff[2 * d :]], 0)
+        if dense_sum:
+            sums = diff @ c["summing"].T
+        else:
+            sums = jax.ops.segment_sum(diff.T, e_src, nf, indices_are_sorted=True).T
+        sums = sums.reshape(3, d, nf)
+        zeta = vhat - sums[0]
+        eh_dot = c["S"] @ eh - mu * (c["Lg"] @ sums[2])
+        zeta_dot = c["F"] @ eh_dot - sums[1]
+        s = qd - zeta
+        qdd = jnp.zeros((d, nf))
+        theta_dots = []
+        for (gr, regressor, dynamics), th_true, (ks, kt) in zip(groups, theta, c["gains"]):
+            sel, r = gr["sel"], gr["r"]
+            q_i, qd_i, s_i = Q[:, :nf][:, sel], qd[:, sel], s[:, sel]
+            Y = regressor(q_i, qd_i, zeta[:, sel], zeta_dot[:, sel])
+            th = y[gr["th"]].reshape(r, -1)
+            tau = jnp.einsum("drg,rg->dg", Y, th) - apply(ks, gr["ks_diag"] is not None, s_i)
+            ys = jnp.einsum("drg,dg->rg", Y, s_i)
+            theta_dots.append(-apply(kt, gr["kt_diag"] is not None, ys).ravel())
+            mdiag, hterm = dynamics(th_true, q_i, qd_i)
+            qdd = qdd.at[:, sel].set((tau - hterm) / mdiag)
+        Qdot = jnp.concatenate([qd, jnp.broadcast_to(vc[:, None], (d, n - nf))], 1)
+        parts = [Qdot.ravel(), qdd.ravel(), eh_dot.ravel(), c["S"] @ eta, *theta_dots]
+        return jnp.concatenate(parts)
+
+    def step(y, theta, c):
+        k1 = rhs(y, theta, c)
+        k2 = rhs(y + (0.5 * h) * k1, theta, c)
+        k3 = rhs(y + (0.5 * h) * k2, theta, c)
+        k4 = rhs(y + h * k3, theta, c)
+        return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def sample(y, m):
+        Q = y[:o_qd].reshape(d, n)
+        qstar = m["qstar0"] + (Q[:, nf] - m["ql_ref"])[:, None]
+        err = jnp.sqrt(jnp.sum((Q[:, :nf] - qstar) ** 2, axis=0))
+        if iu.size:
+            pair = Q[:, iu] - Q[:, ju]
+            dist = jnp.sqrt(jnp.min(jnp.sum(pair * pair, axis=0)))
+        else:
+            dist = jnp.inf
+        return Q.T[inv], err, dist
+
+    # one member's step and sample, mapped over the trailing member axis of the state
+    # (L, M): the loop carries the batch, members-last as the NumPy peer lays it out
+    batch_step = jax.vmap(step, in_axes=(-1, -1, None), out_axes=-1)
+    batch_sample = jax.vmap(sample, in_axes=(-1, -1), out_axes=0)
+
+    def ensemble(m, c):
+        targets = {"qstar0": m["qstar0"], "ql_ref": m["ql_ref"]}
+
+        def advance(y, count):
+            return lax.fori_loop(0, count, lambda _, y: batch_step(y, m["theta"], c), y)
+
+        y = m["y0"]
+        q, err, dist = batch_sample(y, targets)
+        if metrics_only:
+
+            def interval(carry, count):
+                y, least, largest, _final = carry
+                y = advance(y, count)
+                _, err, dist = batch_sample(y, targets)
+                return (y, jnp.minimum(least, dist), jnp.maximum(largest, err), err), None
+
+            carry = (y, dist, err, err)
+            carry, _ = lax.scan(lambda carry, _: interval(carry, se), carry, None, length=n_full)
+            if rest:
+                carry, _ = interval(carry, rest)
+            _, least, largest, final = carry
+            return {
+                "least_distance": least,
+                "max_position_error": largest,
+                "final_position_error": final,
+            }
+
+        def interval(y, _):
+            y = advance(y, se)
+            return y, batch_sample(y, targets)
+
+        y, (qs, errs, dists) = lax.scan(interval, y, None, length=n_full)
+        parts = [(q[None], err[None], dist[None]), (qs, errs, dists)]
+        if rest:
+            parts.append(tuple(x[None] for x in batch_sample(advance(y, rest), targets)))
+        qs, errs, dists = (jnp.concatenate(x) for x in zip(*parts))
+        return {  # samples first in the loop, members first in the result
+            "q": jnp.swapaxes(qs, 0, 1),
+            "position_error": jnp.swapaxes(errs, 0, 1),
+            "min_distance": jnp.swapaxes(dists, 0, 1),
+        }
+
+    # what the traced program closes over: equal keys run the same program, so a second
+    # call of the same shapes reuses jax's compilation instead of tracing a new closure
+    key = (
+        n,
+        d,
+        w,
+        nf,
+        mu,
+        h,
+        n_steps,
+        se,
+        metrics_only,
+        e_src.tobytes(),
+        e_dst.tobytes(),
+        inv.tobytes(),
+        tuple(
+            (gr["kind"], str(gr["sel"]), gr["r"], gr["ks_diag"] is None, gr["kt_diag"] is None)
+            for gr, _, _ in groups
+        ),
+    )
+    if key not in _JAX_RUNS:
+        _JAX_RUNS[key] = jax.jit(ensemble)
+    arguments = jax.device_put((member, shared))
+    return _JAX_RUNS[key], arguments, np.array(samples, dtype=float) * h
+
+
+def jax_ensemble(
+    *, t_final, dt, sample_every=1, metrics_only=False, **inputs
+) -> dict[str, np.ndarray]:
+    """:func:`numpy_ensemble` in jax: one member's closed loop (the same RK4, sampling and
+    metrics) under ``jax.vmap`` over the members, the whole run one ``jax.jit`` of a
+    ``lax.scan`` over samples of a ``lax.fori_loop`` over steps, in float64. Same inputs and
+    outputs (NumPy arrays)."""
+    plan = _setup(**inputs)
+    run, arguments, t = _jax_program(plan, t_final, dt, sample_every, metrics_only)
+    out = {k: np.asarray(v) for k, v in run(*arguments).items()}
+    out["t"] = t
+    return out
