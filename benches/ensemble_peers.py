@@ -11,6 +11,8 @@ scenario). jax is optional: :func:`available` says whether it is installed, and 
 
 from __future__ import annotations
 
+import statistics
+import time
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -20,9 +22,11 @@ from bearingrs import reference
 
 __all__ = [
     "available",
+    "draw_members",
     "inputs_from_scenario",
     "jax_ensemble",
     "numpy_ensemble",
+    "time_peers",
 ]
 
 _PAIR_CHUNK = 4_000_000  # pair-member entries of one min-distance block
@@ -751,3 +755,137 @@ def jax_ensemble(
     out = {k: np.asarray(v) for k, v in run(*arguments).items()}
     out["t"] = t
     return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Timing
+# ----------------------------------------------------------------------------------------------
+def draw_members(sc: br.Scenario, count: int, spread: float = 1.0, seed: int = 0) -> list:
+    """``count`` members: the scenario's follower positions plus offsets in
+    ``[-spread, spread)`` from a fixed-seed generator."""
+    fp = np.asarray(sc.initial.follower_positions)
+    rng = np.random.default_rng(seed)
+    return list(fp + rng.uniform(-spread, spread, (int(count), *fp.shape)))
+
+
+def _spread(times: list[float]) -> tuple[float, float, float]:
+    return min(times), statistics.median(times), max(times)
+
+
+def time_peers(
+    sc: br.Scenario,
+    members: int | Sequence[Any],
+    t_final: float,
+    dt: float,
+    *,
+    sample_every: int = 1,
+    metrics_only: bool = True,
+    repeats: int = 3,
+    peers: Sequence[str] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Seconds per call and follower-steps per second of each peer on ``members`` (a count,
+    drawn by :func:`draw_members`, or the initials themselves), repeats interleaved.
+
+    Per peer: ``call`` (inputs, set-up and run: what a user waits for) and ``step`` (the
+    stepping loop with its sampling alone), each as ``(min, median, max)`` seconds, with
+    ``call_rate`` and ``step_rate`` the follower-steps per second of those (``(max, median,
+    min)`` of the rates). The jax peer also reports ``compile`` (seconds to trace and compile,
+    paid once per shape and left out of ``call``). ``peers`` defaults to ``numpy`` and, when
+    installed, ``jax``.
+    """
+    initials = draw_members(sc, members) if isinstance(members, int) else list(members)
+    nf = sc.formation.n_followers
+    n_steps, _ = _grid(t_final, dt, sample_every)
+    work = len(initials) * nf * n_steps
+    names = list(peers) if peers is not None else ["numpy", *(["jax"] if available() else [])]
+    kw = {"t_final": t_final, "dt": dt, "sample_every": sample_every}
+
+    def numpy_call():
+        t0 = time.perf_counter()
+        plan = _setup(**inputs_from_scenario(sc, initials))
+        t1 = time.perf_counter()
+        _numpy_run(plan, metrics_only=metrics_only, **kw)
+        t2 = time.perf_counter()
+        return t2 - t0, t2 - t1
+
+    def jax_call():
+        t0 = time.perf_counter()
+        plan = _setup(**inputs_from_scenario(sc, initials))
+        run, arguments, _ = _jax_program(plan, metrics_only=metrics_only, **kw)
+        t1 = time.perf_counter()
+        out = run(*arguments)
+        for v in out.values():
+            v.block_until_ready()
+        t2 = time.perf_counter()
+        _ = {k: np.asarray(v) for k, v in out.items()}  # a user's call ends in NumPy arrays
+        t3 = time.perf_counter()
+        return t3 - t0, t2 - t1
+
+    calls = {"numpy": numpy_call, "jax": jax_call}
+    report: dict[str, dict[str, Any]] = {}
+    for name in names:
+        report[name] = {"members": len(initials), "followers": nf, "steps": n_steps}
+    if "jax" in names:
+        plan = _setup(**inputs_from_scenario(sc, initials))
+        run, arguments, _ = _jax_program(plan, metrics_only=metrics_only, **kw)
+        t0 = time.perf_counter()
+        run.lower(*arguments).compile()
+        report["jax"]["compile"] = time.perf_counter() - t0
+        jax_call()  # fills jit's own cache, so that no repeat below compiles
+    samples: dict[str, list[tuple[float, float]]] = {name: [] for name in names}
+    for _ in range(repeats):
+        for name in names:
+            samples[name].append(calls[name]())
+    for name in names:
+        call = _spread([c for c, _ in samples[name]])
+        step = _spread([s for _, s in samples[name]])
+        report[name].update(
+            call=call,
+            step=step,
+            call_rate=tuple(work / t for t in reversed(call)),
+            step_rate=tuple(work / t for t in reversed(step)),
+        )
+    return report
+
+
+def main() -> int:
+    import argparse
+    import os
+    import platform
+
+    parser = argparse.ArgumentParser(description="Times the ensemble peers on the seed example.")
+    parser.add_argument("--members", type=int, nargs="+", default=[1000])
+    parser.add_argument("--t-final", type=float, default=1.0)
+    parser.add_argument("--dt", type=float, default=1e-3)
+    parser.add_argument("--sample-every", type=int, default=1)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--full", action="store_true", help="keep every sample, not metrics")
+    args = parser.parse_args()
+    sc = br.scenarios.seed_example()
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"load {os.getloadavg()[0]:.1f}, numpy {np.__version__}"
+        + (f", jax {__import__('jax').__version__}" if available() else ", no jax")
+    )
+    header = f"{'peer':<7}{'members':>9}{'call s (min/med/max)':>26}{'step fs/s (med)':>17}"
+    print(header + f"{'compile s':>11}")
+    for m in args.members:
+        rep = time_peers(
+            sc,
+            m,
+            args.t_final,
+            args.dt,
+            sample_every=args.sample_every,
+            metrics_only=not args.full,
+            repeats=args.repeats,
+        )
+        for name, r in rep.items():
+            call = "/".join(f"{t:.3g}" for t in r["call"])
+            compile_s = f"{r['compile']:.3g}" if "compile" in r else "-"
+            print(f"{name:<7}{m:>9}{call:>26}{r['step_rate'][1]:>17.3g}{compile_s:>11}")
+    print("fs/s = follower-steps per second of the stepping loop alone")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
