@@ -788,8 +788,8 @@ def time_peers(
 
     Per peer: ``call`` (inputs, set-up and run: what a user waits for) and ``step`` (the
     stepping loop with its sampling alone), each as ``(min, median, max)`` seconds, with
-    ``call_rate`` and ``step_rate`` the follower-steps per second of those (``(max, median,
-    min)`` of the rates). The jax peer also reports ``compile`` (seconds to trace and compile,
+    ``call_rate`` and ``step_rate`` the follower-steps per second of those, also ``(min,
+    median, max)``. The jax peer also reports ``compile`` (seconds to trace and compile,
     paid once per shape and left out of ``call``). ``peers`` defaults to ``numpy`` and, when
     installed, ``jax``.
     """
