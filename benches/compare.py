@@ -1,8 +1,10 @@
 """Times the Rust engine against the project's NumPy reference on the same scenarios, in one
-process, and prints the ratio table.
+process, and prints the ratio tables: the fixed cost of a call, ensembles of the seed example
+against the NumPy reference batched over members (and jax when installed), and the cost per
+RK4 step.
 
-    python benches/compare.py            # n = 6, 10^3, 10^4, 10^5
-    python benches/compare.py --quick    # n = 6, 10^3
+    python benches/compare.py            # n = 6, 10^3, 10^4, 10^5; 10^3 and 10^4 members
+    python benches/compare.py --quick    # n = 6, 10^3; 10^3 members
 
 Per-step costs leave the set-up (Riccati, target, V2's eigenbasis) out: the Rust engine is
 timed between its own progress reports, the NumPy reference by the difference of two runs
@@ -22,6 +24,8 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+
+import ensemble_peers  # noqa: E402
 
 import bearingrs as br  # noqa: E402
 
@@ -84,9 +88,94 @@ def measure(name: str, sc: br.Scenario, rust_steps: int, ref_steps: tuple[int, i
     }
 
 
+def spread(times: list[float]) -> str:
+    """min / median / max of repeated timings."""
+    t = sorted(times)
+    return f"{t[0]:.4g} / {t[len(t) // 2]:.4g} / {t[-1]:.4g}"
+
+
+def fixed_costs(sizes: list[tuple[int, int]], repeats: int = 3) -> None:
+    """The whole call a user makes for a run of one step: on a scenario new to the engine
+    (set-up: Riccati, target, the buffers) and on one already run (the set-up kept with the
+    scenario), repeats interleaved over fresh scenario objects."""
+    print("\nfixed cost of a call (simulate of one step; seconds, min / median / max)")
+    header = f"{'case':<18}{'n':>9}{'lambda_min(B_ff)':>18}{'first call':>28}{'later call':>28}"
+    print(header)
+    print("-" * len(header))
+    cases = [("seed example", br.scenarios.seed_example)]
+    cases += [
+        (f"lattice {nx}x{ny}", lambda nx=nx, ny=ny: br.scenarios.planar_lattice(nx, ny))
+        for nx, ny in sizes
+    ]
+    for name, make in cases:
+        first, later = [], []
+        for _ in range(repeats):
+            sc = make()
+            t0 = time.perf_counter()
+            sc.simulate(DT, DT, 1, progress=False)
+            t1 = time.perf_counter()
+            sc.simulate(DT, DT, 1, progress=False)
+            t2 = time.perf_counter()
+            first.append(t1 - t0)
+            later.append(t2 - t1)
+        lam = sc.certificate(0.0).lambda_min_bff
+        print(f"{name:<18}{sc.formation.n:>9}{lam:>18.3g}{spread(first):>28}{spread(later):>28}")
+        sys.stdout.flush()
+
+
+def ensembles(
+    counts: list[int], t_final: float = 1.0, dt: float = 1e-3, every: int = 100, repeats: int = 3
+) -> None:
+    """Ensembles of the seed example, metrics only: the whole call (set-up, members, run)
+    of the Rust engine and of the peers, repeats interleaved."""
+    sc = br.scenarios.seed_example()
+    nf = sc.formation.n_followers
+    steps = round(t_final / dt)
+    peers = ["numpy", *(["jax"] if ensemble_peers.available() else [])]
+    print(
+        f"\nensembles of the seed example ({steps} steps, a sample every {every}, metrics only; "
+        "follower-steps per second of the whole call, median; seconds min / median / max)"
+    )
+    header = f"{'engine':<8}{'members':>9}{'seconds':>30}{'fs/s':>12}{'ratio':>8}"
+    print(header)
+    print("-" * len(header))
+    for count in counts:
+        positions = ensemble_peers.draw_members(sc, count)
+        initials = [sc.initial.replace(follower_positions=p) for p in positions]
+        times: dict[str, list[float]] = {"rust": [], **{p: [] for p in peers}}
+        compile_s = None
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            sc.simulate_ensemble(
+                initials,
+                t_final=t_final,
+                dt=dt,
+                sample_every=every,
+                metrics_only=True,
+                progress=False,
+            )
+            times["rust"].append(time.perf_counter() - t0)
+            rep = ensemble_peers.time_peers(
+                sc, initials, t_final, dt, sample_every=every, repeats=1, peers=peers
+            )
+            for p in peers:
+                times[p].append(rep[p]["call"][1])
+                compile_s = rep[p].get("compile", compile_s)
+        work = count * nf * steps
+        rust = sorted(times["rust"])[repeats // 2]
+        for engine, ts in times.items():
+            med = sorted(ts)[repeats // 2]
+            print(f"{engine:<8}{count:>9}{spread(ts):>30}{work / med:>12.3g}{med / rust:>8.1f}")
+        if compile_s is not None:
+            print(f"(jax compiled in {compile_s:.2f} s, left out of its calls)")
+        sys.stdout.flush()
+    print("ratio = the engine's time / rust's")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="only n = 6 and 10^3")
+    parser.add_argument("--skip-steps", action="store_true", help="leave out the per-step rows")
     args = parser.parse_args()
     # Rust runs of 10^8 agent-steps on the lattices: the progress reports that time them
     # come at most ten times a second, so a run must span many of them
@@ -106,6 +195,11 @@ def main() -> int:
         f"{'case':<18}{'n':>9}{'rust ms/step':>14}{'numpy ms/step':>15}"
         f"{'rust fs/s':>12}{'numpy fs/s':>12}{'ratio':>8}"
     )
+    fixed_costs(sizes)
+    ensembles([1000] if args.quick else [1000, 10_000])
+    if args.skip_steps:
+        return 0
+    print("\ncost per RK4 step")
     print(header)
     print("-" * len(header))
     for name, sc, rs, ns in cases:

@@ -27,6 +27,7 @@ DOCUMENTED = {
     "result": "Result",
     "report": "Certificate",
     "campaign": "sweep",
+    "ensemble": "EnsembleResult",
     "plotting": "plot_min_distance",
     "errors": "InvalidInput",
     "formations": "lattice_2d",

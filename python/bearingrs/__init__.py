@@ -13,7 +13,7 @@ from __future__ import annotations
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from . import errors, formations, models, reference, scenarios
+from . import ensemble, errors, formations, models, reference, scenarios
 from ._core import __version__
 from .campaign import sweep
 from .errors import (
@@ -56,6 +56,7 @@ __all__ = [
     "SimulationDiverged",
     "SimulationInterrupted",
     "__version__",
+    "ensemble",
     "errors",
     "formations",
     "models",

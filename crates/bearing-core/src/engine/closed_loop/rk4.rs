@@ -59,27 +59,38 @@ impl Combine {
     fn apply_to(self, y: &[f64], acc: &mut [f64], k: &[f64], out: &mut [f64]) {
         let n = out.len();
         let (y, acc, k) = (&y[..n], &mut acc[..n], &k[..n]);
-        let mut a = [0.0; MAX_PARAMS];
-        let mut o = [0.0; MAX_PARAMS];
-        let (a, o) = (&mut a[..n], &mut o[..n]);
-        a.copy_from_slice(acc);
-        match self {
-            Combine::First { weight, next } => {
-                for j in 0..n {
-                    a[j] = y[j] + weight * k[j];
-                    o[j] = y[j] + next * k[j];
+        // Chunks of a register's width or two: scratch of a segment's full bound
+        // (`MAX_PARAMS`) would be zeroed at every call, four times per follower and stage,
+        // which cost more than the arithmetic for small models. Each entry is computed as
+        // before, so the chunking changes no bit.
+        const CHUNK: usize = 8;
+        let mut j = 0;
+        while j < n {
+            let m = CHUNK.min(n - j);
+            let (y, k) = (&y[j..j + m], &k[j..j + m]);
+            let mut a = [0.0; CHUNK];
+            let mut o = [0.0; CHUNK];
+            let (a, o) = (&mut a[..m], &mut o[..m]);
+            a.copy_from_slice(&acc[j..j + m]);
+            match self {
+                Combine::First { weight, next } => {
+                    for i in 0..m {
+                        a[i] = y[i] + weight * k[i];
+                        o[i] = y[i] + next * k[i];
+                    }
                 }
-            }
-            Combine::Middle { weight, next } => {
-                for j in 0..n {
-                    a[j] += weight * k[j];
-                    o[j] = y[j] + next * k[j];
+                Combine::Middle { weight, next } => {
+                    for i in 0..m {
+                        a[i] += weight * k[i];
+                        o[i] = y[i] + next * k[i];
+                    }
                 }
+                Combine::Last { .. } => unreachable!("the last stage combines in place"),
             }
-            Combine::Last { .. } => unreachable!("the last stage combines in place"),
+            acc[j..j + m].copy_from_slice(a);
+            out[j..j + m].copy_from_slice(o);
+            j += m;
         }
-        acc.copy_from_slice(a);
-        out.copy_from_slice(o);
     }
 
     /// The last stage in place: `acc = acc + weight k`, the new state. Returns a probe that
