@@ -2,17 +2,89 @@
 
 use super::*;
 
+/// Where [`lattice_2d_with`] and [`lattice_3d_with`] put the leaders. Any two leaders at
+/// distinct positions make `B_ff` of these bearing-rigid lattices nonsingular (see the
+/// module's header), so every placement here satisfies Assumption 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LatticeLeaders {
+    /// Two opposite corners, agents `0` and `n - 1`. Every follower is far from a leader:
+    /// `lambda_min(B_ff)` and `lambda_min(L_ff)` fall like `1 / n` in the plane.
+    #[default]
+    Corners,
+    /// One leader per block of `k` agents along each axis (`k x k`, or `k x k x k`): the
+    /// lattice is cut into blocks starting at the origin, the last block along an axis of
+    /// `m` agents holding the remaining `m - k floor((m - 1) / k)`, and each block's leader
+    /// sits at its centre, coordinate `start + (side - 1) / 2` (rounded down) on each axis.
+    /// That is `prod_axes ceil(m / k)` leaders; when a single block covers the lattice the
+    /// far corner `n - 1` is a leader too (Assumption 1 needs two). Every follower is then
+    /// within `k` steps of a leader and `lambda_min(L_ff)`, `lambda_min(B_ff)` are bounded
+    /// below independently of `n`. `k >= 2` (`k = 1` would leave no follower).
+    Spaced(usize),
+}
+
+impl LatticeLeaders {
+    fn validate(self) -> Result<()> {
+        match self {
+            LatticeLeaders::Corners => Ok(()),
+            LatticeLeaders::Spaced(k) => at_least("leader_spacing", k, 2),
+        }
+    }
+
+    /// The leaders, ascending, of a lattice with `sides` agents along its axes (`x` first,
+    /// numbered row-major with `x` fastest).
+    fn place(self, sides: &[usize]) -> Vec<usize> {
+        let n: usize = sides.iter().product();
+        let k = match self {
+            LatticeLeaders::Corners => return vec![0, n - 1],
+            LatticeLeaders::Spaced(k) => k,
+        };
+        // the block centres' coordinates along each axis
+        let centres: Vec<Vec<usize>> = sides
+            .iter()
+            .map(|&m| {
+                (0..m.div_ceil(k))
+                    .map(|b| b * k + (k.min(m - b * k) - 1) / 2)
+                    .collect()
+            })
+            .collect();
+        // row-major with x fastest: fold the axes from the slowest (last) to the fastest
+        let mut leaders = vec![0usize];
+        for axis in (0..sides.len()).rev() {
+            leaders = leaders
+                .iter()
+                .flat_map(|&base| centres[axis].iter().map(move |&c| base * sides[axis] + c))
+                .collect();
+        }
+        if leaders.len() == 1 {
+            leaders.push(n - 1);
+        }
+        leaders
+    }
+}
+
 /// An `nx x ny` grid with unit cells of side `spacing`: edges along both axes and the diagonal
 /// `(x, y) - (x + 1, y + 1)` of every cell, so `nx ny` agents and
 /// `(nx - 1) ny + nx (ny - 1) + (nx - 1)(ny - 1)` edges. Triangulated, hence bearing rigid;
-/// leaders at the corners `(0, 0)` and `(nx - 1, ny - 1)` (agents `0` and `n - 1`).
+/// leaders at the corners `(0, 0)` and `(nx - 1, ny - 1)` (agents `0` and `n - 1`; other
+/// placements: [`lattice_2d_with`]).
 ///
 /// Agent `y nx + x` sits at `spacing (x, y)` (row-major, `x` fastest): every neighbour is
 /// within `nx + 1` in numbering. `nx, ny >= 2`.
 pub fn lattice_2d(nx: usize, ny: usize, spacing: f64) -> Result<Generated> {
+    lattice_2d_with(nx, ny, spacing, LatticeLeaders::Corners)
+}
+
+/// [`lattice_2d`] with the leaders placed by `leaders` (see [`LatticeLeaders`]).
+pub fn lattice_2d_with(
+    nx: usize,
+    ny: usize,
+    spacing: f64,
+    leaders: LatticeLeaders,
+) -> Result<Generated> {
     at_least("nx", nx, 2)?;
     at_least("ny", ny, 2)?;
     positive("spacing", spacing)?;
+    leaders.validate()?;
     let n = agent_count("(nx, ny)", &[nx, ny])?;
     let m = (nx - 1) * ny + nx * (ny - 1) + (nx - 1) * (ny - 1);
     edge_count("(nx, ny)", m)?;
@@ -38,7 +110,7 @@ pub fn lattice_2d(nx: usize, ny: usize, spacing: f64) -> Result<Generated> {
         positions,
         dim: 2,
         edges,
-        leaders: vec![0, n - 1],
+        leaders: leaders.place(&[nx, ny]),
     })
 }
 
@@ -46,15 +118,28 @@ pub fn lattice_2d(nx: usize, ny: usize, spacing: f64) -> Result<Generated> {
 /// one diagonal on every face (`(x, y, z)` to `(x+1, y+1, z)`, `(x+1, y, z+1)`, `(x, y+1, z+1)`,
 /// as in `problems::lattice_3d`). Every face is two triangles and triangles sharing an edge
 /// are rigid together, so the lattice is bearing rigid and two leaders suffice: the corners
-/// `(0, 0, 0)` and `(nx - 1, ny - 1, nz - 1)` (agents `0` and `n - 1`).
+/// `(0, 0, 0)` and `(nx - 1, ny - 1, nz - 1)` (agents `0` and `n - 1`; other placements:
+/// [`lattice_3d_with`]).
 ///
 /// Agent `(z ny + y) nx + x` sits at `spacing (x, y, z)` (row-major, `x` fastest).
 /// `nx, ny, nz >= 2`.
 pub fn lattice_3d(nx: usize, ny: usize, nz: usize, spacing: f64) -> Result<Generated> {
+    lattice_3d_with(nx, ny, nz, spacing, LatticeLeaders::Corners)
+}
+
+/// [`lattice_3d`] with the leaders placed by `leaders` (see [`LatticeLeaders`]).
+pub fn lattice_3d_with(
+    nx: usize,
+    ny: usize,
+    nz: usize,
+    spacing: f64,
+    leaders: LatticeLeaders,
+) -> Result<Generated> {
     at_least("nx", nx, 2)?;
     at_least("ny", ny, 2)?;
     at_least("nz", nz, 2)?;
     positive("spacing", spacing)?;
+    leaders.validate()?;
     let n = agent_count("(nx, ny, nz)", &[nx, ny, nz])?;
     let axes = (nx - 1) * ny * nz + nx * (ny - 1) * nz + nx * ny * (nz - 1);
     let faces = (nx - 1) * (ny - 1) * nz + (nx - 1) * ny * (nz - 1) + nx * (ny - 1) * (nz - 1);
@@ -98,7 +183,7 @@ pub fn lattice_3d(nx: usize, ny: usize, nz: usize, spacing: f64) -> Result<Gener
         positions,
         dim: 3,
         edges,
-        leaders: vec![0, n - 1],
+        leaders: leaders.place(&[nx, ny, nz]),
     })
 }
 

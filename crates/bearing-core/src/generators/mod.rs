@@ -20,7 +20,7 @@ mod lattice;
 mod leaders;
 mod random;
 
-pub use lattice::{lattice_2d, lattice_3d, ring};
+pub use lattice::{lattice_2d, lattice_2d_with, lattice_3d, lattice_3d_with, ring, LatticeLeaders};
 pub use random::{default_radius, random_geometric};
 
 /// Most agents a generator produces (the positions alone of `10^7` agents in 3-D take
