@@ -5,16 +5,19 @@
 //! conjugate gradients and LOBPCG (amg/) beyond.
 //!
 //! Rooms: `solve` (the target), `spectra` (Assumption 1 and the observer gain's
-//! eigenvalues, their proven bounds), `strategy` (which path runs, chosen by one
+//! eigenvalues, their proven bounds), `cells` (a bound on `lambda_min(L_ff)` from small
+//! eigenproblems, at any size), `strategy` (which path runs, chosen by one
 //! [`SolverOptions`] value, and the [`SolverReport`] of what ran) and `assumption1` (the
 //! singular threshold and the error naming a free motion).
 
 mod assumption1;
+mod cells;
 mod solve;
 mod spectra;
 mod strategy;
 
 pub use assumption1::singular_threshold;
+pub use cells::{laplacian_ff_cell_bound, CellBound, MAX_CELL_FOLLOWERS};
 pub use solve::{assemble, check_leader_positions, target, target_followers};
 pub use spectra::{
     bearing_ff_lower_bound, lambda_min_and_target, lambda_min_bearing_ff, lambda_min_laplacian_ff,

@@ -290,3 +290,73 @@ fn the_budget_chooses_the_factor_or_the_multigrid() {
     .unwrap();
     assert_eq!(rep.path, SolverPath::Multigrid);
 }
+
+/// `lambda_min(L_ff)` by the dense eigen-solver, the reference for the cell bound.
+fn dense_lambda_min_lff(f: &Formation) -> f64 {
+    laplacian_dense(f, Block::Followers, Block::Followers)
+        .symmetric_eigenvalues()
+        .min()
+}
+
+#[test]
+fn cell_bound_is_exact_when_no_edge_joins_two_cells() {
+    // two paths, leader 0 - 1 - 2 and leader 3 - 4: L_ff is block diagonal by cell
+    let p = [0.0, 0.0, 1.0, 0.0, 2.0, 0.5, 0.0, 3.0, 1.0, 3.5];
+    let f = Formation::from_positions(&p, 2, &[(0, 1), (1, 2), (3, 4)], &[0, 3]).unwrap();
+    let b = laplacian_ff_cell_bound(&f, MAX_CELL_FOLLOWERS).unwrap();
+    let exact = dense_lambda_min_lff(&f);
+    // the path's grounded Laplacian [[2, -1], [-1, 1]]: (3 - sqrt 5) / 2
+    assert!((exact - (3.0 - 5f64.sqrt()) / 2.0).abs() < 1e-12);
+    assert!(
+        b.bound <= exact && b.bound > exact * (1.0 - 1e-6),
+        "{b:?} vs {exact}"
+    );
+    assert_eq!((b.cells, b.distinct, b.largest), (2, 2, 2));
+}
+
+#[test]
+fn cell_bound_is_below_lambda_min_of_lff() {
+    use crate::generators::{
+        lattice_2d, lattice_2d_with, lattice_3d_with, random_geometric, ring, LatticeLeaders,
+    };
+    for g in [
+        lattice_2d_with(12, 10, 1.0, LatticeLeaders::Spaced(4)).unwrap(),
+        lattice_2d_with(17, 9, 1.0, LatticeLeaders::Spaced(8)).unwrap(),
+        lattice_3d_with(6, 5, 4, 1.0, LatticeLeaders::Spaced(3)).unwrap(),
+        lattice_2d(6, 6, 1.0).unwrap(),
+        random_geometric(150, 2, 0.2, 3).unwrap(),
+        ring(40, 1.0, 2).unwrap(),
+    ] {
+        let f = g.formation().unwrap();
+        let exact = dense_lambda_min_lff(&f);
+        let b = laplacian_ff_cell_bound(&f, MAX_CELL_FOLLOWERS).unwrap();
+        assert!(b.bound > 0.0 && b.bound <= exact, "{b:?} vs {exact}");
+        assert_eq!(b.cells, f.leaders().len());
+    }
+}
+
+#[test]
+fn cell_bound_declines_cells_beyond_the_limit() {
+    let f = crate::generators::lattice_2d(10, 10, 1.0)
+        .unwrap()
+        .formation()
+        .unwrap();
+    assert!(laplacian_ff_cell_bound(&f, 10).is_none());
+    assert!(laplacian_ff_cell_bound(&f, 98).is_some());
+}
+
+#[test]
+fn cell_bound_of_spaced_leaders_does_not_fall_with_the_size() {
+    // cells are translates of a few shapes, so the bound is set by the spacing alone
+    use crate::generators::{lattice_2d_with, LatticeLeaders};
+    let bound = |side| {
+        let g = lattice_2d_with(side, side, 1.0, LatticeLeaders::Spaced(8)).unwrap();
+        laplacian_ff_cell_bound(&g.formation().unwrap(), MAX_CELL_FOLLOWERS).unwrap()
+    };
+    let (small, large) = (bound(32), bound(160));
+    assert!(
+        large.bound >= small.bound * (1.0 - 1e-9),
+        "{small:?} {large:?}"
+    );
+    assert!(large.distinct < large.cells / 4, "{large:?}");
+}
