@@ -355,6 +355,21 @@ class Formation(Value):
         """``lambda_min(L_ff)``, which sets the least admissible observer gain."""
         return self._core.lambda_min_laplacian_ff()
 
+    def laplacian_ff_cell_bound(self) -> float | None:
+        """A proven lower bound on ``lambda_min(L_ff)`` at any size, or ``None``.
+
+        Each follower joins the cell of the leader a breadth-first search from all leaders
+        reaches it from; dropping the edges between cells leaves a block-diagonal matrix
+        below ``L_ff`` (the dropped terms are positive semidefinite), so ``lambda_min(L_ff)``
+        is at least the least eigenvalue over the cells' grounded Laplacians, each proven by
+        a dense Cholesky factorisation. Cells with equal matrices are solved once, so a
+        lattice with leaders every few agents (``formations.lattice_2d(...,
+        leader_spacing=k)``) needs a handful of small problems at any ``n``. ``None`` when
+        a cell has more than 1000 followers (leaders too sparse for the bound to be useful)
+        or a follower is reached from no leader.
+        """
+        return self._core.laplacian_ff_cell_bound()
+
     def __repr__(self) -> str:
         return (
             f"Formation(n={self.n}, dim={self.dim}, edges={len(self.edges)}, "

@@ -61,30 +61,60 @@ def _wrap(out: tuple[Any, np.ndarray]) -> tuple[Formation, np.ndarray]:
     return Formation._wrap(core), positions
 
 
-def lattice_2d(nx: int, ny: int, spacing: float = 1.0) -> tuple[Formation, np.ndarray]:
+def _leader_spacing(value: Any) -> int | None:
+    return None if value is None else _count("leader_spacing", value, 2)
+
+
+def lattice_2d(
+    nx: int, ny: int, spacing: float = 1.0, leader_spacing: int | None = None
+) -> tuple[Formation, np.ndarray]:
     """An ``nx x ny`` grid of side ``spacing`` with edges along both axes and the diagonal
     ``(x, y) - (x+1, y+1)`` of every cell: ``nx ny`` agents and
     ``(nx-1) ny + nx (ny-1) + (nx-1)(ny-1)`` edges, triangulated and hence bearing rigid.
 
-    Agent ``y nx + x`` is at ``spacing * (x, y)`` (row-major). Leaders: the corners
-    ``(0, 0)`` and ``(nx-1, ny-1)``, agents ``0`` and ``n-1``; two leaders at distinct
-    positions make ``B_ff`` of a bearing-rigid formation nonsingular. ``nx, ny >= 2``.
+    Agent ``y nx + x`` is at ``spacing * (x, y)`` (row-major). ``nx, ny >= 2``.
+
+    Leaders, ``leader_spacing=None`` (default): the corners ``(0, 0)`` and ``(nx-1, ny-1)``,
+    agents ``0`` and ``n-1``; two leaders at distinct positions make ``B_ff`` of a
+    bearing-rigid formation nonsingular, but every follower is then far from a leader and
+    ``lambda_min(B_ff)``, ``lambda_min(L_ff)`` fall like ``1/n`` (1.4e-7 and 1.1e-6 at
+    1000 x 1000).
+
+    ``leader_spacing=k`` (an integer >= 2): one leader per ``k x k`` block. The lattice is
+    cut into blocks of ``k`` agents along each axis from ``(0, 0)``, the last block along an
+    axis holding what remains, and each block's leader is at its centre, coordinate
+    ``start + (side - 1) // 2`` per axis: ``ceil(nx/k) * ceil(ny/k)`` leaders, plus the
+    corner ``n-1`` when one block covers the lattice (Assumption 1 needs two). Both
+    eigenvalues are then bounded below in terms of ``k`` alone: measured on lattices of
+    64 x 64 to 1000 x 1000, ``lambda_min(B_ff)`` is about 0.062 for ``k = 4``, 0.015 for
+    ``k = 8`` and 0.003 for ``k = 16``, ``lambda_min(L_ff)`` about 0.33, 0.065 and 0.013
+    (both rise slightly with the lattice towards these values); see
+    :meth:`~bearingrs.Formation.laplacian_ff_cell_bound` for a proven bound on the latter.
     """
     return _wrap(
         _core.generate_lattice_2d(
-            _count("nx", nx, 2), _count("ny", ny, 2), positive_scalar("spacing", spacing)
+            _count("nx", nx, 2),
+            _count("ny", ny, 2),
+            positive_scalar("spacing", spacing),
+            _leader_spacing(leader_spacing),
         )
     )
 
 
-def lattice_3d(nx: int, ny: int, nz: int, spacing: float = 1.0) -> tuple[Formation, np.ndarray]:
+def lattice_3d(
+    nx: int, ny: int, nz: int, spacing: float = 1.0, leader_spacing: int | None = None
+) -> tuple[Formation, np.ndarray]:
     """An ``nx x ny x nz`` grid of side ``spacing`` with edges along the three axes and one
     diagonal on every face (``(x,y,z)`` to ``(x+1,y+1,z)``, ``(x+1,y,z+1)``, ``(x,y+1,z+1)``):
     bearing rigid in 3-D.
 
-    Agent ``(z ny + y) nx + x`` is at ``spacing * (x, y, z)``. Leaders: the corners
-    ``(0, 0, 0)`` and ``(nx-1, ny-1, nz-1)`` (two suffice in any dimension for a
-    bearing-rigid formation). ``nx, ny, nz >= 2``.
+    Agent ``(z ny + y) nx + x`` is at ``spacing * (x, y, z)``. ``nx, ny, nz >= 2``.
+
+    Leaders, ``leader_spacing=None`` (default): the corners ``(0, 0, 0)`` and
+    ``(nx-1, ny-1, nz-1)`` (two suffice in any dimension for a bearing-rigid formation).
+    ``leader_spacing=k`` (an integer >= 2): one leader at the centre of each ``k x k x k``
+    block, placed as in :func:`lattice_2d`: ``ceil(nx/k) * ceil(ny/k) * ceil(nz/k)``
+    leaders (plus the far corner when one block covers the lattice).
     """
     return _wrap(
         _core.generate_lattice_3d(
@@ -92,6 +122,7 @@ def lattice_3d(nx: int, ny: int, nz: int, spacing: float = 1.0) -> tuple[Formati
             _count("ny", ny, 2),
             _count("nz", nz, 2),
             positive_scalar("spacing", spacing),
+            _leader_spacing(leader_spacing),
         )
     )
 
@@ -181,12 +212,14 @@ def lattice_scenario(
     observer_gain: float | None = None,
     k_s: Any = 2.0,
     k_theta: Any = 1.0,
+    leader_spacing: int | None = None,
 ) -> Scenario:
     """A complete scenario on :func:`lattice_2d` (``nz=None``) or :func:`lattice_3d`, for
     benchmarks and scaling studies.
 
-    - Lattice ``nx x ny (x nz)`` (``ny`` defaults to ``nx``) of side ``spacing``; leaders at
-      their nominal positions, so the target is the nominal lattice.
+    - Lattice ``nx x ny (x nz)`` (``ny`` defaults to ``nx``) of side ``spacing``, leaders
+      placed by ``leader_spacing`` (two corners by default, else one per block, see
+      :func:`lattice_2d`) at their nominal positions, so the target is the nominal lattice.
     - Followers at the target plus independent offsets uniform in
       ``[-position_spread, position_spread)`` per coordinate (default ``0.1 * spacing``),
       drawn from ``numpy.random.default_rng(seed)``; ``s(0) = 0``, ``eta_hat(0) = eta0``,
@@ -203,7 +236,11 @@ def lattice_scenario(
       ``lambda_min(L_ff)`` falls like ``1/n`` (0.0024 for 30 x 30), so ``mu`` grows like
       ``n`` and larger lattices would need ever smaller steps; above the limit ``mu`` is
       :data:`LARGE_OBSERVER_GAIN` and the condition is **not** guaranteed (the paper's
-      condition is sufficient, not necessary). RK4 is stable for the observer when
+      condition is sufficient, not necessary). With ``leader_spacing`` given, above the
+      limit ``mu = GAIN_MARGIN / (2 b)`` with ``b <= lambda_min(L_ff)`` the proven bound of
+      :meth:`~bearingrs.Formation.laplacian_ff_cell_bound` (about a second at 10^6 agents),
+      so the condition holds at any size: ``mu`` about 2.6 for ``k = 4``, 12.5 for
+      ``k = 8``. RK4 is stable for the observer when
       ``dt < 2.8 / (mu lambda_max(L_ff) |P F^T F|)``, about ``0.27 / mu`` in 2-D and
       ``0.15 / mu`` in 3-D (``lambda_max(L_ff) <= 2 max degree``).
     - ``k_s``, ``k_theta`` as in :class:`~bearingrs.Controller`.
@@ -211,9 +248,9 @@ def lattice_scenario(
     nx = _count("nx", nx, 2)
     ny = nx if ny is None else _count("ny", ny, 2)
     if nz is None:
-        formation, positions = lattice_2d(nx, ny, spacing)
+        formation, positions = lattice_2d(nx, ny, spacing, leader_spacing)
     else:
-        formation, positions = lattice_3d(nx, ny, _count("nz", nz, 2), spacing)
+        formation, positions = lattice_3d(nx, ny, _count("nz", nz, 2), spacing, leader_spacing)
     dim = formation.dim
     follower_model = _model(model, dim)
     spacing = positive_scalar("spacing", spacing)
@@ -221,11 +258,14 @@ def lattice_scenario(
     if not np.isfinite(spread) or spread < 0:
         raise InvalidInput(f"position_spread: {spread}; expected a finite number >= 0")
     if observer_gain is None:
+        bound = None
         if formation.n_followers <= EXACT_GAIN_LIMIT:
             # lambda_min alone (the core's extremes would also solve for lambda_max)
-            observer_gain = GAIN_MARGIN / (2.0 * formation._core.lambda_min_laplacian_ff())
-        else:
-            observer_gain = LARGE_OBSERVER_GAIN
+            bound = formation._core.lambda_min_laplacian_ff()
+        elif leader_spacing is not None:
+            # the cells of dense leaders are small at any size: a proven bound, cheaply
+            bound = formation.laplacian_ff_cell_bound()
+        observer_gain = LARGE_OBSERVER_GAIN if bound is None else GAIN_MARGIN / (2.0 * bound)
     rng = np.random.default_rng(_seed(seed))
     followers = positions[formation.followers]
     offsets = rng.uniform(-spread, spread, size=followers.shape)

@@ -237,6 +237,15 @@ impl PyFormation {
         })
     }
 
+    /// `lambda_min(L_ff)` proven from below by the leaders' cells (a small eigenproblem per
+    /// distinct cell, at any size); `None` when a cell is too large or unreached.
+    fn laplacian_ff_cell_bound(&self, py: Python<'_>) -> PyResult<Option<f64>> {
+        let f = &self.inner;
+        run(py, move || {
+            Ok(target::laplacian_ff_cell_bound(f, target::MAX_CELL_FOLLOWERS).map(|b| b.bound))
+        })
+    }
+
     /// `(lambda_min(L_ff), lambda_max(L_ff))`.
     fn laplacian_ff_extremes(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
         let f = &self.inner;

@@ -4,7 +4,7 @@
 use crate::convert::shaped2;
 use crate::errors::run;
 use crate::formation::PyFormation;
-use bearing_core::generators::{self, Generated};
+use bearing_core::generators::{self, Generated, LatticeLeaders};
 use bearing_core::Formation;
 use pyo3::prelude::*;
 use std::sync::Arc;
@@ -30,27 +30,44 @@ fn output<'py>(
     ))
 }
 
-/// `nx x ny` lattice with one diagonal per cell; leaders at two opposite corners.
+/// `None`: two opposite corners; `k`: one leader per block of `k` agents along each axis.
+fn placement(leader_spacing: Option<usize>) -> LatticeLeaders {
+    leader_spacing.map_or(LatticeLeaders::Corners, LatticeLeaders::Spaced)
+}
+
+/// `nx x ny` lattice with one diagonal per cell; leaders at two opposite corners, or one per
+/// `leader_spacing x leader_spacing` block.
 #[pyfunction]
+#[pyo3(signature = (nx, ny, spacing, leader_spacing=None))]
 pub fn generate_lattice_2d(
     py: Python<'_>,
     nx: usize,
     ny: usize,
     spacing: f64,
+    leader_spacing: Option<usize>,
 ) -> PyResult<Output<'_>> {
-    output(py, move || generators::lattice_2d(nx, ny, spacing))
+    let leaders = placement(leader_spacing);
+    output(py, move || {
+        generators::lattice_2d_with(nx, ny, spacing, leaders)
+    })
 }
 
-/// `nx x ny x nz` lattice with one diagonal per face; leaders at two opposite corners.
+/// `nx x ny x nz` lattice with one diagonal per face; leaders at two opposite corners, or one
+/// per `leader_spacing`-sided block.
 #[pyfunction]
+#[pyo3(signature = (nx, ny, nz, spacing, leader_spacing=None))]
 pub fn generate_lattice_3d(
     py: Python<'_>,
     nx: usize,
     ny: usize,
     nz: usize,
     spacing: f64,
+    leader_spacing: Option<usize>,
 ) -> PyResult<Output<'_>> {
-    output(py, move || generators::lattice_3d(nx, ny, nz, spacing))
+    let leaders = placement(leader_spacing);
+    output(py, move || {
+        generators::lattice_3d_with(nx, ny, nz, spacing, leaders)
+    })
 }
 
 /// Regular `n`-gon with edges to the next `chords` agents.
