@@ -7,7 +7,8 @@ process, and prints the ratio table.
 Per-step costs leave the set-up (Riccati, target, V2's eigenbasis) out: the Rust engine is
 timed between its own progress reports, the NumPy reference by the difference of two runs
 with different step counts. The closed loop is the seed's (printed model, seed leader
-system) on braced lattices, the problem `cargo bench` measures.
+system) on braced lattices with a leader per 4 x 4 block, the problem `cargo bench`
+measures; each lattice's lambda_min(B_ff) is printed as it is built.
 """
 
 from __future__ import annotations
@@ -96,7 +97,11 @@ def main() -> int:
         n = nx * ny
         rust = max(40, 100_000_000 // n)
         ref = (1, 1 + max(5, 10_000_000 // n))
-        cases.append((f"lattice {nx}x{ny}", br.scenarios.planar_lattice(nx, ny), rust, ref))
+        sc = br.scenarios.planar_lattice(nx, ny, leader_spacing=br.scenarios.BENCH_LEADER_SPACING)
+        t = time.perf_counter()
+        lam = sc.formation.lambda_min_bearing_ff()
+        print(f"lattice {nx}x{ny}: lambda_min(B_ff) = {lam:.4g} ({time.perf_counter() - t:.2f} s)")
+        cases.append((f"lattice {nx}x{ny}", sc, rust, ref))
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}, numpy {np.__version__}, "

@@ -1,13 +1,17 @@
 //! Criterion benches of the closed loop: one RK4 step at formation sizes from the seed's six
 //! agents to 10^6, in follower-steps per second, and the setup costs at the same sizes.
 //! `BEARINGRS_BENCH_QUICK=1` keeps sizes <= 10^4 and shortens the measurements (for CI).
+//! The lattices have a leader per `4 x 4` block (`BENCH_LEADER_SPACING`), so that their
+//! observer gain meets the paper's condition at every size; the set-up group prints each
+//! lattice's `lambda_min(B_ff)` and the time it took.
 
 use bearing_core::engine::closed_loop::ClosedLoop;
+use bearing_core::generators::LatticeLeaders;
 use bearing_core::paper::laplacian::{bearing_laplacian_sparse, Block};
 use bearing_core::paper::target::{
     lambda_min_and_target, lambda_min_bearing_ff, target_followers, SolverOptions, DENSE_LIMIT,
 };
-use bearing_core::problems::{planar_lattice, seed_example};
+use bearing_core::problems::{planar_lattice_with, seed_example, BENCH_LEADER_SPACING};
 use bearing_core::Scenario;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
@@ -23,6 +27,11 @@ fn sizes() -> Vec<(usize, usize)> {
     all.into_iter()
         .filter(|(x, y)| !quick() || x * y <= 10_000)
         .collect()
+}
+
+/// The benchmark lattice: the seed's closed loop with a leader per block.
+fn lattice(nx: usize, ny: usize) -> Scenario {
+    planar_lattice_with(nx, ny, LatticeLeaders::Spaced(BENCH_LEADER_SPACING), 1).expect("lattice")
 }
 
 fn compiled(sc: &Scenario) -> (ClosedLoop, Vec<f64>) {
@@ -44,10 +53,7 @@ fn rk4_step(c: &mut Criterion) {
     let seed = seed_example().expect("seed example");
     let mut cases = vec![("seed_example".to_string(), seed)];
     for (nx, ny) in sizes() {
-        cases.push((
-            format!("lattice_{}", nx * ny),
-            planar_lattice(nx, ny, 1).expect("lattice"),
-        ));
+        cases.push((format!("lattice_{}", nx * ny), lattice(nx, ny)));
     }
     for (name, sc) in cases {
         let nf = sc.formation.n_followers();
@@ -86,7 +92,7 @@ fn setup_cases() -> Vec<(usize, Scenario)> {
     let mut cases = vec![(6, seed_example().expect("seed example"))];
     for (nx, ny) in [(10, 10), (32, 32), (100, 100), (317, 316), (1000, 1000)] {
         if !quick() || nx * ny <= 10_000 {
-            cases.push((nx * ny, planar_lattice(nx, ny, 1).expect("lattice")));
+            cases.push((nx * ny, lattice(nx, ny)));
         }
     }
     cases
@@ -101,6 +107,12 @@ fn setup(c: &mut Criterion) {
     for (n, sc) in setup_cases() {
         let f = &sc.formation;
         let leaders = &sc.initial.leader_positions;
+        let t = Instant::now();
+        let lambda = lambda_min_bearing_ff(f, &SolverOptions::default()).expect("lambda_min");
+        eprintln!(
+            "n = {n}: lambda_min(B_ff) = {lambda:.6e} ({:.2} s)",
+            t.elapsed().as_secs_f64()
+        );
         group.throughput(Throughput::Elements(n as u64));
         group.bench_function(BenchmarkId::new("bearing_laplacian_ff", n), |b| {
             b.iter(|| bearing_laplacian_sparse(f, Block::Followers, Block::Followers))

@@ -1,8 +1,10 @@
 """Build, analyse and run the 10^6-agent benchmark lattice from Python, timing each step
 and sampling the resident memory (run it under ``/usr/bin/time -v`` for the peak).
 
-Usage: ``python benches/scale_1e6.py [SIDE] [build|certificate|check|simulate]``
-(default 1000, i.e. 10^6 agents, ``simulate``: four RK4 steps sampling only the end).
+Usage: ``python benches/scale_1e6.py [SIDE] [build|spectra|certificate|check|simulate]``
+(default 1000, i.e. 10^6 agents, ``simulate``: four RK4 steps sampling only the end;
+``spectra``: ``lambda_min(B_ff)`` and the proven bound on ``lambda_min(L_ff)``, timed). The
+lattice has a leader per block of ``br.scenarios.BENCH_LEADER_SPACING`` agents a side.
 """
 
 from __future__ import annotations
@@ -55,15 +57,23 @@ def main() -> None:
     what = sys.argv[2] if len(sys.argv) > 2 else "simulate"
     sampler = Sampler()
     sampler.start()
+    k = br.scenarios.BENCH_LEADER_SPACING
     sc = timed(
-        f"planar_lattice({side}, {side})", sampler, lambda: br.scenarios.planar_lattice(side, side)
+        f"planar_lattice({side}, {side}, leader_spacing={k})",
+        sampler,
+        lambda: br.scenarios.planar_lattice(side, side, leader_spacing=k),
     )
     if what == "build":
         timed(
-            f"formations.lattice_scenario({side})",
+            f"formations.lattice_scenario({side}, leader_spacing={k})",
             sampler,
-            lambda: br.formations.lattice_scenario(side),
+            lambda: br.formations.lattice_scenario(side, leader_spacing=k),
         )
+    elif what == "spectra":
+        f = sc.formation
+        lam = timed("lambda_min(B_ff)", sampler, f.lambda_min_bearing_ff)
+        bound = timed("cell bound on lambda_min(L_ff)", sampler, f.laplacian_ff_cell_bound)
+        print(f"  lambda_min(B_ff) = {lam:.6e}; lambda_min(L_ff) >= {bound:.6e}")
     elif what == "certificate":
         print(timed("certificate(0.1)", sampler, lambda: sc.certificate(0.1)))
     elif what == "check":

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
+from ._arrays import integer
 from .formation import Formation
 from .leader import LeaderSystem
 from .models import from_spec
@@ -176,15 +177,29 @@ def lattice_3d() -> Scenario:
     return Scenario._from_core(*_core.canonical_scenario("lattice_3d"))
 
 
-def planar_lattice(nx: int, ny: int, seed: int = 1) -> Scenario:
+#: ``leader_spacing`` of the benchmarks' lattices (``bearing_core::problems::
+#: BENCH_LEADER_SPACING``): one leader per 4 x 4 block.
+BENCH_LEADER_SPACING = 4
+
+
+def planar_lattice(nx: int, ny: int, seed: int = 1, leader_spacing: int | None = None) -> Scenario:
     """The benchmark problem: the seed's leader system and printed model on an ``nx x ny``
     braced lattice (spacing 10), followers at their nominal positions plus offsets in
-    ``[-1, 1)``; the same problem as the Rust benches use."""
-    core, parts = _core.canonical_scenario("planar_lattice", int(nx), int(ny), int(seed))
+    ``[-1, 1)``, observer gain 2; the same problem as the Rust benches use.
+
+    Leaders as in :func:`bearingrs.formations.lattice_2d`: two corners
+    (``leader_spacing=None``) or one per ``leader_spacing x leader_spacing`` block. The
+    benchmarks pass :data:`BENCH_LEADER_SPACING`, with which ``lambda_min(L_ff) >= 0.28`` at
+    every size (the leaders' cell bound), so the gain 2 meets ``2 lambda_min(L_ff) mu > 1``;
+    with two corners it does not beyond a few agents.
+    """
+    spacing = None if leader_spacing is None else integer("leader_spacing", leader_spacing, 2)
+    core, parts = _core.canonical_scenario("planar_lattice", int(nx), int(ny), int(seed), spacing)
     return Scenario._from_core(core, parts)
 
 
 __all__ = [
+    "BENCH_LEADER_SPACING",
     "heterogeneous_planar",
     "lattice_3d",
     "planar_lattice",

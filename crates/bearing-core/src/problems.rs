@@ -2,6 +2,7 @@
 //! example, a 3-D lattice of point masses and a heterogeneous planar mix.
 
 use crate::error::Result;
+use crate::generators::LatticeLeaders;
 use crate::paper::control::Controller;
 use crate::paper::formation::Formation;
 use crate::paper::leader::LeaderSystem;
@@ -249,12 +250,30 @@ pub fn heterogeneous_planar() -> Result<Scenario> {
     Scenario::new(base.formation, base.leader, models, controller, initial)
 }
 
-/// The benchmark problem: the seed's leader system and printed model on an `nx x ny`
-/// braced lattice (spacing 10), followers at their nominal positions plus uniform offsets in
-/// `[-1, 1)`, observer gain 2 (the lattice's `lambda_min(L_ff)` is not computed: at benchmark
-/// sizes only its order matters), `k_s = 2 I`, `k_theta = I`.
+/// Leaders of the benchmark lattices: one per `4 x 4` block. Then `lambda_min(L_ff)` is at
+/// least the leaders' cell bound 0.28 at every size (`laplacian_ff_cell_bound`), so the
+/// observer gain 2 of [`planar_lattice_with`] meets `2 lambda_min(L_ff) mu > 1` provably,
+/// and `lambda_min(B_ff)` stays near 0.06 instead of falling like `1 / n`.
+pub const BENCH_LEADER_SPACING: usize = 4;
+
+/// [`planar_lattice_with`] with the lattice's two corner leaders.
 pub fn planar_lattice(nx: usize, ny: usize, seed: u64) -> Result<Scenario> {
-    let g = crate::generators::lattice_2d(nx, ny, 10.0)?;
+    planar_lattice_with(nx, ny, LatticeLeaders::Corners, seed)
+}
+
+/// The benchmark problem: the seed's leader system and printed model on an `nx x ny`
+/// braced lattice (spacing 10) with leaders placed by `leaders`, followers at their nominal
+/// positions plus uniform offsets in `[-1, 1)`, observer gain 2, `k_s = 2 I`, `k_theta = I`.
+/// The benches use `LatticeLeaders::Spaced(BENCH_LEADER_SPACING)`; with the two corners the
+/// gain 2 does not meet the observer gain condition beyond a few agents (`lambda_min(L_ff)`
+/// falls like `1 / n`), which a per-step timing does not need.
+pub fn planar_lattice_with(
+    nx: usize,
+    ny: usize,
+    leaders: LatticeLeaders,
+    seed: u64,
+) -> Result<Scenario> {
+    let g = crate::generators::lattice_2d_with(nx, ny, 10.0, leaders)?;
     let formation = g.formation()?;
     let nf = formation.n_followers();
     let models = vec![Model::SeedPlanar(SeedPlanar::default()); nf];

@@ -5,6 +5,7 @@ use crate::errors::{guard, internal_error, run, to_pyerr};
 use crate::formation::PyFormation;
 use crate::leader::PyLeaderSystem;
 use crate::models::PyModel;
+use bearing_core::generators::LatticeLeaders;
 use bearing_core::paper::models::FollowerModels;
 use bearing_core::paper::scenario::{InitialObserver, InitialParameters, InitialVelocity};
 use bearing_core::{
@@ -273,27 +274,36 @@ pub fn seed_example_data(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 }
 
 /// A canonical problem's data by name (`seed_example`, `heterogeneous_planar`,
-/// `lattice_3d`, `planar_lattice` with `nx`, `ny`, `seed`).
+/// `lattice_3d`, `planar_lattice` with `nx`, `ny`, `seed` and `leader_spacing`: `None` for
+/// the two corners).
 #[pyfunction]
-#[pyo3(signature = (name, nx=10, ny=10, seed=1))]
+#[pyo3(signature = (name, nx=10, ny=10, seed=1, leader_spacing=None))]
 pub fn canonical_problem<'py>(
     py: Python<'py>,
     name: &str,
     nx: usize,
     ny: usize,
     seed: u64,
+    leader_spacing: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let name = name.to_string();
-    let sc = run(py, move || canonical(&name, nx, ny, seed))?;
+    let sc = run(py, move || canonical(&name, nx, ny, seed, leader_spacing))?;
     scenario_dict(py, &sc)
 }
 
-fn canonical(name: &str, nx: usize, ny: usize, seed: u64) -> bearing_core::Result<Scenario> {
+fn canonical(
+    name: &str,
+    nx: usize,
+    ny: usize,
+    seed: u64,
+    leader_spacing: Option<usize>,
+) -> bearing_core::Result<Scenario> {
+    let leaders = leader_spacing.map_or(LatticeLeaders::Corners, LatticeLeaders::Spaced);
     match name {
         "seed_example" => bearing_core::problems::seed_example(),
         "heterogeneous_planar" => bearing_core::problems::heterogeneous_planar(),
         "lattice_3d" => bearing_core::problems::lattice_3d(3, 3, 2, 4),
-        "planar_lattice" => bearing_core::problems::planar_lattice(nx, ny, seed),
+        "planar_lattice" => bearing_core::problems::planar_lattice_with(nx, ny, leaders, seed),
         other => Err(CoreError::invalid(
             "name",
             format!("unknown problem {other:?}"),
@@ -307,16 +317,17 @@ fn canonical(name: &str, nx: usize, ny: usize, seed: u64) -> bearing_core::Resul
 /// per follower), the gains and the initial arrays (parameter vectors as one `(n_f, r)`
 /// array when every follower has `r` of them).
 #[pyfunction]
-#[pyo3(signature = (name, nx=10, ny=10, seed=1))]
+#[pyo3(signature = (name, nx=10, ny=10, seed=1, leader_spacing=None))]
 pub fn canonical_scenario<'py>(
     py: Python<'py>,
     name: &str,
     nx: usize,
     ny: usize,
     seed: u64,
+    leader_spacing: Option<usize>,
 ) -> PyResult<(PyScenario, Bound<'py, PyDict>)> {
     let name = name.to_string();
-    let sc = run(py, move || canonical(&name, nx, ny, seed))?;
+    let sc = run(py, move || canonical(&name, nx, ny, seed, leader_spacing))?;
     let out = PyDict::new(py);
     out.set_item(
         "formation",
