@@ -39,6 +39,7 @@ from ._sweep_metrics import (
     build_document,
     convergence_time,
     run_task,
+    run_tasks,
     trajectory_metrics,
 )
 from .errors import InvalidInput, OutputError
@@ -248,6 +249,7 @@ __all__ = [
     "load_runs",
     "run_seed",
     "run_task",
+    "run_tasks",
     "sweep",
     "trajectory_metrics",
 ]
