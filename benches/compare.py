@@ -100,12 +100,17 @@ def fixed_costs(sizes: list[tuple[int, int]], repeats: int = 3) -> None:
     (set-up: Riccati, target, the buffers) and on one already run (the set-up kept with the
     scenario), repeats interleaved over fresh scenario objects."""
     print("\nfixed cost of a call (simulate of one step; seconds, min / median / max)")
-    header = f"{'case':<18}{'n':>9}{'lambda_min(B_ff)':>18}{'first call':>28}{'later call':>28}"
+    header = f"{'case':<18}{'n':>9}{'first call':>28}{'later call':>28}"
     print(header)
     print("-" * len(header))
     cases = [("seed example", br.scenarios.seed_example)]
     cases += [
-        (f"lattice {nx}x{ny}", lambda nx=nx, ny=ny: br.scenarios.planar_lattice(nx, ny))
+        (
+            f"lattice {nx}x{ny}",
+            lambda nx=nx, ny=ny: br.scenarios.planar_lattice(
+                nx, ny, leader_spacing=br.scenarios.BENCH_LEADER_SPACING
+            ),
+        )
         for nx, ny in sizes
     ]
     for name, make in cases:
@@ -119,8 +124,7 @@ def fixed_costs(sizes: list[tuple[int, int]], repeats: int = 3) -> None:
             t2 = time.perf_counter()
             first.append(t1 - t0)
             later.append(t2 - t1)
-        lam = sc.certificate(0.0).lambda_min_bff
-        print(f"{name:<18}{sc.formation.n:>9}{lam:>18.3g}{spread(first):>28}{spread(later):>28}")
+        print(f"{name:<18}{sc.formation.n:>9}{spread(first):>28}{spread(later):>28}")
         sys.stdout.flush()
 
 

@@ -16,6 +16,7 @@ from typing import Any, Iterable, Iterator, Mapping, Sequence
 import numpy as np
 
 from . import _scenario_reader, scenario_file
+from ._seeds import run_seed
 from ._sweep_metrics import (
     METRICS,
     build_document,
@@ -51,15 +52,6 @@ def _plain(value: Any) -> Any:
 def _digest(obj: Any) -> str:
     text = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-def run_seed(master: int, draw: int) -> int:
-    """The seed of draw ``draw`` of a campaign with master seed ``master``:
-    ``SeedSequence(master, spawn_key=(draw,))`` (what ``SeedSequence(master).spawn`` gives
-    the ``draw``-th child) reduced to a non-negative 63-bit integer, so that it fits a TOML
-    integer and a user can put it into a scenario file's ``[initial].seed``."""
-    ss = np.random.SeedSequence(int(master), spawn_key=(int(draw),))
-    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
 def _label(value: Any) -> Any:

@@ -8,22 +8,24 @@ alone, whatever the number of threads. See :meth:`bearingrs.Scenario.simulate_en
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import _progress, _scenario_reader
 from ._arrays import integer
-from ._campaign_plan import run_seed
+from ._convergence import convergence_time
 from ._initial import Initial
+from ._seeds import run_seed
 from ._settings import _run_arguments
 from .errors import InvalidInput, SimulationInterrupted
 from .models import Model
 from .result import Result
 
-if TYPE_CHECKING:
-    from .scenario import Scenario
+# The scenario module calls this one (``Scenario.simulate_ensemble``); this one only reads
+# what every scenario has, so it does not import that module back.
+Scenario = Any
 
 __all__ = ["ENSEMBLE_METRICS", "EnsembleMetrics", "EnsembleResult", "simulate_ensemble"]
 
@@ -151,8 +153,6 @@ class EnsembleResult(_Members):
     def metrics(self, tolerance: float = 1.0) -> dict[str, NDArray[np.float64]]:
         """The :data:`ENSEMBLE_METRICS` of every member, from its samples (the numbers
         ``metrics_only=True`` gives without keeping them)."""
-        from .campaign import convergence_time
-
         err = self.position_error
         out: dict[str, NDArray[np.float64]] = {}
         with np.errstate(invalid="ignore"):
@@ -297,9 +297,7 @@ def simulate_ensemble(
     :class:`~bearingrs.errors.InvalidInput` naming ``members[k]``. Ctrl-C stops the whole
     ensemble with :class:`~bearingrs.SimulationInterrupted`.
     """
-    from .scenario import Scenario
-
-    if not isinstance(scenario, Scenario):
+    if not (hasattr(scenario, "_initial_parts") and hasattr(scenario, "_core")):
         raise InvalidInput(f"scenario: {type(scenario).__name__}; expected a Scenario")
     if (initials is None) == (draws is None):
         raise InvalidInput(
