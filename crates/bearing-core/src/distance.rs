@@ -108,7 +108,8 @@ fn grid_closest_pair(
     let mut total = 1usize;
     for a in 0..k {
         let c = ((hi[a] - lo[a]) / h).floor();
-        if !(c < (4 * n) as f64) {
+        // (NaN, from an infinite spread, is refused with the rest)
+        if c.is_nan() || c >= (4 * n) as f64 {
             return None;
         }
         cells[a] = c as usize + 1;
@@ -145,7 +146,7 @@ fn grid_closest_pair(
     let scale = power_of_two_scale(points);
     let mut best2 = f64::INFINITY;
     let mut pair = (0, 0);
-    let mut consider = |i: usize, j: usize, best2: &mut f64, pair: &mut (usize, usize)| {
+    let consider = |i: usize, j: usize, best2: &mut f64, pair: &mut (usize, usize)| {
         let d2 = scaled_distance2(
             &points[i * dim..(i + 1) * dim],
             &points[j * dim..(j + 1) * dim],
