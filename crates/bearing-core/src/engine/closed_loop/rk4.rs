@@ -47,6 +47,9 @@ pub(super) enum Combine {
     Last { weight: f64 },
 }
 
+/// Blocks of at most this many followers (small formations) get scratch of this size.
+const SMALL_BLOCK: usize = 16;
+
 impl Combine {
     /// A first or middle stage on one segment: updates `acc` with the stage's derivative
     /// `k` and writes the next stage state into `out`. One loop per kind of stage, each a
@@ -354,22 +357,36 @@ impl Sweep<'_> {
         // shared by every follower: then nothing of them is indexed (no multiplication by a
         // stride and no bounds check per follower).
         let d = dim.get();
+        // A formation of a few followers is one short block: its scratch is sized for it
+        // (zeroing the scratch of a full block took longer than the block's arithmetic).
+        let small = range.len() <= SMALL_BLOCK;
         match (models.each(), self.law.shared_gains(d)) {
             (None, Some(gains)) => {
                 let model = models.get(0);
-                self.block_of(dim, wdim, (|_| model, |_| gains), range, acc, out)
+                let parts = (|_| model, |_| gains);
+                if small {
+                    self.block_of::<SMALL_BLOCK, _, _, _>(dim, wdim, parts, range, acc, out)
+                } else {
+                    self.block_of::<BLOCK, _, _, _>(dim, wdim, parts, range, acc, out)
+                }
             }
             _ => {
                 let law = &self.law;
                 let gains = |i| law.gains(d, i, params::<M>(law.theta_ptr, i));
-                self.block_of(dim, wdim, (|i| models.get(i), gains), range, acc, out)
+                let parts = (|i| models.get(i), gains);
+                if small {
+                    self.block_of::<SMALL_BLOCK, _, _, _>(dim, wdim, parts, range, acc, out)
+                } else {
+                    self.block_of::<BLOCK, _, _, _>(dim, wdim, parts, range, acc, out)
+                }
             }
         }
     }
 
-    /// [`Sweep::block`] with follower `i`'s model `model(i)` and gains `gains(i)`.
+    /// [`Sweep::block`] with follower `i`'s model `model(i)` and gains `gains(i)`, for a
+    /// range of at most `N` followers.
     #[inline(always)]
-    fn block_of<'m, D: Dim, W: Dim, M: ElModel + Sync + 'm>(
+    fn block_of<'m, const N: usize, D: Dim, W: Dim, M: ElModel + Sync + 'm>(
         &self,
         dim: D,
         wdim: W,
@@ -387,7 +404,8 @@ impl Sweep<'_> {
         // The models' configuration terms (sin and cos for the planar ones) of the whole
         // block first: independent iterations that overlap or vectorise, where inside the
         // follower loop each would stall on its own dependency chain.
-        let mut terms = [[0.0; 2]; BLOCK];
+        debug_assert!(range.len() <= N);
+        let mut terms = [[0.0; 2]; N];
         let block_records = &self.stage.agents[first * stride..range.end * stride];
         for ((t, i), rec) in terms
             .iter_mut()
