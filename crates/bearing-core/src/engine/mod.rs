@@ -8,5 +8,6 @@ pub mod integrate;
 pub mod pair;
 pub mod prepared;
 pub mod run_metrics;
+mod sampler;
 pub mod simulate;
 pub mod watch;

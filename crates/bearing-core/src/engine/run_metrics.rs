@@ -69,6 +69,11 @@ impl RunMetrics {
         }
     }
 
+    /// The convergence tolerance.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
     /// Folds in every sample held by `traj` (in order).
     pub fn fold(&mut self, traj: &Trajectory) {
         let nf = traj.n_followers;
