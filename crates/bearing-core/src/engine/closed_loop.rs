@@ -25,7 +25,7 @@ use followers::{dispatch_runtime, Followers, Models, Visitor};
 use law::{Dim, Law, Runtime, Stage};
 
 /// Followers per block: the unit of a stage's work, one thread's at a time.
-const BLOCK: usize = 256;
+pub(crate) const BLOCK: usize = 256;
 /// Below this many followers one thread is faster than splitting the work.
 pub const PARALLEL_FOLLOWERS: usize = 512;
 

@@ -19,6 +19,8 @@ use crate::paper::scenario::{Initial, Scenario};
 use crate::trajectory::Trajectory;
 use rayon::prelude::*;
 
+mod stacked;
+
 /// One member of an ensemble: an initial state and, when they differ from the scenario's,
 /// the followers' models.
 #[derive(Debug, Clone, PartialEq)]
@@ -119,11 +121,24 @@ pub fn simulate_ensemble(
     }
     let total = opts.n_steps().saturating_mul(members.len());
     let one = |member_sc: &Scenario| run_member(member_sc, prepared, opts, keep, reporter, total);
-    let runs: Vec<MemberRun> = if splits_over_threads(sc.formation.n_followers()) {
+    let nf = sc.formation.n_followers();
+    let per_stack = stacked::members_per_stack(nf);
+    let runs: Vec<MemberRun> = if splits_over_threads(nf) {
         scenarios.iter().map(one).collect()
+    } else if per_stack > 1 && scenarios.len() > 1 {
+        // a block of members stepped together per task; the stacks differ in how long they
+        // run (diverging members stop early), so rayon's stealing balances them
+        let stacks: Vec<Vec<MemberRun>> = scenarios
+            .par_chunks(per_stack)
+            .with_max_len(1)
+            .map(|stack| {
+                stacked::run_stack(stack, prepared, opts, keep, reporter, total)
+                    .unwrap_or_else(|| stack.iter().map(one).collect())
+            })
+            .collect();
+        stacks.into_iter().flatten().collect()
     } else {
-        // one member per task: members differ in how long they run (a diverging one stops
-        // early), so rayon's stealing balances them
+        // one member per task, balanced as the stacks are
         scenarios.par_iter().with_max_len(1).map(one).collect()
     };
     if reporter.stopping()
@@ -173,6 +188,12 @@ fn run_member(
     };
     // a member that stopped early still counts its steps as done
     reporter.advance(opts.n_steps().saturating_sub(reported), total);
+    member_run(outcome, metrics)
+}
+
+/// A member's outcome as the ensemble keeps it: a divergence's samples taken out of the
+/// error into `samples`.
+fn member_run(outcome: Result<Trajectory>, metrics: Option<RunMetrics>) -> MemberRun {
     match outcome {
         Ok(samples) => MemberRun {
             samples,
