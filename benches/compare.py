@@ -100,7 +100,7 @@ def fixed_costs(sizes: list[tuple[int, int]], repeats: int = 3) -> None:
     (set-up: Riccati, target, the buffers) and on one already run (the set-up kept with the
     scenario), repeats interleaved over fresh scenario objects."""
     print("\nfixed cost of a call (simulate of one step; seconds, min / median / max)")
-    header = f"{'case':<18}{'n':>9}{'first call':>28}{'later call':>28}"
+    header = f"{'case':<18}{'n':>9}   {'first call':<32}{'later call':<32}"
     print(header)
     print("-" * len(header))
     cases = [("seed example", br.scenarios.seed_example)]
@@ -124,7 +124,7 @@ def fixed_costs(sizes: list[tuple[int, int]], repeats: int = 3) -> None:
             t2 = time.perf_counter()
             first.append(t1 - t0)
             later.append(t2 - t1)
-        print(f"{name:<18}{sc.formation.n:>9}{spread(first):>28}{spread(later):>28}")
+        print(f"{name:<18}{sc.formation.n:>9}   {spread(first):<32}{spread(later):<32}")
         sys.stdout.flush()
 
 
@@ -141,7 +141,7 @@ def ensembles(
         f"\nensembles of the seed example ({steps} steps, a sample every {every}, metrics only; "
         "follower-steps per second of the whole call, median; seconds min / median / max)"
     )
-    header = f"{'engine':<8}{'members':>9}{'seconds':>30}{'fs/s':>12}{'ratio':>8}"
+    header = f"{'engine':<8}{'members':>9}   {'seconds':<32}{'fs/s':>10}{'ratio':>8}"
     print(header)
     print("-" * len(header))
     for count in counts:
@@ -165,12 +165,14 @@ def ensembles(
             )
             for p in peers:
                 times[p].append(rep[p]["call"][1])
-                compile_s = rep[p].get("compile", compile_s)
+                # compiled once per shape: the first repeat's is the cost
+                if rep[p].get("compile") is not None:
+                    compile_s = max(compile_s or 0.0, rep[p]["compile"])
         work = count * nf * steps
         rust = sorted(times["rust"])[repeats // 2]
         for engine, ts in times.items():
             med = sorted(ts)[repeats // 2]
-            print(f"{engine:<8}{count:>9}{spread(ts):>30}{work / med:>12.3g}{med / rust:>8.1f}")
+            print(f"{engine:<8}{count:>9}   {spread(ts):<32}{work / med:>10.3g}{med / rust:>8.1f}")
         if compile_s is not None:
             print(f"(jax compiled in {compile_s:.2f} s, left out of its calls)")
         sys.stdout.flush()

@@ -6,6 +6,7 @@ use crate::formation::PyFormation;
 use crate::leader::PyLeaderSystem;
 use crate::models::PyModel;
 use crate::watching::watched;
+use bearing_core::analysis::certificate::Certificate;
 use bearing_core::engine::ensemble::{simulate_ensemble, Keep};
 use bearing_core::engine::prepared::Prepared;
 use bearing_core::engine::simulate::V2Along;
@@ -148,6 +149,9 @@ pub struct PyScenario {
     pub inner: Scenario,
     /// The runs' shared set-up, made by the first run (the scenario never changes).
     prepared: OnceLock<Arc<Prepared>>,
+    /// Proposition 1 at `gamma = 0`, made by the first `certificate` call: every later one,
+    /// at any `gamma`, is read off it ([`Certificate::at`]).
+    certificate: OnceLock<Certificate>,
 }
 
 impl PyScenario {
@@ -211,6 +215,7 @@ impl PyScenario {
         Ok(PyScenario {
             inner: built.map_err(|e| to_pyerr(py, e))?,
             prepared: OnceLock::new(),
+            certificate: OnceLock::new(),
         })
     }
 
@@ -327,10 +332,20 @@ impl PyScenario {
         py: Python<'py>,
         safety_distance: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let sc = &self.inner;
-        let c = run(py, move || {
-            bearing_core::analysis::certificate::certificate(sc, safety_distance)
-        })?;
+        // a bad gamma is refused before the certificate is computed
+        bearing_core::analysis::certificate::check_safety_distance(safety_distance)
+            .map_err(|e| to_pyerr(py, e))?;
+        let base = match self.certificate.get() {
+            Some(c) => c,
+            None => {
+                let sc = &self.inner;
+                let made = run(py, move || {
+                    bearing_core::analysis::certificate::certificate(sc, 0.0)
+                })?;
+                self.certificate.get_or_init(|| made)
+            }
+        };
+        let c = base.at(safety_distance).map_err(|e| to_pyerr(py, e))?;
         crate::certify::certificate_to_py(py, &c)
     }
 }
@@ -433,6 +448,7 @@ pub fn canonical_scenario<'py>(
         PyScenario {
             inner: sc,
             prepared: OnceLock::new(),
+            certificate: OnceLock::new(),
         },
         out,
     ))

@@ -120,6 +120,37 @@ impl Certificate {
     pub fn envelope_at(&self, t: f64) -> f64 {
         envelope_at(self.lambda_min_bff, self.q_tilde0, self.d_bar, t)
     }
+
+    /// The same certificate for the safety distance `gamma`: the safety distance enters
+    /// only the two right-hand sides, so a certificate computed once (a scenario keeps one,
+    /// at `gamma = 0`) serves every `gamma`. From `gamma = 0` the result is to the bit the
+    /// certificate computed for `gamma` (`x + 0` is `x`); from another it is within a
+    /// rounding of it.
+    pub fn at(&self, safety_distance: f64) -> Result<Certificate> {
+        check_safety_distance(safety_distance)?;
+        let shift = safety_distance - self.safety_distance;
+        let mut c = self.clone();
+        if self.safety_distance == 0.0 {
+            c.paper_rhs = self.paper_rhs + safety_distance;
+            c.sharp_rhs = self.sharp_rhs + safety_distance;
+        } else {
+            c.paper_rhs = self.paper_rhs + shift;
+            c.sharp_rhs = self.sharp_rhs + shift;
+        }
+        c.safety_distance = safety_distance;
+        Ok(c)
+    }
+}
+
+/// Refuses a safety distance that is not a finite number >= 0, naming the field.
+pub fn check_safety_distance(safety_distance: f64) -> Result<()> {
+    if !(safety_distance.is_finite() && safety_distance >= 0.0) {
+        return Err(CoreError::invalid(
+            "safety_distance",
+            format!("{safety_distance}; expected a finite number >= 0"),
+        ));
+    }
+    Ok(())
 }
 
 /// `e^{-lambda t} q_tilde0 + (1 - e^{-lambda t}) d_bar / lambda`: the bound on `|q_tilde_f(t)|`
@@ -174,12 +205,7 @@ pub fn certificate_with(
     dense_limit: usize,
     observer_limit: usize,
 ) -> Result<Certificate> {
-    if !(safety_distance.is_finite() && safety_distance >= 0.0) {
-        return Err(CoreError::invalid(
-            "safety_distance",
-            format!("{safety_distance}; expected a finite number >= 0"),
-        ));
-    }
+    check_safety_distance(safety_distance)?;
     let fm = &sc.formation;
     let (n, d, nf, w) = (fm.n(), fm.dim(), fm.n_followers(), sc.leader.w());
     let opts = SolverOptions::with_dense_limit(dense_limit);

@@ -105,3 +105,16 @@ fn large_path_matches_the_paper_definition_of_v2_bound() {
         quad / c_lo
     );
 }
+
+#[test]
+fn one_certificate_at_zero_serves_every_safety_distance_to_the_bit() {
+    let sc = crate::problems::seed_example().expect("seed");
+    let zero = certificate(&sc, 0.0).expect("gamma = 0");
+    for gamma in [0.0, 0.1, 2.0, 17.25, 1e6] {
+        assert_eq!(
+            zero.at(gamma).expect("at"),
+            certificate(&sc, gamma).expect("direct")
+        );
+    }
+    assert!(zero.at(-1.0).is_err() && zero.at(f64::NAN).is_err());
+}

@@ -47,9 +47,6 @@ pub(super) enum Combine {
     Last { weight: f64 },
 }
 
-/// Blocks of at most this many followers (small formations) get scratch of this size.
-const SMALL_BLOCK: usize = 16;
-
 impl Combine {
     /// A first or middle stage on one segment: updates `acc` with the stage's derivative
     /// `k` and writes the next stage state into `out`. One loop per kind of stage, each a
@@ -62,38 +59,27 @@ impl Combine {
     fn apply_to(self, y: &[f64], acc: &mut [f64], k: &[f64], out: &mut [f64]) {
         let n = out.len();
         let (y, acc, k) = (&y[..n], &mut acc[..n], &k[..n]);
-        // Chunks of a register's width or two: scratch of a segment's full bound
-        // (`MAX_PARAMS`) would be zeroed at every call, four times per follower and stage,
-        // which cost more than the arithmetic for small models. Each entry is computed as
-        // before, so the chunking changes no bit.
-        const CHUNK: usize = 8;
-        let mut j = 0;
-        while j < n {
-            let m = CHUNK.min(n - j);
-            let (y, k) = (&y[j..j + m], &k[j..j + m]);
-            let mut a = [0.0; CHUNK];
-            let mut o = [0.0; CHUNK];
-            let (a, o) = (&mut a[..m], &mut o[..m]);
-            a.copy_from_slice(&acc[j..j + m]);
-            match self {
-                Combine::First { weight, next } => {
-                    for i in 0..m {
-                        a[i] = y[i] + weight * k[i];
-                        o[i] = y[i] + next * k[i];
-                    }
+        let mut a = [0.0; MAX_PARAMS];
+        let mut o = [0.0; MAX_PARAMS];
+        let (a, o) = (&mut a[..n], &mut o[..n]);
+        a.copy_from_slice(acc);
+        match self {
+            Combine::First { weight, next } => {
+                for j in 0..n {
+                    a[j] = y[j] + weight * k[j];
+                    o[j] = y[j] + next * k[j];
                 }
-                Combine::Middle { weight, next } => {
-                    for i in 0..m {
-                        a[i] += weight * k[i];
-                        o[i] = y[i] + next * k[i];
-                    }
-                }
-                Combine::Last { .. } => unreachable!("the last stage combines in place"),
             }
-            acc[j..j + m].copy_from_slice(a);
-            out[j..j + m].copy_from_slice(o);
-            j += m;
+            Combine::Middle { weight, next } => {
+                for j in 0..n {
+                    a[j] += weight * k[j];
+                    o[j] = y[j] + next * k[j];
+                }
+            }
+            Combine::Last { .. } => unreachable!("the last stage combines in place"),
         }
+        acc.copy_from_slice(a);
+        out.copy_from_slice(o);
     }
 
     /// The last stage in place: `acc = acc + weight k`, the new state. Returns a probe that
@@ -357,36 +343,22 @@ impl Sweep<'_> {
         // shared by every follower: then nothing of them is indexed (no multiplication by a
         // stride and no bounds check per follower).
         let d = dim.get();
-        // A formation of a few followers is one short block: its scratch is sized for it
-        // (zeroing the scratch of a full block took longer than the block's arithmetic).
-        let small = range.len() <= SMALL_BLOCK;
         match (models.each(), self.law.shared_gains(d)) {
             (None, Some(gains)) => {
                 let model = models.get(0);
-                let parts = (|_| model, |_| gains);
-                if small {
-                    self.block_of::<SMALL_BLOCK, _, _, _>(dim, wdim, parts, range, acc, out)
-                } else {
-                    self.block_of::<BLOCK, _, _, _>(dim, wdim, parts, range, acc, out)
-                }
+                self.block_of(dim, wdim, (|_| model, |_| gains), range, acc, out)
             }
             _ => {
                 let law = &self.law;
                 let gains = |i| law.gains(d, i, params::<M>(law.theta_ptr, i));
-                let parts = (|i| models.get(i), gains);
-                if small {
-                    self.block_of::<SMALL_BLOCK, _, _, _>(dim, wdim, parts, range, acc, out)
-                } else {
-                    self.block_of::<BLOCK, _, _, _>(dim, wdim, parts, range, acc, out)
-                }
+                self.block_of(dim, wdim, (|i| models.get(i), gains), range, acc, out)
             }
         }
     }
 
-    /// [`Sweep::block`] with follower `i`'s model `model(i)` and gains `gains(i)`, for a
-    /// range of at most `N` followers.
+    /// [`Sweep::block`] with follower `i`'s model `model(i)` and gains `gains(i)`.
     #[inline(always)]
-    fn block_of<'m, const N: usize, D: Dim, W: Dim, M: ElModel + Sync + 'm>(
+    fn block_of<'m, D: Dim, W: Dim, M: ElModel + Sync + 'm>(
         &self,
         dim: D,
         wdim: W,
@@ -404,8 +376,7 @@ impl Sweep<'_> {
         // The models' configuration terms (sin and cos for the planar ones) of the whole
         // block first: independent iterations that overlap or vectorise, where inside the
         // follower loop each would stall on its own dependency chain.
-        debug_assert!(range.len() <= N);
-        let mut terms = [[0.0; 2]; N];
+        let mut terms = [[0.0; 2]; BLOCK];
         let block_records = &self.stage.agents[first * stride..range.end * stride];
         for ((t, i), rec) in terms
             .iter_mut()
