@@ -279,3 +279,14 @@ def test_a_sweep_over_initial_draws_runs_its_grid_points_as_ensembles(monkeypatc
         res = sc.simulate(progress=False)
         assert frame.loc[index, "min_distance"] == res.min_distance.min()
         assert frame.loc[index, "final_position_error"] == res.position_error[-1].max()
+
+
+def test_the_metrics_of_stacked_samples_are_the_metrics_kept_without_them(seed):
+    initials = offsets(seed, 4, 1.0, seed=6)
+    full = seed.simulate_ensemble(initials, t_final=2.0, dt=1e-3, sample_every=25)
+    lean = seed.simulate_ensemble(
+        initials, t_final=2.0, dt=1e-3, sample_every=25, metrics_only=True, tolerance=0.4
+    )
+    from_samples = full.metrics(tolerance=0.4)
+    for name in br.ensemble.ENSEMBLE_METRICS:
+        np.testing.assert_allclose(from_samples[name], lean.columns[name], rtol=1e-14)

@@ -8,6 +8,7 @@ import numpy.typing as npt
 __all__ = [
     "BEARING_UNIT_TOLERANCE",
     "CONSISTENT_THETA",
+    "PARALLEL_FOLLOWERS",
     "SEED_THETA",
     "_CORE_ERROR_VARIANTS",
     "AssumptionViolated",
