@@ -16,6 +16,28 @@ from .errors import InvalidInput
 MAX_STEPS = 10**12
 
 
+def _resolve_run(
+    settings: Any, t_final: Any, dt: Any, sample_every: Any, give: str
+) -> tuple[float, float, int]:
+    """A call's run arguments, those left out (``None``) taken from the scenario's
+    ``settings``, checked by :func:`_run_arguments`; ``give`` says how to give them when
+    neither has them."""
+    for name, value in (("t_final", t_final), ("dt", dt)):
+        if value is None and settings is None:
+            raise InvalidInput(f"{name}: not given, and the scenario has no settings; give {give}")
+    if settings is not None:
+        t_final = settings.t_final if t_final is None else t_final
+        dt = settings.dt if dt is None else dt
+        sample_every = settings.sample_every if sample_every is None else sample_every
+    return _run_arguments(t_final, dt, 1 if sample_every is None else sample_every)
+
+
+def _check_diagnostics(diagnostics: Any) -> None:
+    """``diagnostics`` of a run: ``None``, ``True`` or ``False``."""
+    if not (diagnostics is None or isinstance(diagnostics, (bool, np.bool_))):
+        raise InvalidInput(f"diagnostics: {diagnostics!r}; expected None, True or False")
+
+
 def _run_arguments(t_final: Any, dt: Any, sample_every: Any) -> tuple[float, float, int]:
     """``t_final``, ``dt`` and ``sample_every`` checked: finite, ``t_final >= 0`` (0 gives
     the initial state alone), ``0 < dt <= t_final``, an integral ``sample_every >= 1``."""

@@ -18,7 +18,7 @@ from ._arrays import integer
 from ._convergence import convergence_time
 from ._initial import Initial
 from ._seeds import run_seed
-from ._settings import _run_arguments
+from ._settings import _check_diagnostics, _resolve_run
 from .errors import InvalidInput, SimulationInterrupted
 from .models import Model
 from .result import Result
@@ -93,20 +93,8 @@ class EnsembleResult(_Members):
     :class:`~bearingrs.Result`, equal to what :func:`bearingrs.simulate` gives for it.
     """
 
-    _ARRAYS = (
-        "q",
-        "qdot",
-        "target",
-        "eta",
-        "eta_hat",
-        "s",
-        "tau",
-        "position_error",
-        "min_distance",
-        "V1",
-        "V2",
-        "theta_hat_stacked",
-    )
+    # Result's arrays but the shared time grid, and the parameter estimates stacked
+    _ARRAYS = (*(a for a in Result._ARRAYS if a != "t"), "theta_hat_stacked")
 
     def __init__(
         self,
@@ -331,22 +319,16 @@ def simulate_ensemble(
             )
         if len(models) != len(initials):
             raise InvalidInput(f"models: {len(models)} entries for {len(initials)} members")
-    settings = scenario.settings
-    for name, value in (("t_final", t_final), ("dt", dt)):
-        if value is None and settings is None:
-            raise InvalidInput(
-                f"{name}: not given, and the scenario has no settings; give "
-                f"simulate_ensemble(..., t_final=, dt=) or a scenario with settings"
-            )
-    if settings is not None:
-        t_final = settings.t_final if t_final is None else t_final
-        dt = settings.dt if dt is None else dt
-        sample_every = settings.sample_every if sample_every is None else sample_every
-    t_final, dt, every = _run_arguments(t_final, dt, 1 if sample_every is None else sample_every)
+    t_final, dt, every = _resolve_run(
+        scenario.settings,
+        t_final,
+        dt,
+        sample_every,
+        "simulate_ensemble(..., t_final=, dt=) or a scenario with settings",
+    )
     if not isinstance(metrics_only, (bool, np.bool_)):
         raise InvalidInput(f"metrics_only: {metrics_only!r}; expected True or False")
-    if not (diagnostics is None or isinstance(diagnostics, (bool, np.bool_))):
-        raise InvalidInput(f"diagnostics: {diagnostics!r}; expected None, True or False")
+    _check_diagnostics(diagnostics)
     from ._arrays import finite_scalar
 
     tolerance = finite_scalar("tolerance", tolerance)

@@ -11,7 +11,7 @@ from . import _core, _progress, _result_file, _scenario_reader, _scenario_writer
 from ._arrays import finite_scalar, integer
 from ._controller import Controller, gain_text
 from ._initial import Initial
-from ._settings import MAX_STEPS, Settings, _run_arguments
+from ._settings import MAX_STEPS, Settings, _check_diagnostics, _resolve_run
 from ._value import Value, same
 from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
 from .formation import Formation
@@ -342,19 +342,12 @@ def simulate(
     """
     if not isinstance(scenario, Scenario):
         raise InvalidInput(f"scenario: {type(scenario).__name__}; expected a Scenario")
-    settings = scenario.settings
-    for name, value in (("t_final", t_final), ("dt", dt)):
-        if value is None and settings is None:
-            raise InvalidInput(
-                f"{name}: not given, and the scenario has no settings; give "
-                f"simulate(t_final, dt) or Scenario(..., settings=br.Settings(t_final, dt))"
-            )
-    if settings is not None:
-        t_final = settings.t_final if t_final is None else t_final
-        dt = settings.dt if dt is None else dt
-        sample_every = settings.sample_every if sample_every is None else sample_every
-    t_final, dt, sample_every = _run_arguments(
-        t_final, dt, 1 if sample_every is None else sample_every
+    t_final, dt, sample_every = _resolve_run(
+        scenario.settings,
+        t_final,
+        dt,
+        sample_every,
+        "simulate(t_final, dt) or Scenario(..., settings=br.Settings(t_final, dt))",
     )
     if max_output_bytes is not None:
         max_output_bytes = min(integer("max_output_bytes", max_output_bytes, 1), 2**63 - 1)
@@ -363,8 +356,7 @@ def simulate(
             f"progress: {type(progress).__name__}; expected None, True, False or a callable "
             "progress(step, total)"
         )
-    if not (diagnostics is None or isinstance(diagnostics, (bool, np.bool_))):
-        raise InvalidInput(f"diagnostics: {diagnostics!r}; expected None, True or False")
+    _check_diagnostics(diagnostics)
     callback = _progress.resolve(progress, "simulating")
     try:
         data = scenario._core.simulate(

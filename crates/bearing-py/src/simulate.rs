@@ -167,13 +167,32 @@ impl PyScenario {
     }
 }
 
-/// `diagnostics` of the Python API as the core's choice of when to evaluate `V2`.
-pub(crate) fn v2_along(diagnostics: Option<bool>) -> V2Along {
-    match diagnostics {
+/// The run options of a Python call (`simulate`, `simulate_ensemble`); `diagnostics` is
+/// the core's choice of when to evaluate `V2`.
+fn run_options(
+    py: Python<'_>,
+    t_final: f64,
+    dt: f64,
+    sample_every: i64,
+    max_output_bytes: Option<usize>,
+    diagnostics: Option<bool>,
+) -> PyResult<SimOptions> {
+    if sample_every < 1 {
+        return Err(to_pyerr(
+            py,
+            CoreError::invalid("sample_every", format!("{sample_every}; expected >= 1")),
+        ));
+    }
+    let mut opts = SimOptions::new(t_final, dt, sample_every as usize);
+    if let Some(b) = max_output_bytes {
+        opts.max_output_bytes = b;
+    }
+    opts.v2 = match diagnostics {
         None => V2Along::WhereCheap,
         Some(true) => V2Along::Always,
         Some(false) => V2Along::Never,
-    }
+    };
+    Ok(opts)
 }
 
 #[pymethods]
@@ -241,17 +260,7 @@ impl PyScenario {
         progress: Option<Py<PyAny>>,
         diagnostics: Option<bool>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        if sample_every < 1 {
-            return Err(to_pyerr(
-                py,
-                CoreError::invalid("sample_every", format!("{sample_every}; expected >= 1")),
-            ));
-        }
-        let mut opts = SimOptions::new(t_final, dt, sample_every as usize);
-        if let Some(b) = max_output_bytes {
-            opts.max_output_bytes = b;
-        }
-        opts.v2 = v2_along(diagnostics);
+        let opts = run_options(py, t_final, dt, sample_every, max_output_bytes, diagnostics)?;
         let sc = &self.inner;
         let prepared = self.prepared(py)?;
         // the watcher is called on this thread at most ten times a second, while a large
@@ -286,17 +295,7 @@ impl PyScenario {
         max_output_bytes: Option<usize>,
         progress: Option<Py<PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        if sample_every < 1 {
-            return Err(to_pyerr(
-                py,
-                CoreError::invalid("sample_every", format!("{sample_every}; expected >= 1")),
-            ));
-        }
-        let mut opts = SimOptions::new(t_final, dt, sample_every as usize);
-        if let Some(b) = max_output_bytes {
-            opts.max_output_bytes = b;
-        }
-        opts.v2 = v2_along(diagnostics);
+        let opts = run_options(py, t_final, dt, sample_every, max_output_bytes, diagnostics)?;
         let sc = &self.inner;
         let members = crate::ensemble::members(sc, &members).map_err(|e| to_pyerr(py, e))?;
         let prepared = self.prepared(py)?;
