@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import threading
+import uuid
 from concurrent.futures import FIRST_COMPLETED, Executor, ThreadPoolExecutor
 from concurrent.futures import wait as futures_wait
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator
@@ -167,9 +168,10 @@ def dask_stream(campaign: Campaign, runs: Iterator[Run], client: Any) -> Stream:
 
     def submit(batch: list[Run]):
         tasks = [campaign.task(run) for run in batch]
-        return client.submit(
-            run_tasks, tasks, key=f"bearingrs-sweep-{batch[0].key}-{len(batch)}", pure=False
-        )
+        # a key of its own per submission: a rerun's task must not meet the cancelled
+        # task of the run it resumes under the same key (the scheduler may still hold it)
+        key = f"bearingrs-sweep-{batch[0].key}-{len(batch)}-{uuid.uuid4().hex[:12]}"
+        return client.submit(run_tasks, tasks, key=key, pure=False)
 
     def wait(pending: list):
         return distributed.wait(pending, return_when="FIRST_COMPLETED")
