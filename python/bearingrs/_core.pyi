@@ -140,6 +140,11 @@ class Scenario:
         max_output_bytes: int | None = None,
         progress: Callable[[int, int], object] | None = None,
         diagnostics: bool | None = None,
+        method: str = "rk4",
+        rtol: float = 1e-06,
+        atol: float = 1e-09,
+        t_eval: list[float] | None = None,
+        events: list[tuple[str, float, tuple[int, int] | None, bool]] = ...,
     ) -> dict[str, Any]: ...
     def simulate_ensemble(
         self,

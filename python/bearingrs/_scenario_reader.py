@@ -245,9 +245,10 @@ def _from_document(doc: dict, path: str, where: dict[str, str], build: Callable[
     for table, section in ((sim, "simulation"), (cert, "certificate")):
         if not isinstance(table, dict):
             raise _fail(path, f"[{section}]", "expected a table")
-    _check_keys(sim, {"t_final", "dt", "sample_every"}, path, "simulation")
+    run_keys = ("t_final", "dt", "sample_every", "method", "rtol", "atol")
+    _check_keys(sim, set(run_keys), path, "simulation")
     _check_keys(cert, {"safety_distance"}, path, "certificate")
-    fields = {k: sim[k] for k in ("t_final", "dt", "sample_every") if k in sim}
+    fields = {k: sim[k] for k in run_keys if k in sim}
     if "safety_distance" in cert:
         fields["safety_distance"] = cert["safety_distance"]
     try:

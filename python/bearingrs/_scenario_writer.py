@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from ._initial import Initial
+from ._settings import DEFAULT_ATOL, DEFAULT_RTOL
 from .errors import InvalidInput
 from .models import Model
 
@@ -60,6 +61,11 @@ def to_document(scenario, settings: Any = None) -> dict:
     s = settings if settings is not None else getattr(scenario, "settings", None)
     if s is not None:
         doc["simulation"] = {"t_final": s.t_final, "dt": s.dt, "sample_every": s.sample_every}
+        # the method and its tolerances only where they differ from the defaults, so that
+        # a file of an RK4 run reads as it always has
+        for key, default in (("method", "rk4"), ("rtol", DEFAULT_RTOL), ("atol", DEFAULT_ATOL)):
+            if getattr(s, key) != default:
+                doc["simulation"][key] = getattr(s, key)
         if s.safety_distance is not None:
             doc["certificate"] = {"safety_distance": s.safety_distance}
     return doc

@@ -32,6 +32,38 @@ def _resolve_run(
     return _run_arguments(t_final, dt, 1 if sample_every is None else sample_every)
 
 
+#: The integration methods.
+METHODS = ("rk4", "dopri5")
+#: Tolerances of dopri5 when neither the call nor the settings give them.
+DEFAULT_RTOL, DEFAULT_ATOL = 1e-6, 1e-9
+
+
+def _check_method(method: Any, rtol: Any, atol: Any) -> tuple[str, float, float]:
+    """``method`` one of :data:`METHODS`; ``rtol`` 0 or in ``[1e-14, 1)``; ``atol >= 0``;
+    not both tolerances 0."""
+    if method not in METHODS:
+        raise InvalidInput(f"method: {method!r}; expected one of {', '.join(map(repr, METHODS))}")
+    rtol = finite_scalar("rtol", rtol)
+    if not (rtol == 0 or 1e-14 <= rtol < 1):
+        raise InvalidInput(f"rtol: {rtol:.6g}; expected 0 or a value in [1e-14, 1)")
+    atol = finite_scalar("atol", atol)
+    if atol < 0:
+        raise InvalidInput(f"atol: {atol:.6g}; expected a value >= 0")
+    if rtol == 0 and atol == 0:
+        raise InvalidInput("atol: 0 with rtol = 0; at least one tolerance must be > 0")
+    return str(method), rtol, atol
+
+
+def _resolve_method(
+    settings: Any, method: Any, rtol: Any, atol: Any
+) -> tuple[str, float, float]:
+    """A call's method and tolerances, those left out taken from ``settings``."""
+    method = method if method is not None else getattr(settings, "method", "rk4")
+    rtol = rtol if rtol is not None else getattr(settings, "rtol", DEFAULT_RTOL)
+    atol = atol if atol is not None else getattr(settings, "atol", DEFAULT_ATOL)
+    return _check_method(method, rtol, atol)
+
+
 def _check_diagnostics(diagnostics: Any) -> None:
     """``diagnostics`` of a run: ``None``, ``True`` or ``False``."""
     if not (diagnostics is None or isinstance(diagnostics, (bool, np.bool_))):
@@ -65,15 +97,20 @@ def _run_arguments(t_final: Any, dt: Any, sample_every: Any) -> tuple[float, flo
 
 
 class Settings(Value):
-    """How a scenario asks to be run: ``t_final``, ``dt``, ``sample_every`` and the safety
-    distance of Proposition 1 (``None``: none given). ``Scenario.simulate()`` and
-    ``Scenario.certificate()`` use them where no argument is given; scenario files carry
-    them in ``[simulation]`` and ``[certificate]``."""
+    """How a scenario asks to be run: ``t_final``, ``dt``, ``sample_every``, the safety
+    distance of Proposition 1 (``None``: none given) and the integration ``method``
+    (``"rk4"``, or ``"dopri5"`` with ``rtol`` and ``atol``; ``dt`` is then the largest
+    step). ``Scenario.simulate()`` and ``Scenario.certificate()`` use them where no
+    argument is given; scenario files carry them in ``[simulation]`` and
+    ``[certificate]``."""
 
     t_final: float
     dt: float
     sample_every: int
     safety_distance: float | None
+    method: str
+    rtol: float
+    atol: float
 
     def __init__(
         self,
@@ -81,8 +118,12 @@ class Settings(Value):
         dt: float,
         sample_every: int = 1,
         safety_distance: float | None = None,
+        method: str = "rk4",
+        rtol: float = DEFAULT_RTOL,
+        atol: float = DEFAULT_ATOL,
     ) -> None:
         t_final, dt, sample_every = _run_arguments(t_final, dt, sample_every)
+        method, rtol, atol = _check_method(method, rtol, atol)
         self._set("t_final", t_final)
         self._set("dt", dt)
         self._set("sample_every", sample_every)
@@ -93,6 +134,9 @@ class Settings(Value):
                     f"safety_distance: {safety_distance:.6g}; expected a number >= 0"
                 )
         self._set("safety_distance", safety_distance)
+        self._set("method", method)
+        self._set("rtol", rtol)
+        self._set("atol", atol)
 
     def _arguments(self) -> dict[str, Any]:
         return {
@@ -100,10 +144,19 @@ class Settings(Value):
             "dt": self.dt,
             "sample_every": self.sample_every,
             "safety_distance": self.safety_distance,
+            "method": self.method,
+            "rtol": self.rtol,
+            "atol": self.atol,
         }
 
     def __repr__(self) -> str:
+        method = (
+            ""
+            if self.method == "rk4"
+            else f", method={self.method!r}, rtol={self.rtol:.3g}, atol={self.atol:.3g}"
+        )
         return (
             f"Settings(t_final={self.t_final:.6g}, dt={self.dt:.6g}, "
-            f"sample_every={self.sample_every}, safety_distance={self.safety_distance})"
+            f"sample_every={self.sample_every}, safety_distance={self.safety_distance}"
+            f"{method})"
         )

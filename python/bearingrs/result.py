@@ -129,6 +129,11 @@ class Result:
         self.theta_hat.stacked.setflags(write=False)
         self.scenario = scenario
         self.metadata: dict[str, Any] = {}
+        # what the run's options asked for besides the samples (see ``simulate``)
+        self.events: list[Any] = []
+        self.stats: dict[str, Any] = {}
+        self.terminated_by: Any = None
+        self.error_estimate: NDArray[np.float64] | None = None
 
     def __eq__(self, other: object) -> bool:
         """Equal when every recorded array is equal bit for bit (NaN where NaN) and the
@@ -234,6 +239,45 @@ class Result:
             "V1_final": float(self.V1[-1]),
             "V2_initial": float(self.V2[0]),
             "V2_final": float(self.V2[-1]),
+        }
+
+    def safety_verdict(self, safety_distance: float) -> dict[str, Any]:
+        """Whether the simulated trajectory keeps the safety distance once its integration
+        error is counted (a run with ``estimate_error=True``). A pair's distance is off by
+        at most the sum of the two positions' errors, so at each sample the least distance
+        lies within ``2 max_i e_i`` of the simulated one: ``"kept"`` when the least
+        simulated distance less that is ``>= safety_distance`` at every sample, ``"lost"``
+        when the least distance plus it is below ``safety_distance`` at some sample,
+        ``"undecided"`` otherwise. About the samples only (run with ``sample_every=1``, or
+        add ``br.events.min_distance_below(gamma)``, to see between them), and as good as
+        the error estimate, which is asymptotic, not a bound. Beside it, Proposition 1's
+        verdict is ``scenario.certificate(gamma).holds``."""
+        from ._arrays import finite_scalar
+        from .errors import InvalidInput
+
+        gamma = finite_scalar("safety_distance", safety_distance)
+        if self.error_estimate is None:
+            raise InvalidInput(
+                "estimate_error: this result has no error estimate; simulate with "
+                "estimate_error=True"
+            )
+        spread = 2.0 * self.error_estimate.max(axis=1)
+        lower = self.min_distance - spread
+        upper = self.min_distance + spread
+        k = int(np.argmin(lower))
+        if float(lower.min()) >= gamma:
+            verdict = "kept"
+        elif float(upper.min()) < gamma:
+            verdict = "lost"
+        else:
+            verdict = "undecided"
+        return {
+            "safety_distance": gamma,
+            "verdict": verdict,
+            "least_distance": float(self.min_distance.min()),
+            "least_distance_less_error": float(lower[k]),
+            "at_time": float(self.t[k]),
+            "largest_error_estimate": float(self.error_estimate.max()),
         }
 
     def assumption_2(self, safety_distance: float = 0.0):

@@ -11,9 +11,10 @@ from . import _core, _progress, _result_file, _scenario_reader, _scenario_writer
 from ._arrays import finite_scalar, integer
 from ._controller import Controller, gain_text
 from ._initial import Initial
-from ._settings import MAX_STEPS, Settings, _check_diagnostics, _resolve_run
+from ._settings import MAX_STEPS, Settings, _check_diagnostics, _resolve_method, _resolve_run
 from ._value import Value, same
 from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
+from .events import check_events, occurrences
 from .formation import Formation
 from .leader import LeaderSystem
 from .models import Model
@@ -239,10 +240,31 @@ class Scenario(Value):
         progress: bool | Callable[[int, int], None] | None = None,
         max_output_bytes: int | None = None,
         diagnostics: bool | None = None,
+        method: str | None = None,
+        rtol: float | None = None,
+        atol: float | None = None,
+        t_eval: Any = None,
+        events: Any = None,
+        estimate_error: bool = False,
     ) -> Result:
-        """Simulates the closed loop with fixed-step RK4; see :func:`bearingrs.simulate`.
-        Arguments left out come from the scenario's :class:`Settings`."""
-        return simulate(self, t_final, dt, sample_every, progress, max_output_bytes, diagnostics)
+        """Simulates the closed loop (fixed-step RK4, or ``method="dopri5"``); see
+        :func:`bearingrs.simulate`. Arguments left out come from the scenario's
+        :class:`Settings`."""
+        return simulate(
+            self,
+            t_final,
+            dt,
+            sample_every,
+            progress,
+            max_output_bytes,
+            diagnostics,
+            method=method,
+            rtol=rtol,
+            atol=atol,
+            t_eval=t_eval,
+            events=events,
+            estimate_error=estimate_error,
+        )
 
     def simulate_ensemble(self, initials=None, **options: Any):
         """Simulates many members (initial states, optionally models) of this scenario side
@@ -319,8 +341,15 @@ def simulate(
     progress: bool | Callable[[int, int], None] | None = None,
     max_output_bytes: int | None = None,
     diagnostics: bool | None = None,
+    method: str | None = None,
+    rtol: float | None = None,
+    atol: float | None = None,
+    t_eval: Any = None,
+    events: Any = None,
+    estimate_error: bool = False,
 ) -> Result:
-    """Simulates the closed loop of ``scenario`` with fixed-step RK4.
+    """Simulates the closed loop of ``scenario`` with fixed-step RK4 (the default) or
+    adaptive Dormand-Prince 5(4).
 
     ``ceil(t_final / dt)`` steps of exactly ``dt`` (``dt <= t_final``); every
     ``sample_every``-th step and the last are recorded. Arguments left out (``None``) come
@@ -335,6 +364,24 @@ def simulate(
     (``True``; refused above 2000 followers, whose eigenbasis of ``L_ff`` would take
     ``n_f^2`` memory), never (``False``; ``V2`` is NaN), or only where it is cheap
     (``None``, the default: up to 64 followers). ``V1`` is always evaluated.
+
+    ``method``: ``"rk4"`` (fixed steps of ``dt``) or ``"dopri5"`` (Dormand-Prince 5(4)
+    with FSAL and a PI step-size controller; the local error of every step is at most
+    ``atol + rtol * max(|y|, |y_new|)`` per component in the RMS norm over the whole closed
+    loop, and ``dt`` is the largest step allowed). Both run to ``ceil(t_final / dt) dt``
+    and, unless ``t_eval`` is given, sample at the same times. ``t_eval``: increasing
+    output times in that span, read off the method's dense output (cubic Hermite for RK4,
+    Dormand-Prince's continuous extension for dopri5). ``events``: a list of
+    :mod:`bearingrs.events` (``br.events.min_distance_below(gamma)``, ...), located inside
+    the steps; ``result.events`` lists their occurrences. ``result.stats`` counts accepted
+    and rejected steps and evaluations of the right-hand side. Left out, ``method``,
+    ``rtol`` and ``atol`` come from ``scenario.settings`` (``"rk4"``, ``1e-6``, ``1e-9``).
+
+    ``estimate_error`` (RK4 only): also run at ``dt / 2`` and estimate the global error of
+    every sampled position by Richardson extrapolation, ``|q(dt) - q(dt/2)| * 16 / 15``
+    (``result.error_estimate``, ``(K, n)``; an asymptotic estimate, exact in the limit
+    ``dt -> 0``, not a bound). ``result.safety_verdict(gamma)`` then compares the least
+    simulated distance less the estimated error with ``gamma``.
 
     The set-up every run of the scenario shares (the Riccati solution, the target,
     ``V2``'s eigenbasis) is computed by its first run and kept with the scenario, so later
@@ -357,18 +404,71 @@ def simulate(
             "progress(step, total)"
         )
     _check_diagnostics(diagnostics)
-    callback = _progress.resolve(progress, "simulating")
-    try:
-        data = scenario._core.simulate(
-            t_final,
-            dt,
-            int(sample_every),
-            max_output_bytes=max_output_bytes,
-            progress=callback,
-            diagnostics=None if diagnostics is None else bool(diagnostics),
+    method, rtol, atol = _resolve_method(scenario.settings, method, rtol, atol)
+    times = _check_times(t_eval)
+    watched = check_events(events, scenario.formation.n)
+    if not isinstance(estimate_error, (bool, np.bool_)):
+        raise InvalidInput(f"estimate_error: {estimate_error!r}; expected True or False")
+    if estimate_error and method != "rk4":
+        raise InvalidInput(
+            "estimate_error: the global error is estimated for RK4 runs (against a run at "
+            "dt / 2); a dopri5 run controls its local error by rtol and atol"
         )
-    except (SimulationDiverged, SimulationInterrupted) as exc:
-        if exc.partial is not None:
-            exc.result = Result(exc.partial, scenario)
-        raise
-    return Result(data, scenario)
+    callback = _progress.resolve(progress, "simulating")
+
+    def run(t_end: float, h: float, every: int, at: Any, with_events: list) -> Result:
+        try:
+            data = scenario._core.simulate(
+                t_end,
+                h,
+                int(every),
+                max_output_bytes=max_output_bytes,
+                progress=callback,
+                diagnostics=None if diagnostics is None else bool(diagnostics),
+                method=method,
+                rtol=rtol,
+                atol=atol,
+                t_eval=at,
+                events=[e._core() for e in with_events],
+            )
+        except (SimulationDiverged, SimulationInterrupted) as exc:
+            if exc.partial is not None:
+                exc.result = Result(exc.partial, scenario)
+            raise
+        result = Result(data, scenario)
+        result.events = occurrences(data["events"], with_events)
+        result.stats = dict(data["stats"], method=method)
+        terminated = data["terminated_by"]
+        result.terminated_by = None if terminated is None else with_events[terminated]
+        return result
+
+    result = run(t_final, dt, sample_every, times, watched)
+    if estimate_error:
+        # the same span and sample times at half the step: every sample of the coarse run
+        # is a step end of the fine one but for a terminal event's time, read off the dense
+        # output
+        end = _core.step_count(t_final, dt) * dt
+        fine = run(end, dt / 2, 2 * sample_every, [float(t) for t in result.t], [])
+        result.error_estimate = _richardson(result.q, fine.q)
+    return result
+
+
+def _richardson(coarse: np.ndarray, fine: np.ndarray) -> np.ndarray:
+    """The global error of RK4's positions at ``dt`` from the same positions at ``dt / 2``:
+    ``e(dt) = C dt^4`` gives ``q(dt) - q(dt/2) = (15/16) e(dt)``."""
+    estimate = np.linalg.norm(coarse - fine, axis=-1) * (16.0 / 15.0)
+    estimate.setflags(write=False)
+    return estimate
+
+
+def _check_times(t_eval: Any) -> list[float] | None:
+    """``t_eval``: ``None`` or a 1-D sequence of finite times (their order and range are
+    the core's to check, with the run's span)."""
+    if t_eval is None:
+        return None
+    times = np.asarray(t_eval)
+    if times.dtype == object or not np.issubdtype(times.dtype, np.number) or times.ndim != 1:
+        raise InvalidInput(f"t_eval: expected a 1-D sequence of times, got {t_eval!r:.80}")
+    if np.iscomplexobj(times):
+        raise InvalidInput("t_eval: complex times; expected real ones")
+    return [float(t) for t in times]

@@ -2,6 +2,7 @@
 
 mod certify;
 mod convert;
+mod dense;
 mod ensemble;
 mod error_samples;
 mod errors;

@@ -10,10 +10,11 @@ use bearing_core::analysis::certificate::Certificate;
 use bearing_core::engine::ensemble::{simulate_ensemble, Keep};
 use bearing_core::engine::prepared::Prepared;
 use bearing_core::engine::simulate::V2Along;
+use bearing_core::engine::watch::simulate_dense_watched;
 use bearing_core::generators::LatticeLeaders;
 use bearing_core::paper::models::FollowerModels;
 use bearing_core::paper::scenario::{InitialObserver, InitialParameters, InitialVelocity};
-use bearing_core::{simulate_watched, Controller, CoreError, Initial, Scenario, SimOptions};
+use bearing_core::{Controller, CoreError, Initial, Scenario, SimOptions};
 use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -247,8 +248,12 @@ impl PyScenario {
     ///
     /// `diagnostics`: evaluate `V2` at every sample (`True`), never (`False`, NaN), or only
     /// for small formations (`None`).
+    ///
+    /// `method` `"rk4"` or `"dopri5"` (with `rtol`, `atol`; `dt` is then the largest step),
+    /// `t_eval` output times, `events` tuples `(kind, threshold, agents, terminal)`: the dict
+    /// also holds `events` (occurrences), `stats` and `terminated_by`.
     #[pyo3(signature = (t_final, dt, sample_every=1, max_output_bytes=None, progress=None,
-        diagnostics=None))]
+        diagnostics=None, method="rk4", rtol=1e-6, atol=1e-9, t_eval=None, events=Vec::new()))]
     #[allow(clippy::too_many_arguments)]
     fn simulate<'py>(
         &self,
@@ -259,17 +264,34 @@ impl PyScenario {
         max_output_bytes: Option<usize>,
         progress: Option<Py<PyAny>>,
         diagnostics: Option<bool>,
+        method: &str,
+        rtol: f64,
+        atol: f64,
+        t_eval: Option<Vec<f64>>,
+        events: Vec<crate::dense::EventArgs>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let opts = run_options(py, t_final, dt, sample_every, max_output_bytes, diagnostics)?;
+        let dense = crate::dense::dense_options(method, rtol, atol, t_eval, events)
+            .map_err(|e| to_pyerr(py, e))?;
         let sc = &self.inner;
         let prepared = self.prepared(py)?;
         // the watcher is called on this thread at most ten times a second, while a large
         // run's time loop works on the thread pool: for Ctrl-C, which only this thread
         // sees, and the progress bar
-        let outcome = watched(py, progress, |watch| {
-            simulate_watched(sc, &prepared, &opts, Duration::from_millis(100), watch)
+        let mut run = watched(py, progress, |watch| {
+            simulate_dense_watched(
+                sc,
+                &prepared,
+                &opts,
+                &dense,
+                Duration::from_millis(100),
+                watch,
+            )
         })?;
-        trajectory_dict(py, outcome)
+        let trajectory = std::mem::take(&mut run.trajectory);
+        let out = trajectory_dict(py, trajectory)?;
+        crate::dense::add_outcome(py, &out, &run)?;
+        Ok(out)
     }
 
     /// Simulates every member of an ensemble (tuples of the parts of an `Initial` and

@@ -11,6 +11,7 @@
 
 mod followers;
 mod law;
+mod rates;
 mod rk4;
 mod stages;
 mod team;
@@ -298,7 +299,7 @@ impl ClosedLoop {
 
     /// Evaluates `zeta`, `s` and `tau` of every follower at state `y`.
     pub fn diagnostics(&mut self, y: &[f64]) -> &Diagnostics {
-        self.evaluate(y, None, true);
+        self.evaluate_diagnostics(y);
         &self.diag
     }
 
@@ -384,31 +385,18 @@ impl ClosedLoop {
         }
     }
 
-    /// One evaluation of the right-hand side (one thread) into `dy` when given, keeping the
-    /// diagnostics when `keep` is set (the diagnostics alone need no derivative buffer).
-    fn evaluate(&mut self, y: &[f64], dy: Option<&mut [f64]>, keep: bool) {
+    /// Evaluates `zeta`, `s` and `tau` of every follower at `y` into the diagnostics, on
+    /// one thread (the derivative itself is [`ClosedLoop::rates`]).
+    fn evaluate_diagnostics(&mut self, y: &[f64]) {
         let l = self.layout;
         let mut diag = std::mem::take(&mut self.diag);
         let mut agents = std::mem::take(&mut self.rk4.agents_a);
         agents.resize(self.agents_len(), 0.0);
         self.pack_all(y, &mut agents);
-        let rates = dy.map(|dy| {
-            self.leader_rates(y, dy);
-            let (head, theta_dot) = dy.split_at_mut(l.theta_hat);
-            let (head, eta_hat_dot) = head.split_at_mut(l.eta_hat);
-            let (head, qdd) = head.split_at_mut(l.qd);
-            head[l.q..].copy_from_slice(&y[l.qd..l.eta_hat]);
-            Rates {
-                qdd,
-                eta_hat_dot,
-                theta_dot,
-            }
-        });
         let v = Evaluate {
             law: self.law(),
             stage: self.stage(y, &agents),
-            rates,
-            diag: keep.then_some(&mut diag),
+            diag: &mut diag,
         };
         // Not on the hot path: run-time dimensions keep one compiled copy per model type
         // (the arithmetic, and so every bit of the result, is the same as the fixed ones').
@@ -418,34 +406,22 @@ impl ClosedLoop {
     }
 }
 
-/// The followers' parts of a derivative.
-struct Rates<'b> {
-    qdd: &'b mut [f64],
-    eta_hat_dot: &'b mut [f64],
-    theta_dot: &'b mut [f64],
-}
-
-/// The right-hand side over every follower, in order.
+/// The diagnostics over every follower, in order.
 struct Evaluate<'a, 'b> {
     law: Law<'a>,
     stage: Stage<'a>,
-    rates: Option<Rates<'b>>,
-    diag: Option<&'b mut Diagnostics>,
+    diag: &'b mut Diagnostics,
 }
 
 impl Visitor for Evaluate<'_, '_> {
     type Out = ();
-    fn run<D: Dim, W: Dim, M: ElModel + Sync>(mut self, dim: D, wdim: W, models: Models<'_, M>) {
+    fn run<D: Dim, W: Dim, M: ElModel + Sync>(self, dim: D, wdim: W, models: Models<'_, M>) {
         let (d, w) = (dim.get(), wdim.get());
         let mut scratch = [0.0; crate::limits::MAX_PARAMS];
+        let record = record_len(d, w);
         for i in 0..models.len() {
             let model = models.get(i);
             let (start, end) = (self.law.theta_ptr[i], self.law.theta_ptr[i + 1]);
-            let th = match self.rates.as_mut() {
-                Some(out) => &mut out.theta_dot[start..end],
-                None => &mut scratch[..end - start],
-            };
-            let record = record_len(d, w);
             let me = &self.stage.agents[i * record..][..record];
             let (lo, hi) = (self.law.neighbour_ptr[i], self.law.neighbour_ptr[i + 1]);
             let own = self
@@ -459,17 +435,11 @@ impl Visitor for Evaluate<'_, '_> {
                 own,
                 self.stage.agents,
                 terms,
-                th,
+                &mut scratch[..end - start],
             );
-            if let Some(out) = self.rates.as_mut() {
-                out.qdd[i * d..(i + 1) * d].copy_from_slice(&rates.qdd[..d]);
-                out.eta_hat_dot[i * w..(i + 1) * w].copy_from_slice(&rates.eta_hat_dot[..w]);
-            }
-            if let Some(diag) = self.diag.as_mut() {
-                diag.zeta[i * d..(i + 1) * d].copy_from_slice(&rates.zeta[..d]);
-                diag.s[i * d..(i + 1) * d].copy_from_slice(&rates.s[..d]);
-                diag.tau[i * d..(i + 1) * d].copy_from_slice(&rates.tau[..d]);
-            }
+            self.diag.zeta[i * d..(i + 1) * d].copy_from_slice(&rates.zeta[..d]);
+            self.diag.s[i * d..(i + 1) * d].copy_from_slice(&rates.s[..d]);
+            self.diag.tau[i * d..(i + 1) * d].copy_from_slice(&rates.tau[..d]);
         }
     }
 }
@@ -479,7 +449,7 @@ impl OdeSystem for ClosedLoop {
         self.layout.len
     }
     fn rhs(&mut self, y: &[f64], dy: &mut [f64]) {
-        self.evaluate(y, Some(dy), false);
+        self.rates(y, dy);
     }
 }
 

@@ -2,7 +2,10 @@
 //! simulation driver and the watched (interruptible) run.
 
 pub mod closed_loop;
+pub mod dense_run;
+pub mod dopri5;
 pub mod ensemble;
+pub mod events;
 pub mod heap;
 pub mod integrate;
 pub mod options;

@@ -38,15 +38,23 @@ impl<'a> Sampler<'a> {
         opts: &'a SimOptions,
         metrics: Option<f64>,
     ) -> Result<Self> {
+        Self::with_samples(sc, prepared, opts, metrics, opts.n_samples())
+    }
+
+    /// [`Sampler::new`] for a run of `samples` samples at times of its own (output times
+    /// given, or an event that ends the run).
+    pub(crate) fn with_samples(
+        sc: &'a Scenario,
+        prepared: &'a Prepared,
+        opts: &'a SimOptions,
+        metrics: Option<f64>,
+        samples: usize,
+    ) -> Result<Self> {
         let fm = &sc.formation;
         let (n, d, nf, w) = (fm.n(), fm.dim(), fm.n_followers(), sc.leader.w());
         let r_total: usize = sc.models.iter().map(|m| m.n_params()).sum();
         // with metrics only, one sample is held at a time
-        let k = if metrics.is_some() {
-            1
-        } else {
-            opts.n_samples()
-        };
+        let k = if metrics.is_some() { 1 } else { samples };
         let per = Trajectory::bytes_per_sample(n, nf, d, w, r_total);
         if k.saturating_mul(per) > opts.max_output_bytes {
             return Err(CoreError::invalid(
@@ -158,6 +166,18 @@ impl<'a> Sampler<'a> {
                 .min(0.5 * self.opts.dt),
             partial: Box::new(std::mem::take(&mut self.traj)),
         }
+    }
+
+    /// Drops the initial sample, once checked, from a run whose output times start later.
+    pub(crate) fn forget_first(&mut self) {
+        if self.metrics.is_none() {
+            self.traj.truncate(0);
+        }
+    }
+
+    /// The time of the last sample kept.
+    pub(crate) fn last_time(&self) -> Option<f64> {
+        self.traj.t.last().copied()
     }
 
     /// The samples kept so far (none with metrics only), taken out.

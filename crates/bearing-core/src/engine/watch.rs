@@ -11,6 +11,8 @@
 //! progress and ask whether to stop.
 
 use crate::engine::closed_loop::splits_over_threads;
+use crate::engine::dense_run::{simulate_dense, DenseOptions, DenseRun};
+use crate::engine::dopri5::StepCounts;
 use crate::engine::prepared::Prepared;
 use crate::engine::simulate::{simulate_prepared, Progress, SimOptions};
 use crate::error::Result;
@@ -113,9 +115,52 @@ pub fn simulate_watched(
     every: Duration,
     watch: &mut dyn FnMut(Progress) -> bool,
 ) -> Result<Trajectory> {
+    throttled(sc, every, watch, |progress| {
+        simulate_prepared(sc, prepared, opts, progress)
+    })
+}
+
+/// [`simulate_dense`] watched like [`simulate_watched`]; a plain run (RK4 at its own sample
+/// times, no event) is [`simulate_watched`]'s, bit for bit.
+pub fn simulate_dense_watched(
+    sc: &Scenario,
+    prepared: &Prepared,
+    opts: &SimOptions,
+    dense: &DenseOptions,
+    every: Duration,
+    watch: &mut dyn FnMut(Progress) -> bool,
+) -> Result<DenseRun> {
+    if dense.is_plain() {
+        let trajectory = simulate_watched(sc, prepared, opts, every, watch)?;
+        let steps = opts.n_steps();
+        return Ok(DenseRun {
+            trajectory,
+            events: Vec::new(),
+            counts: StepCounts {
+                accepted: steps,
+                rejected: 0,
+                rhs_evaluations: 4 * steps,
+            },
+            terminated_by: None,
+        });
+    }
+    throttled(sc, every, watch, |progress| {
+        simulate_dense(sc, prepared, opts, dense, progress)
+    })
+}
+
+/// Runs `job` (a run of `sc` reporting to the progress callback it is given) with `watch`
+/// called on this thread at most every `every`: on the pool's threads when the run's steps
+/// are split over them, here otherwise.
+fn throttled<T: Send>(
+    sc: &Scenario,
+    every: Duration,
+    watch: &mut dyn FnMut(Progress) -> bool,
+    job: impl FnOnce(&mut dyn FnMut(Progress) -> bool) -> Result<T> + Send,
+) -> Result<T> {
     if !runs_on_pool(sc) {
         let mut last = Instant::now();
-        return simulate_prepared(sc, prepared, opts, &mut |p| {
+        return job(&mut |p| {
             if last.elapsed() < every && p.step < p.total {
                 return true;
             }
@@ -123,9 +168,7 @@ pub fn simulate_watched(
             watch(p)
         });
     }
-    watched(every, watch, |reporter| {
-        simulate_prepared(sc, prepared, opts, &mut |p| reporter.report(p))
-    })
+    watched(every, watch, |reporter| job(&mut |p| reporter.report(p)))
 }
 
 #[cfg(test)]
