@@ -28,6 +28,7 @@ DOCUMENTED = {
     "report": "Certificate",
     "campaign": "sweep",
     "ensemble": "EnsembleResult",
+    "events": "min_distance_below",
     "plotting": "plot_min_distance",
     "errors": "InvalidInput",
     "formations": "lattice_2d",

@@ -13,7 +13,7 @@ from __future__ import annotations
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from . import ensemble, errors, formations, models, reference, scenarios
+from . import ensemble, errors, events, formations, models, reference, scenarios
 from ._core import __version__
 from .campaign import sweep
 from .errors import (
@@ -57,6 +57,7 @@ __all__ = [
     "SimulationInterrupted",
     "__version__",
     "ensemble",
+    "events",
     "errors",
     "formations",
     "models",

@@ -4,8 +4,8 @@ distance or the largest position error falls below a threshold.
 >>> import bearingrs as br
 >>> sc = br.scenarios.seed_example()
 >>> res = sc.simulate(10.0, 1e-3, 100, events=[br.events.min_distance_below(1.0)], progress=False)
->>> [e.kind for e in res.events]  # the seed example keeps every pair 1 apart
-[]
+>>> [(e.kind, round(e.time, 3), e.agents) for e in res.events]
+[('min_distance_below', 1.435, (0, 4))]
 
 An event fires when its quantity falls from at or above the threshold to below it, and may
 fire again after the quantity has come back up. The time is located on the method's dense

@@ -599,3 +599,6 @@ impl Dense for Extension<'_> {
         self.dp.y_new()
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -320,7 +320,8 @@ impl Watcher {
     }
 
     /// Searches one step (its curves) for the first occurrence of every armed event, and
-    /// re-arms those whose quantity is back at or above the threshold at the step's end.
+    /// arms those whose quantity is at or above the threshold at the step's end (a second
+    /// fall below inside the step that holds the first, or that re-arms it, is not seen).
     /// Returns the occurrences as `(theta, event, agents)`, earliest first; `followers`
     /// maps a follower slot to its agent.
     pub fn step(&mut self, c: &Curves, followers: &[usize]) -> Vec<(f64, usize, Vec<usize>)> {
@@ -341,7 +342,8 @@ impl Watcher {
                 }
             };
             if let Some((theta, agents)) = found {
-                self.armed[e] = false;
+                // back at or above the threshold by the step's end: armed for the next
+                self.armed[e] = theta < 1.0 && self.value_at(e, c, 1.0).0 >= 0.0;
                 hits.push((theta, e, agents));
             }
         }
@@ -429,6 +431,70 @@ mod tests {
         // negative at the end
         let t = first_negative(&[0.5, -1.0]).expect("crossing at 0.5");
         assert!((t - 0.5).abs() < 2e-10);
+    }
+
+    /// Two point masses on straight lines over one step: agent 0 from `(-1, 0.3)` with
+    /// velocity `(2, 0)`, agent 1 at rest at the origin. Their distance is
+    /// `sqrt((2 theta - 1)^2 + 0.09)`, least (0.3) at `theta = 1/2`, and falls below
+    /// `r` at `theta = (1 - sqrt(r^2 - 0.09)) / 2`, inside the step: both ends are at
+    /// distance `sqrt(1.09)`, so a check at the step's ends alone misses it.
+    fn passing_pair() -> Curves {
+        let mut positions = vec![0.0; 2 * 2 * TERMS];
+        positions[0] = -1.0; // agent 0, x: -1 + 2 theta
+        positions[1] = 2.0;
+        positions[TERMS] = 0.3; // agent 0, y
+        Curves {
+            d: 2,
+            positions,
+            errors: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_pair_passing_inside_one_step_is_found_at_its_closed_form_time() {
+        let c = passing_pair();
+        let r: f64 = 0.5;
+        let exact = (1.0 - (r * r - 0.09).sqrt()) / 2.0;
+        for kind in [
+            EventKind::MinDistanceBelow { distance: r },
+            EventKind::DistanceBelow {
+                agents: (0, 1),
+                distance: r,
+            },
+        ] {
+            let event = Event {
+                kind,
+                terminal: false,
+            };
+            let start = Curves {
+                d: 2,
+                positions: {
+                    // the step's start, held: both agents where they begin
+                    let mut p = c.positions.clone();
+                    p[1] = 0.0;
+                    p
+                },
+                errors: Vec::new(),
+            };
+            let mut w = Watcher::new(vec![event], &start, 2);
+            let hits = w.step(&c, &[]);
+            assert_eq!(hits.len(), 1, "{kind:?}");
+            let (theta, e, agents) = &hits[0];
+            assert_eq!((*e, agents.as_slice()), (0, &[0usize, 1][..]));
+            assert!((theta - exact).abs() <= 2.0 * THETA_TOLERANCE, "{theta} against {exact}");
+            // the pair ends the step above r again: re-armed, and found again next time
+            assert_eq!(w.step(&c, &[]).len(), 1, "re-armed by the end of the step");
+        }
+        // a threshold below the closest approach is never met
+        let mut w = Watcher::new(
+            vec![Event {
+                kind: EventKind::MinDistanceBelow { distance: 0.29 },
+                terminal: false,
+            }],
+            &passing_pair(),
+            2,
+        );
+        assert!(w.step(&c, &[]).is_empty());
     }
 
     #[test]
