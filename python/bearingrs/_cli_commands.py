@@ -121,8 +121,13 @@ def _summary(scenario, result, cert, spectral, wall: float, steps: int) -> dict[
         "dim": f.dim,
         **spectral,
         "rk4_steps": steps,
+        "method": result.stats.get("method", "rk4"),
+        "accepted_steps": result.stats.get("accepted", steps),
+        "rejected_steps": result.stats.get("rejected", 0),
+        "rhs_evaluations": result.stats.get("rhs_evaluations", 4 * steps),
         "wall_time_s": wall,
         **result.summary(),
+        **_first_loss(result),
         "V1_max_rise": float(np.max(np.diff(result.V1))) if len(result.V1) > 1 else 0.0,
     }
     if cert is not None:
@@ -130,6 +135,15 @@ def _summary(scenario, result, cert, spectral, wall: float, steps: int) -> dict[
             k: v for k, v in cert.to_dict().items() if isinstance(v, (int, float, bool, str))
         }
     return out
+
+
+def _first_loss(result) -> dict[str, Any]:
+    """When the run first came closer than the safety distance, and which pair did."""
+    first = next((e for e in result.events if e.kind == "min_distance_below"), None)
+    return {
+        "safety_distance_lost_at": None if first is None else first.time,
+        "safety_distance_lost_by": None if first is None else list(first.agents),
+    }
 
 
 def _check_settings(settings: dict[str, Any], names: dict[str, str]) -> None:
@@ -157,7 +171,7 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
     check.txt, certificate.txt, result.npz, summary.json, the figures, and error.txt when a
     step failed. A step that fails does not stop the others; the exit status is the worst
     failure's (:data:`EXIT_CODES`)."""
-    from . import plotting
+    from . import events, plotting
     from .errors import SimulationDiverged, SimulationInterrupted
 
     log = _Outputs(label)
@@ -173,9 +187,15 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
     steps = _core.step_count(t_final, dt)
     result = None
     start = time.perf_counter()
+    # the first loss of the safety distance, located inside the step it happens in
+    watch = [events.min_distance_below(gamma)] if gamma else None
     try:
         result = scenario.simulate(
-            t_final, dt, settings["sample_every"], progress=False if args.quiet else None
+            t_final,
+            dt,
+            settings["sample_every"],
+            progress=False if args.quiet else None,
+            events=watch,
         )
     except (SimulationDiverged, SimulationInterrupted) as exc:
         result = exc.result
@@ -222,7 +242,14 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
 def _tell(args, scenario, completed, report, cert, summary, gamma, steps, wall, label) -> None:
     """The run's summary on stdout; failing assumptions as warnings on stderr."""
     n = scenario.formation.n
-    if completed:
+    method = "rk4" if summary is None else summary["method"]
+    if completed and method != "rk4":
+        _say(
+            args,
+            f"{label}: {n} agents, {summary['accepted_steps']} dopri5 steps "
+            f"({summary['rejected_steps']} rejected) in {wall:.2f} s",
+        )
+    elif completed:
         _say(args, f"{label}: {n} agents, {steps} RK4 steps in {wall:.2f} s")
     else:
         _say(args, f"{label}: {n} agents, stopped before the {steps} RK4 steps asked")
@@ -269,6 +296,16 @@ def _tell(args, scenario, completed, report, cert, summary, gamma, steps, wall, 
             guaranteed = cert.target_min_distance - (cert.sharp_rhs - gamma)
             seen = f"; the run's: {summary['min_distance']:.6g}" if summary is not None else ""
             _say(args, f"  guaranteed least distance {guaranteed:.6g} >= gamma{seen}")
+    if gamma and summary is not None:
+        lost = summary["safety_distance_lost_at"]
+        if lost is None:
+            _say(args, f"  the run keeps gamma = {gamma:g} throughout (checked inside every step)")
+        else:
+            i, j = summary["safety_distance_lost_by"]
+            _say(
+                args,
+                f"  the run first loses gamma = {gamma:g} at t = {lost:.10g} s (agents {i} and {j})",
+            )
 
 
 def _settings(args, file_settings, path: str = "") -> dict[str, Any]:

@@ -54,9 +54,7 @@ def _check_method(method: Any, rtol: Any, atol: Any) -> tuple[str, float, float]
     return str(method), rtol, atol
 
 
-def _resolve_method(
-    settings: Any, method: Any, rtol: Any, atol: Any
-) -> tuple[str, float, float]:
+def _resolve_method(settings: Any, method: Any, rtol: Any, atol: Any) -> tuple[str, float, float]:
     """A call's method and tolerances, those left out taken from ``settings``."""
     method = method if method is not None else getattr(settings, "method", "rk4")
     rtol = rtol if rtol is not None else getattr(settings, "rtol", DEFAULT_RTOL)

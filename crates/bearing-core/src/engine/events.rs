@@ -481,7 +481,10 @@ mod tests {
             assert_eq!(hits.len(), 1, "{kind:?}");
             let (theta, e, agents) = &hits[0];
             assert_eq!((*e, agents.as_slice()), (0, &[0usize, 1][..]));
-            assert!((theta - exact).abs() <= 2.0 * THETA_TOLERANCE, "{theta} against {exact}");
+            assert!(
+                (theta - exact).abs() <= 2.0 * THETA_TOLERANCE,
+                "{theta} against {exact}"
+            );
             // the pair ends the step above r again: re-armed, and found again next time
             assert_eq!(w.step(&c, &[]).len(), 1, "re-armed by the end of the step");
         }

@@ -91,7 +91,10 @@ fn dopri5_agrees_with_a_tight_reference_within_a_small_multiple_of_the_tolerance
             let gap = final_gap(&out.trajectory, &reference);
             let scale = reference.q.iter().map(|v| v.abs()).fold(1.0, f64::max);
             assert!(gap < 50.0 * rtol * scale, "{name} rtol {rtol}: {gap:.3e}");
-            assert_eq!(out.trajectory.t, reference.t, "{name}: the same sample times");
+            assert_eq!(
+                out.trajectory.t, reference.t,
+                "{name}: the same sample times"
+            );
         }
     }
 }
@@ -105,7 +108,11 @@ fn a_tolerance_that_forces_rejections_is_counted_exactly() {
     let c = out.counts;
     assert!(c.rejected > 0, "{c:?}");
     // f(y0), the first-step guess's second evaluation, six per attempt (FSAL)
-    assert_eq!(c.rhs_evaluations, 2 + 6 * (c.accepted + c.rejected), "{c:?}");
+    assert_eq!(
+        c.rhs_evaluations,
+        2 + 6 * (c.accepted + c.rejected),
+        "{c:?}"
+    );
 }
 
 #[test]
@@ -134,7 +141,11 @@ fn a_terminal_event_ends_the_run_where_the_distance_equals_the_threshold() {
     let plain = simulate(&sc, &opts, &mut |_| true).expect("plain");
     // a threshold the run crosses: halfway between the initial least distance and its
     // least along the run
-    let least = plain.min_distance.iter().copied().fold(f64::INFINITY, f64::min);
+    let least = plain
+        .min_distance
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
     let r = 0.5 * (least + plain.min_distance[0]);
     for method in [Method::Rk4, Method::Dopri5(Tolerances::default())] {
         let dense = DenseOptions {
@@ -159,7 +170,8 @@ fn a_terminal_event_ends_the_run_where_the_distance_equals_the_threshold() {
         let (d, n) = (tr.dim, tr.n);
         let q = &tr.q[(tr.len() - 1) * n * d..];
         let (i, j) = (hit.agents[0], hit.agents[1]);
-        let dist = crate::distance::difference_norm(&q[i * d..(i + 1) * d], &q[j * d..(j + 1) * d]).0;
+        let dist =
+            crate::distance::difference_norm(&q[i * d..(i + 1) * d], &q[j * d..(j + 1) * d]).0;
         assert!((dist - at).abs() < 1e-12, "{method:?}");
     }
 }
@@ -169,10 +181,11 @@ fn bad_output_times_and_tolerances_are_refused_naming_the_field() {
     let sc = seed_example().expect("seed");
     let opts = SimOptions::new(1.0, 1e-3, 1);
     let prepared = Prepared::new(&sc).expect("set-up");
-    let field = |dense: DenseOptions| match simulate_dense(&sc, &prepared, &opts, &dense, &mut |_| true) {
-        Err(CoreError::InvalidInput { field, .. }) => field,
-        other => panic!("expected InvalidInput, got {other:?}"),
-    };
+    let field =
+        |dense: DenseOptions| match simulate_dense(&sc, &prepared, &opts, &dense, &mut |_| true) {
+            Err(CoreError::InvalidInput { field, .. }) => field,
+            other => panic!("expected InvalidInput, got {other:?}"),
+        };
     let mut dense = dopri5(1e-6, 1e-9);
     dense.t_eval = Some(vec![0.5, 0.2]);
     assert_eq!(field(dense.clone()), "t_eval[1]");
