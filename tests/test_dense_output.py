@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import reference_run
 
 import bearingrs as br
 from bearingrs.errors import InvalidInput
+
+from conftest import reference_run
 
 
 @pytest.fixture(scope="module")

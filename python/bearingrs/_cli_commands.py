@@ -304,7 +304,8 @@ def _tell(args, scenario, completed, report, cert, summary, gamma, steps, wall, 
             i, j = summary["safety_distance_lost_by"]
             _say(
                 args,
-                f"  the run first loses gamma = {gamma:g} at t = {lost:.10g} s (agents {i} and {j})",
+                f"  the run first loses gamma = {gamma:g} at t = {lost:.10g} s "
+                f"(agents {i} and {j})",
             )
 
 
