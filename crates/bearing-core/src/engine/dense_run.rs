@@ -12,8 +12,7 @@
 
 use crate::engine::closed_loop::ClosedLoop;
 use crate::engine::dopri5::{Dopri5, StepCounts, Tolerances};
-use crate::engine::events::{Curves, Event, EventHit, Watcher, MAX_DEGREE};
-use crate::engine::integrate::OdeSystem;
+use crate::engine::events::{Event, EventHit, Watcher};
 use crate::engine::options::SimOptions;
 use crate::engine::prepared::Prepared;
 use crate::engine::sampler::Sampler;
@@ -21,6 +20,9 @@ use crate::engine::simulate::Progress;
 use crate::error::{CoreError, Result};
 use crate::paper::scenario::Scenario;
 use crate::trajectory::Trajectory;
+use dense::{Dense, Extension, Hermite, Shape};
+
+mod dense;
 
 /// The integration method.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -183,112 +185,6 @@ fn grid_times(opts: &SimOptions) -> Vec<f64> {
     t
 }
 
-/// Where the positions sit in the state and what turns the state into positions and
-/// position errors.
-struct Shape {
-    d: usize,
-    w: usize,
-    q: usize,
-    qd: usize,
-    eta: usize,
-    delta: usize,
-    followers: Vec<usize>,
-    leaders: Vec<usize>,
-    leader_pos0: Vec<f64>,
-    target0: Vec<f64>,
-    /// `F`, row-major `d x w`.
-    f: Vec<f64>,
-    n: usize,
-}
-
-impl Shape {
-    fn new(sc: &Scenario, prepared: &Prepared) -> Result<Self> {
-        let fm = &sc.formation;
-        let (d, w, nf) = (fm.dim(), sc.leader.w(), fm.n_followers());
-        let q = w + d;
-        let f = sc.leader.f();
-        Ok(Shape {
-            d,
-            w,
-            q,
-            qd: q + nf * d,
-            eta: 0,
-            delta: w,
-            followers: fm.followers().to_vec(),
-            leaders: fm.leaders().to_vec(),
-            leader_pos0: sc.initial.leader_positions.clone(),
-            target0: prepared.target_for(sc)?.into_owned(),
-            f: (0..d * w).map(|k| f[(k / w, k % w)]).collect(),
-            n: fm.n(),
-        })
-    }
-
-    fn empty(&self) -> Curves {
-        Curves {
-            d: self.d,
-            positions: vec![0.0; self.n * self.d * (MAX_DEGREE + 1)],
-            errors: vec![0.0; self.followers.len() * self.d * (MAX_DEGREE + 1)],
-        }
-    }
-
-    /// The common velocity of the leaders, `F eta`, at `y`.
-    fn leader_velocity(&self, y: &[f64], p: usize) -> f64 {
-        (0..self.w)
-            .map(|c| self.f[p * self.w + c] * y[self.eta + c])
-            .sum()
-    }
-
-    /// The curves of a step that stays at `y` (the initial state's values).
-    fn constant(&self, y: &[f64]) -> Curves {
-        self.curves(|e, _| {
-            let mut c = [0.0; MAX_DEGREE + 1];
-            c[0] = y[e];
-            c
-        })
-    }
-
-    /// The curves of one step, from `poly(entry, velocity)`: the polynomial of state entry
-    /// `entry` over the step, given the entry (`velocity`) or the leader coordinate
-    /// (`Err(p)`) that is its rate.
-    fn curves(&self, poly: impl Fn(usize, Rate) -> [f64; MAX_DEGREE + 1]) -> Curves {
-        let (d, t) = (self.d, MAX_DEGREE + 1);
-        let mut c = self.empty();
-        let mut delta = [[0.0; MAX_DEGREE + 1]; crate::limits::MAX_DIM];
-        for (p, dp) in delta.iter_mut().enumerate().take(d) {
-            *dp = poly(self.delta + p, Rate::Leader(p));
-        }
-        for (k, &a) in self.leaders.iter().enumerate() {
-            for p in 0..d {
-                let out = &mut c.positions[(a * d + p) * t..][..t];
-                out.copy_from_slice(&delta[p]);
-                out[0] += self.leader_pos0[k * d + p];
-            }
-        }
-        for (i, &a) in self.followers.iter().enumerate() {
-            for p in 0..d {
-                let e = self.q + i * d + p;
-                let pos = poly(e, Rate::Entry(self.qd + i * d + p));
-                c.positions[(a * d + p) * t..][..t].copy_from_slice(&pos);
-                let err = &mut c.errors[(i * d + p) * t..][..t];
-                for k in 0..t {
-                    err[k] = pos[k] - delta[p][k];
-                }
-                err[0] -= self.target0[i * d + p];
-            }
-        }
-        c
-    }
-}
-
-/// What a position's rate is in the state.
-#[derive(Clone, Copy)]
-enum Rate {
-    /// The state entry (a follower's velocity).
-    Entry(usize),
-    /// The leaders' common velocity, coordinate `p` (`F eta`).
-    Leader(usize),
-}
-
 /// One run in progress.
 struct Run<'a, 'e> {
     sc: &'a Scenario,
@@ -301,16 +197,6 @@ struct Run<'a, 'e> {
     hits: Vec<EventHit>,
     terminated_by: Option<usize>,
     scratch: Vec<f64>,
-}
-
-/// How to read the state inside a step of either method.
-trait Dense {
-    /// The state at fraction `theta` of the step into `out`.
-    fn state(&mut self, sys: &mut ClosedLoop, theta: f64, out: &mut [f64]);
-    /// The curves of the step.
-    fn curves(&mut self, shape: &Shape) -> Curves;
-    /// The state at the step's end.
-    fn end_state(&self) -> &[f64];
 }
 
 impl Run<'_, '_> {
@@ -388,15 +274,7 @@ impl Run<'_, '_> {
         let report_every = (20_000 / nf.max(1)).max(1);
         let len = y.len();
         let mut next = vec![0.0; len];
-        let mut hermite = Hermite {
-            f0: vec![0.0; len],
-            f1: vec![0.0; len],
-            y0: Vec::new(),
-            y1: Vec::new(),
-            h: opts.dt,
-            have: (false, false),
-            extra: 0,
-        };
+        let mut hermite = Hermite::new(len, opts.dt);
         let mut counts = StepCounts::default();
         for step in 1..=n_steps {
             let (t0, t1) = ((step - 1) as f64 * opts.dt, step as f64 * opts.dt);
@@ -423,7 +301,7 @@ impl Run<'_, '_> {
             step: n_steps,
             total: n_steps,
         });
-        counts.rhs_evaluations = 4 * counts.accepted + hermite.extra;
+        counts.rhs_evaluations = 4 * counts.accepted + hermite.extra();
         Ok(counts)
     }
 
@@ -459,7 +337,7 @@ impl Run<'_, '_> {
             dp.record(accepted);
             if accepted {
                 let t1 = if last { t_end } else { t + h };
-                let mut dense = Extension { dp: &dp, y0: &y, h };
+                let mut dense = Extension::new(&dp, &y, h);
                 let stop = self.step(sys, (t, t1), &mut dense)?;
                 dp.accept(&mut y);
                 t = t1;
@@ -484,119 +362,6 @@ impl Run<'_, '_> {
             total: TOTAL,
         });
         Ok(dp.counts())
-    }
-}
-
-/// RK4's dense output over one step: the cubic Hermite interpolant of the state and its
-/// rate at both ends. The rates are evaluated when a step first needs them, and the end's
-/// is kept for the next step's start.
-struct Hermite {
-    f0: Vec<f64>,
-    f1: Vec<f64>,
-    /// The step's ends (taken from the time loop for the step's handling).
-    y0: Vec<f64>,
-    y1: Vec<f64>,
-    h: f64,
-    /// Whether `f0` and `f1` hold the rates at the step's ends.
-    have: (bool, bool),
-    /// Evaluations of the right-hand side made for the dense output.
-    extra: usize,
-}
-
-impl Hermite {
-    fn begin(&mut self, y: &mut Vec<f64>, next: &mut Vec<f64>) {
-        self.y0 = std::mem::take(y);
-        self.y1 = std::mem::take(next);
-    }
-
-    /// Gives the ends back, the new state in `y`; the end's rate becomes the start's.
-    fn end(&mut self, y: &mut Vec<f64>, next: &mut Vec<f64>) {
-        *y = std::mem::take(&mut self.y1);
-        *next = std::mem::take(&mut self.y0);
-        std::mem::swap(&mut self.f0, &mut self.f1);
-        self.have = (self.have.1, false);
-    }
-
-    fn rates(&mut self, sys: &mut ClosedLoop) {
-        if !self.have.0 {
-            sys.rhs(&self.y0, &mut self.f0);
-            self.extra += 1;
-        }
-        if !self.have.1 {
-            sys.rhs(&self.y1, &mut self.f1);
-            self.extra += 1;
-        }
-        self.have = (true, true);
-    }
-
-    fn basis(theta: f64) -> [f64; 4] {
-        let (t2, t3) = (theta * theta, theta * theta * theta);
-        [
-            2.0 * t3 - 3.0 * t2 + 1.0,
-            t3 - 2.0 * t2 + theta,
-            -2.0 * t3 + 3.0 * t2,
-            t3 - t2,
-        ]
-    }
-
-    /// The cubic through `(p0, v0)` and `(p1, v1)` over a step of `h`, in powers of theta.
-    fn cubic(p0: f64, v0: f64, p1: f64, v1: f64, h: f64) -> [f64; MAX_DEGREE + 1] {
-        let (a, b) = (h * v0, h * v1);
-        [
-            p0,
-            a,
-            -3.0 * p0 - 2.0 * a + 3.0 * p1 - b,
-            2.0 * p0 + a - 2.0 * p1 + b,
-            0.0,
-        ]
-    }
-}
-
-impl Dense for Hermite {
-    fn state(&mut self, sys: &mut ClosedLoop, theta: f64, out: &mut [f64]) {
-        self.rates(sys);
-        let [h00, h10, h01, h11] = Self::basis(theta);
-        let h = self.h;
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = h00 * self.y0[i] + h * h10 * self.f0[i] + h01 * self.y1[i] + h * h11 * self.f1[i];
-        }
-    }
-
-    fn curves(&mut self, shape: &Shape) -> Curves {
-        // the positions' rates are in the state (velocities, and F eta for the leaders)
-        let (y0, y1, h) = (&self.y0, &self.y1, self.h);
-        shape.curves(|e, rate| {
-            let (v0, v1) = match rate {
-                Rate::Entry(v) => (y0[v], y1[v]),
-                Rate::Leader(p) => (shape.leader_velocity(y0, p), shape.leader_velocity(y1, p)),
-            };
-            Self::cubic(y0[e], v0, y1[e], v1, h)
-        })
-    }
-
-    fn end_state(&self) -> &[f64] {
-        &self.y1
-    }
-}
-
-/// Dormand-Prince's continuous extension over the step just accepted.
-struct Extension<'a> {
-    dp: &'a Dopri5,
-    y0: &'a [f64],
-    h: f64,
-}
-
-impl Dense for Extension<'_> {
-    fn state(&mut self, _sys: &mut ClosedLoop, theta: f64, out: &mut [f64]) {
-        self.dp.dense(self.y0, self.h, theta, out);
-    }
-
-    fn curves(&mut self, shape: &Shape) -> Curves {
-        shape.curves(|e, _| self.dp.extension(self.y0, self.h, e))
-    }
-
-    fn end_state(&self) -> &[f64] {
-        self.dp.y_new()
     }
 }
 
