@@ -12,7 +12,7 @@
 
 use crate::engine::closed_loop::ClosedLoop;
 use crate::engine::dopri5::{Dopri5, StepCounts, Tolerances};
-use crate::engine::events::{Event, EventHit, Watcher};
+use crate::engine::events::{Curves, Event, EventHit, Watcher};
 use crate::engine::options::SimOptions;
 use crate::engine::prepared::Prepared;
 use crate::engine::sampler::Sampler;
@@ -149,6 +149,11 @@ pub fn simulate_dense(
         sampler.forget_first();
     }
     let shape = Shape::new(sc, prepared)?;
+    let shape_curves = if dense.events.is_empty() {
+        Curves::default()
+    } else {
+        shape.empty()
+    };
     let watcher = Watcher::new(dense.events.clone(), &shape.constant(&y), sc.formation.n());
     let mut run = Run {
         sc,
@@ -161,6 +166,7 @@ pub fn simulate_dense(
         hits: Vec::new(),
         terminated_by: None,
         scratch: vec![0.0; y.len()],
+        curves: shape_curves,
     };
     let counts = match dense.method {
         Method::Rk4 => run.rk4(&mut sys, y, opts, progress)?,
@@ -197,6 +203,8 @@ struct Run<'a, 'e> {
     hits: Vec<EventHit>,
     terminated_by: Option<usize>,
     scratch: Vec<f64>,
+    /// The positions' polynomials over the current step, when events are watched.
+    curves: Curves,
 }
 
 impl Run<'_, '_> {
@@ -211,8 +219,8 @@ impl Run<'_, '_> {
         let h = t1 - t0;
         let mut stop_at = None;
         if !self.watcher.is_empty() {
-            let curves = dense.curves(&self.shape);
-            for (theta, event, agents) in self.watcher.step(&curves, &self.shape.followers) {
+            dense.curves(&self.shape, &mut self.curves);
+            for (theta, event, agents) in self.watcher.step(&self.curves, &self.shape.followers) {
                 if stop_at.is_some() {
                     break;
                 }

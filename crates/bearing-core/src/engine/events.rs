@@ -264,6 +264,7 @@ pub struct Watcher {
     armed: Vec<bool>,
     order: Vec<usize>,
     ends: Vec<f64>,
+    keys: Vec<(i64, i64)>,
 }
 
 impl Watcher {
@@ -275,6 +276,7 @@ impl Watcher {
             events,
             order: (0..n).collect(),
             ends: Vec::new(),
+            keys: Vec::new(),
         };
         for e in 0..w.events.len() {
             w.armed[e] = w.value_at(e, initial, 0.0).0 >= 0.0;
@@ -361,25 +363,50 @@ impl Watcher {
         for a in 0..n {
             c.position(a, 1.0, &mut self.ends[a * d..(a + 1) * d]);
         }
-        // a sweep along the first coordinate: pairs within `radius` there, then in full
+        // Cells of side `radius` over the first two coordinates: a pair closer than that
+        // sits in one cell or two adjacent ones. Sorted by cell, each agent meets the
+        // agents after it in its own cell and those in the four cells "after" its own
+        // (half the neighbourhood, so every pair once), found by pointers that only move
+        // forward: linear in the agents once sorted.
         let ends = &self.ends;
+        let cell = |x: f64| (x / radius).floor() as i64;
+        self.keys.clear();
+        self.keys.extend((0..n).map(|a| {
+            let y = if d > 1 { cell(ends[a * d + 1]) } else { 0 };
+            (cell(ends[a * d]), y)
+        }));
+        let keys = &self.keys;
         self.order.resize(n, 0);
-        self.order
-            .sort_unstable_by(|&a, &b| ends[a * d].total_cmp(&ends[b * d]));
+        for (k, o) in self.order.iter_mut().enumerate() {
+            *o = k;
+        }
+        self.order.sort_unstable_by_key(|&a| keys[a]);
+        let order = &self.order;
+        const AFTER: [(i64, i64); 5] = [(0, 0), (0, 1), (1, -1), (1, 0), (1, 1)];
+        let mut next = [0usize; 5];
         let mut best: Option<(f64, Vec<usize>)> = None;
-        for (k, &a) in self.order.iter().enumerate() {
-            for &b in &self.order[k + 1..] {
-                if ends[b * d] - ends[a * d] >= radius {
-                    break;
+        for (k, &a) in order.iter().enumerate() {
+            let (kx, ky) = keys[a];
+            for (o, &(dx, dy)) in AFTER.iter().enumerate() {
+                let target = (kx.saturating_add(dx), ky.saturating_add(dy));
+                while next[o] < n && keys[order[next[o]]] < target {
+                    next[o] += 1;
                 }
-                let pa = &ends[a * d..(a + 1) * d];
-                let pb = &ends[b * d..(b + 1) * d];
-                if crate::distance::difference_norm(pa, pb).0 >= radius {
-                    continue;
-                }
-                if let Some(t) = first_negative(&c.gap(a, b, r)) {
-                    if best.as_ref().is_none_or(|(bt, _)| t < *bt) {
-                        best = Some((t, vec![a.min(b), a.max(b)]));
+                let mut pos = if o == 0 { k + 1 } else { next[o] };
+                while pos < n && keys[order[pos]] == target {
+                    let b = order[pos];
+                    pos += 1;
+                    let pa = &ends[a * d..(a + 1) * d];
+                    let pb = &ends[b * d..(b + 1) * d];
+                    if crate::distance::difference_norm(pa, pb).0 >= radius {
+                        continue;
+                    }
+                    if let Some(t) = first_negative(&c.gap(a, b, r)) {
+                        // the earliest, and of pairs at one time the least indices
+                        let pair = vec![a.min(b), a.max(b)];
+                        if best.as_ref().is_none_or(|(bt, bp)| (t, &pair) < (*bt, bp)) {
+                            best = Some((t, pair));
+                        }
                     }
                 }
             }
@@ -498,6 +525,47 @@ mod tests {
             2,
         );
         assert!(w.step(&c, &[]).is_empty());
+    }
+
+    #[test]
+    fn the_cells_find_the_first_close_pair_that_every_pair_finds() {
+        // 300 agents in 2-D and 3-D moving on random cubics over one step
+        let mut rng = bearing_linalg::Rng::new(11);
+        for d in [2, 3] {
+            for trial in 0..20 {
+                let n = 300;
+                let mut positions = vec![0.0; n * d * TERMS];
+                for a in 0..n {
+                    for p in 0..d {
+                        let c = &mut positions[(a * d + p) * TERMS..][..TERMS];
+                        c[0] = 20.0 * rng.uniform();
+                        c[1] = 0.3 * (rng.uniform() - 0.5);
+                        c[2] = 0.1 * (rng.uniform() - 0.5);
+                        c[3] = 0.05 * (rng.uniform() - 0.5);
+                    }
+                }
+                let curves = Curves {
+                    d,
+                    positions,
+                    errors: Vec::new(),
+                };
+                let r = 0.05 + 0.01 * trial as f64;
+                let mut every: Option<(f64, Vec<usize>)> = None;
+                for a in 0..n {
+                    for b in a + 1..n {
+                        if let Some(t) = first_negative(&curves.gap(a, b, r)) {
+                            let pair = vec![a, b];
+                            if every.as_ref().is_none_or(|(bt, bp)| (t, &pair) < (*bt, bp)) {
+                                every = Some((t, pair));
+                            }
+                        }
+                    }
+                }
+                let mut w = Watcher::new(Vec::new(), &curves, n);
+                let found = w.first_close_pair(&curves, r);
+                assert_eq!(found, every, "d = {d}, trial {trial}");
+            }
+        }
     }
 
     #[test]

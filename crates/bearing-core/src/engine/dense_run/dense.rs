@@ -13,8 +13,8 @@ use crate::paper::scenario::Scenario;
 pub(super) trait Dense {
     /// The state at fraction `theta` of the step into `out`.
     fn state(&mut self, sys: &mut ClosedLoop, theta: f64, out: &mut [f64]);
-    /// The curves of the step.
-    fn curves(&mut self, shape: &Shape) -> Curves;
+    /// The curves of the step, into `out` (made by [`Shape::empty`]).
+    fn curves(&mut self, shape: &Shape, out: &mut Curves);
     /// The state at the step's end.
     fn end_state(&self) -> &[f64];
 }
@@ -59,7 +59,8 @@ impl Shape {
         })
     }
 
-    fn empty(&self) -> Curves {
+    /// Room for the curves of a step.
+    pub(super) fn empty(&self) -> Curves {
         Curves {
             d: self.d,
             positions: vec![0.0; self.n * self.d * (MAX_DEGREE + 1)],
@@ -76,19 +77,23 @@ impl Shape {
 
     /// The curves of a step that stays at `y` (the initial state's values).
     pub(super) fn constant(&self, y: &[f64]) -> Curves {
-        self.curves(|e, _| {
-            let mut c = [0.0; MAX_DEGREE + 1];
-            c[0] = y[e];
-            c
-        })
+        let mut out = self.empty();
+        self.curves(
+            |e, _| {
+                let mut c = [0.0; MAX_DEGREE + 1];
+                c[0] = y[e];
+                c
+            },
+            &mut out,
+        );
+        out
     }
 
     /// The curves of one step, from `poly(entry, velocity)`: the polynomial of state entry
     /// `entry` over the step, given the entry (`velocity`) or the leader coordinate
     /// (`Err(p)`) that is its rate.
-    fn curves(&self, poly: impl Fn(usize, Rate) -> [f64; MAX_DEGREE + 1]) -> Curves {
+    fn curves(&self, poly: impl Fn(usize, Rate) -> [f64; MAX_DEGREE + 1], c: &mut Curves) {
         let (d, t) = (self.d, MAX_DEGREE + 1);
-        let mut c = self.empty();
         let mut delta = [[0.0; MAX_DEGREE + 1]; crate::limits::MAX_DIM];
         for (p, dp) in delta.iter_mut().enumerate().take(d) {
             *dp = poly(self.delta + p, Rate::Leader(p));
@@ -112,7 +117,6 @@ impl Shape {
                 err[0] -= self.target0[i * d + p];
             }
         }
-        c
     }
 }
 
@@ -219,16 +223,17 @@ impl Dense for Hermite {
         }
     }
 
-    fn curves(&mut self, shape: &Shape) -> Curves {
+    fn curves(&mut self, shape: &Shape, out: &mut Curves) {
         // the positions' rates are in the state (velocities, and F eta for the leaders)
         let (y0, y1, h) = (&self.y0, &self.y1, self.h);
-        shape.curves(|e, rate| {
+        let poly = |e, rate| {
             let (v0, v1) = match rate {
                 Rate::Entry(v) => (y0[v], y1[v]),
                 Rate::Leader(p) => (shape.leader_velocity(y0, p), shape.leader_velocity(y1, p)),
             };
             Self::cubic(y0[e], v0, y1[e], v1, h)
-        })
+        };
+        shape.curves(poly, out);
     }
 
     fn end_state(&self) -> &[f64] {
@@ -255,8 +260,8 @@ impl Dense for Extension<'_> {
         self.dp.dense(self.y0, self.h, theta, out);
     }
 
-    fn curves(&mut self, shape: &Shape) -> Curves {
-        shape.curves(|e, _| self.dp.extension(self.y0, self.h, e))
+    fn curves(&mut self, shape: &Shape, out: &mut Curves) {
+        shape.curves(|e, _| self.dp.extension(self.y0, self.h, e), out);
     }
 
     fn end_state(&self) -> &[f64] {
