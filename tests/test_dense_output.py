@@ -132,3 +132,17 @@ def test_the_method_travels_with_the_settings_and_the_file(seed, tmp_path):
     plain = tmp_path / "rk4.toml"
     seed.replace(settings=br.Settings(2.0, 0.05, 10)).save(plain)
     assert "method" not in plain.read_text()
+
+
+def test_a_dopri5_run_reports_progress_and_stops_when_the_callback_raises(seed):
+    calls = []
+    seed.simulate(20.0, 0.05, 100, method="dopri5", progress=lambda s, t: calls.append((s, t)))
+    assert calls and calls[-1][0] == calls[-1][1]
+    assert all(0 <= s <= t for s, t in calls)
+    assert [s for s, _ in calls] == sorted(s for s, _ in calls)
+
+    def stop(step, total):
+        raise RuntimeError("enough")
+
+    with pytest.raises(RuntimeError, match="enough"):
+        seed.simulate(200.0, 0.05, 100, method="dopri5", progress=stop)

@@ -264,7 +264,7 @@ pub struct Watcher {
     armed: Vec<bool>,
     order: Vec<usize>,
     ends: Vec<f64>,
-    keys: Vec<(i64, i64)>,
+    cells: Vec<((i64, i64), usize)>,
 }
 
 impl Watcher {
@@ -276,7 +276,7 @@ impl Watcher {
             events,
             order: (0..n).collect(),
             ends: Vec::new(),
-            keys: Vec::new(),
+            cells: Vec::new(),
         };
         for e in 0..w.events.len() {
             w.armed[e] = w.value_at(e, initial, 0.0).0 >= 0.0;
@@ -370,35 +370,32 @@ impl Watcher {
         // forward: linear in the agents once sorted.
         let ends = &self.ends;
         let cell = |x: f64| (x / radius).floor() as i64;
-        self.keys.clear();
-        self.keys.extend((0..n).map(|a| {
+        // (cell, agent), sorted in place: the scan reads cells without an indirection
+        self.cells.clear();
+        self.cells.extend((0..n).map(|a| {
             let y = if d > 1 { cell(ends[a * d + 1]) } else { 0 };
-            (cell(ends[a * d]), y)
+            ((cell(ends[a * d]), y), a)
         }));
-        let keys = &self.keys;
-        self.order.resize(n, 0);
-        for (k, o) in self.order.iter_mut().enumerate() {
-            *o = k;
-        }
-        self.order.sort_unstable_by_key(|&a| keys[a]);
-        let order = &self.order;
+        self.cells.sort_unstable();
+        let cells = &self.cells;
         const AFTER: [(i64, i64); 5] = [(0, 0), (0, 1), (1, -1), (1, 0), (1, 1)];
         let mut next = [0usize; 5];
         let mut best: Option<(f64, Vec<usize>)> = None;
-        for (k, &a) in order.iter().enumerate() {
-            let (kx, ky) = keys[a];
+        for (k, &((kx, ky), a)) in cells.iter().enumerate() {
             for (o, &(dx, dy)) in AFTER.iter().enumerate() {
                 let target = (kx.saturating_add(dx), ky.saturating_add(dy));
-                while next[o] < n && keys[order[next[o]]] < target {
+                while next[o] < n && cells[next[o]].0 < target {
                     next[o] += 1;
                 }
                 let mut pos = if o == 0 { k + 1 } else { next[o] };
-                while pos < n && keys[order[pos]] == target {
-                    let b = order[pos];
+                while pos < n && cells[pos].0 == target {
+                    let b = cells[pos].1;
                     pos += 1;
                     let pa = &ends[a * d..(a + 1) * d];
                     let pb = &ends[b * d..(b + 1) * d];
-                    if crate::distance::difference_norm(pa, pb).0 >= radius {
+                    let sq: f64 = pa.iter().zip(pb).map(|(x, y)| (x - y) * (x - y)).sum();
+                    // (a NaN distance goes on to the exact search)
+                    if sq >= radius * radius {
                         continue;
                     }
                     if let Some(t) = first_negative(&c.gap(a, b, r)) {
