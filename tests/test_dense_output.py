@@ -146,3 +146,12 @@ def test_a_dopri5_run_reports_progress_and_stops_when_the_callback_raises(seed):
 
     with pytest.raises(RuntimeError, match="enough"):
         seed.simulate(200.0, 0.05, 100, method="dopri5", progress=stop)
+
+
+def test_a_campaign_refuses_a_dopri5_setting_instead_of_running_rk4():
+    pytest.importorskip("pandas")
+    settings = br.Settings(1.0, 1e-3, 100, method="dopri5")
+    sc = br.scenarios.seed_example_certified().replace(settings=settings)
+    frame = br.sweep(sc, grid={"controller.observer_gain": [1.0, 2.0]}, progress=False)
+    assert list(frame["status"]) == ["error", "error"]
+    assert frame["error"].str.contains("simulation.method").all()

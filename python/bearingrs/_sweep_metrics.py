@@ -155,6 +155,12 @@ def _simulate(scenarios, settings, tolerance, progress=False):
     """The metrics of runs that differ only in their initial states, simulated as one
     ensemble (member ``k`` is the run of ``scenarios[k]`` alone, bit for bit). One
     indirection so that the tests can make chosen runs fail."""
+    if getattr(settings, "method", "rk4") != "rk4":
+        # an ensemble is fixed-step RK4: a dopri5 setting is refused, never run as RK4
+        raise InvalidInput(
+            f"simulation.method: {settings.method!r}; a campaign's runs are RK4 ensembles "
+            "(simulate dopri5 runs with Scenario.simulate(method='dopri5'))"
+        )
     return scenarios[0].simulate_ensemble(
         [s.initial for s in scenarios],
         t_final=settings.t_final,
