@@ -91,6 +91,25 @@ def test_run_gives_the_numbers_of_the_demo(tmp_path):
     assert not (tmp_path / "b" / "certified").exists()
 
 
+def test_run_locates_the_first_loss_of_gamma_and_estimates_its_error(tmp_path):
+    out = tmp_path / "seed"
+    p = run("run", SEED_TOML, "--out", out, "--t-final", "2", "--no-figures", "--estimate-error")
+    assert p.returncode == 0, p.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    # the first loss against the recorded samples: after the last sample above gamma, no
+    # later than the first sample below it
+    res = br.Result.load(out / "result.npz")
+    gamma = summary["certificate"]["safety_distance"]
+    lost = summary["safety_distance_lost_at"]
+    below = int(np.flatnonzero(res.min_distance < gamma)[0])
+    assert res.t[below - 1] < lost <= res.t[below]
+    i, j = summary["safety_distance_lost_by"]
+    assert f"first loses gamma = {gamma:g} at t = {lost:.10g} s (agents {i} and {j})" in p.stdout
+    verdict = summary["trajectory_verdict"]
+    assert verdict["verdict"] == "lost" and summary["largest_error_estimate"] > 0
+    assert "the trajectory with RK4's estimated error" in p.stdout
+
+
 def test_run_warns_of_failing_assumptions_and_exits_0(tmp_path):
     p = run("run", SEED_TOML, "--out", tmp_path, "--t-final", "1", "--no-figures")
     assert p.returncode == 0, p.stderr

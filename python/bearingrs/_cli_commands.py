@@ -196,6 +196,7 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
             settings["sample_every"],
             progress=False if args.quiet else None,
             events=watch,
+            estimate_error=bool(getattr(args, "estimate_error", False)),
         )
     except (SimulationDiverged, SimulationInterrupted) as exc:
         result = exc.result
@@ -210,6 +211,10 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
         log.attempt("result.npz", result.save, out / "result.npz")
         spectral = _spectral(scenario, log)
         summary = log.attempt("summary", _summary, scenario, result, cert, spectral, wall, steps)
+        if summary is not None and result.error_estimate is not None:
+            summary["largest_error_estimate"] = float(result.error_estimate.max())
+            if gamma:
+                summary["trajectory_verdict"] = result.safety_verdict(gamma)
         if summary is not None:
             text = json.dumps(summary, indent=2) + "\n"
             log.attempt("summary.json", _write, out / "summary.json", text)
@@ -296,6 +301,15 @@ def _tell(args, scenario, completed, report, cert, summary, gamma, steps, wall, 
             guaranteed = cert.target_min_distance - (cert.sharp_rhs - gamma)
             seen = f"; the run's: {summary['min_distance']:.6g}" if summary is not None else ""
             _say(args, f"  guaranteed least distance {guaranteed:.6g} >= gamma{seen}")
+    if summary is not None and "trajectory_verdict" in summary:
+        v = summary["trajectory_verdict"]
+        _say(
+            args,
+            f"  the trajectory with RK4's estimated error (largest "
+            f"{v['largest_error_estimate']:.3e}): gamma {v['verdict']} (least distance less "
+            "the error "
+            f"{v['least_distance_less_error']:.6g} at t = {v['at_time']:.6g} s)",
+        )
     if gamma and summary is not None:
         lost = summary["safety_distance_lost_at"]
         if lost is None:

@@ -118,6 +118,13 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--no-figures", action="store_true", help="write no figures")
         p.add_argument("--no-gif", action="store_true", help="write no animation")
         p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+        p.add_argument(
+            "--estimate-error",
+            dest="estimate_error",
+            action="store_true",
+            help="also run at dt/2: RK4's estimated global error and the trajectory's "
+            "safety verdict counting it, beside Proposition 1's",
+        )
 
     demo = command(
         "demo",
