@@ -109,6 +109,8 @@ pub struct Dopri5 {
     /// Whether `k[0]` holds `f(y)` of the current `y`.
     fsal: bool,
     pub(crate) counts: StepCounts,
+    /// The error norm's sums per chunk, summed in order (kept, not allocated per step).
+    partial: Vec<f64>,
 }
 
 impl Dopri5 {
@@ -123,6 +125,7 @@ impl Dopri5 {
             rejected_last: false,
             fsal: false,
             counts: StepCounts::default(),
+            partial: Vec::with_capacity(n.div_ceil(CHUNK)),
         }
     }
 
@@ -222,7 +225,7 @@ impl Dopri5 {
 
     /// The RMS norm of `h (e1 k1 + e3 k3 + ... + e7 k7)` scaled by
     /// `atol + rtol max(|y|, |y_new|)`, summed over fixed chunks in order.
-    fn error_norm(&self, y: &[f64], h: f64) -> f64 {
+    fn error_norm(&mut self, y: &[f64], h: f64) -> f64 {
         let n = y.len();
         let Tolerances { rtol, atol } = self.tol;
         let k = &self.k;
@@ -244,8 +247,15 @@ impl Dopri5 {
         };
         let chunks = n.div_ceil(CHUNK);
         let total: f64 = if n >= PARALLEL_LEN {
-            let partial: Vec<f64> = (0..chunks).into_par_iter().map(chunk_sum).collect();
-            partial.iter().sum()
+            let mut partial = std::mem::take(&mut self.partial);
+            partial.resize(chunks, 0.0);
+            partial
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(c, p)| *p = chunk_sum(c));
+            let total = partial.iter().sum();
+            self.partial = partial;
+            total
         } else {
             (0..chunks).map(chunk_sum).sum()
         };

@@ -8,10 +8,11 @@
 //! disjoint slices without allocating.
 
 use super::followers::{dispatch, Models, Visitor};
-use super::law::{terms_of, Dim, Law, Stage};
+use super::law::{pack, terms_of, Dim, Law, Runtime, Stage};
 use super::{ClosedLoop, BLOCK};
 use crate::limits::{record_len, MAX_PARAMS};
 use crate::paper::models::ElModel;
+use rayon::prelude::*;
 
 impl ClosedLoop {
     /// Writes `f(y)` into `dy`: the leader system's rates, the positions' rates (the
@@ -21,7 +22,30 @@ impl ClosedLoop {
         assert!(y.len() == l.len && dy.len() == l.len, "state length");
         let mut agents = std::mem::take(&mut self.rk4.agents_a);
         agents.resize(self.agents_len(), 0.0);
-        self.pack_all(y, &mut agents);
+        let parallel = super::splits_over_threads(l.nf);
+        if parallel {
+            // the records too are written block by block on the pool
+            let (d, w) = (l.d, l.w);
+            let stride = record_len(d, w);
+            let (followers, leaders) = agents.split_at_mut(l.nf * stride);
+            followers
+                .par_chunks_mut(BLOCK * stride)
+                .enumerate()
+                .for_each(|(b, records)| {
+                    let (lo, hi) = (b * BLOCK, b * BLOCK + records.len() / stride);
+                    pack(
+                        Runtime(d),
+                        Runtime(w),
+                        &y[l.q + lo * d..l.q + hi * d],
+                        &y[l.qd + lo * d..l.qd + hi * d],
+                        &y[l.eta_hat + lo * w..l.eta_hat + hi * w],
+                        records,
+                    );
+                });
+            self.pack_leaders(y, leaders);
+        } else {
+            self.pack_all(y, &mut agents);
+        }
         self.leader_rates(y, dy);
         let (head, theta_dot) = dy.split_at_mut(l.theta_hat);
         let (head, eta_hat_dot) = head.split_at_mut(l.eta_hat);
@@ -38,7 +62,7 @@ impl ClosedLoop {
                 eta_hat_dot,
                 theta_dot,
             },
-            parallel: super::splits_over_threads(l.nf),
+            parallel,
         };
         dispatch(&self.models, l.d, l.w, all);
         self.rk4.agents_a = agents;
