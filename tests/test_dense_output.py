@@ -155,3 +155,34 @@ def test_a_campaign_refuses_a_dopri5_setting_instead_of_running_rk4():
     frame = br.sweep(sc, grid={"controller.observer_gain": [1.0, 2.0]}, progress=False)
     assert list(frame["status"]) == ["error", "error"]
     assert frame["error"].str.contains("simulation.method").all()
+
+
+def test_output_times_events_and_the_error_estimate_travel_in_a_file(seed, tmp_path):
+    settings = br.Settings(
+        3.0,
+        1e-3,
+        10,
+        t_eval=[0.0, 1.5, 3.0],
+        events=[
+            br.events.min_distance_below(2.0, terminal=True),
+            br.events.distance_below(0, 4, 1.0),
+        ],
+        estimate_error=True,
+    )
+    sc = seed.replace(settings=settings)
+    path = tmp_path / "watched.toml"
+    sc.save(path)
+    text = path.read_text()
+    assert "[[events]]" in text and "t_eval = [0.0, 1.5, 3.0]" in text
+    back = br.Scenario.load(path)
+    assert back == sc
+    res = back.simulate(progress=False)
+    # the terminal event cuts the output times short: t = 0, then the event's time
+    assert res.terminated_by == settings.events[0]
+    assert list(res.t) == [0.0, res.events[0].time]
+    assert res.error_estimate.shape == res.q.shape[:2]
+    # an event the file gets wrong is named with its table
+    bad = text.replace('kind = "distance_below"', 'kind = "distance_above"')
+    (tmp_path / "bad.toml").write_text(bad)
+    with pytest.raises(InvalidInput, match=r"\[\[events\]\] 1"):
+        br.Scenario.load(tmp_path / "bad.toml")

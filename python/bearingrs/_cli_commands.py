@@ -112,7 +112,9 @@ def _spectral(scenario, log: _Outputs) -> dict[str, Any]:
     }
 
 
-def _summary(scenario, result, cert, spectral, wall: float, steps: int) -> dict[str, Any]:
+def _summary(
+    scenario, result, cert, spectral, wall: float, steps: int, watch: Any = None
+) -> dict[str, Any]:
     f = scenario.formation
     out: dict[str, Any] = {
         "agents": f.n,
@@ -127,7 +129,7 @@ def _summary(scenario, result, cert, spectral, wall: float, steps: int) -> dict[
         "rhs_evaluations": result.stats.get("rhs_evaluations", 4 * steps),
         "wall_time_s": wall,
         **result.summary(),
-        **_first_loss(result),
+        **_first_loss(result, watch),
         "V1_max_rise": float(np.max(np.diff(result.V1))) if len(result.V1) > 1 else 0.0,
     }
     if cert is not None:
@@ -137,9 +139,9 @@ def _summary(scenario, result, cert, spectral, wall: float, steps: int) -> dict[
     return out
 
 
-def _first_loss(result) -> dict[str, Any]:
+def _first_loss(result, watch) -> dict[str, Any]:
     """When the run first came closer than the safety distance, and which pair did."""
-    first = next((e for e in result.events if e.kind == "min_distance_below"), None)
+    first = next((e for e in result.events if e.event == watch), None)
     return {
         "safety_distance_lost_at": None if first is None else first.time,
         "safety_distance_lost_by": None if first is None else list(first.agents),
@@ -187,8 +189,11 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
     steps = _core.step_count(t_final, dt)
     result = None
     start = time.perf_counter()
-    # the first loss of the safety distance, located inside the step it happens in
-    watch = [events.min_distance_below(gamma)] if gamma else None
+    # the first loss of the safety distance, located inside the step it happens in, beside
+    # the events the file asks for
+    asked = list(scenario.settings.events) if scenario.settings is not None else []
+    loss = events.min_distance_below(gamma) if gamma else None
+    watch = asked + ([loss] if loss is not None else [])
     try:
         result = scenario.simulate(
             t_final,
@@ -196,7 +201,7 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
             settings["sample_every"],
             progress=False if args.quiet else None,
             events=watch,
-            estimate_error=bool(getattr(args, "estimate_error", False)),
+            estimate_error=True if getattr(args, "estimate_error", False) else None,
         )
     except (SimulationDiverged, SimulationInterrupted) as exc:
         result = exc.result
@@ -210,7 +215,9 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
     if result is not None:
         log.attempt("result.npz", result.save, out / "result.npz")
         spectral = _spectral(scenario, log)
-        summary = log.attempt("summary", _summary, scenario, result, cert, spectral, wall, steps)
+        summary = log.attempt(
+            "summary", _summary, scenario, result, cert, spectral, wall, steps, loss
+        )
         if summary is not None and result.error_estimate is not None:
             summary["largest_error_estimate"] = float(result.error_estimate.max())
             if gamma:

@@ -131,7 +131,16 @@ def _from_document(doc: dict, path: str, where: dict[str, str], build: Callable[
             raise _fail(path, f"[{section}]", "missing section")
     _check_keys(
         doc,
-        {"formation", "leader", "models", "controller", "initial", "simulation", "certificate"},
+        {
+            "formation",
+            "leader",
+            "models",
+            "controller",
+            "initial",
+            "simulation",
+            "certificate",
+            "events",
+        },
         path,
         "top level",
     )
@@ -245,10 +254,21 @@ def _from_document(doc: dict, path: str, where: dict[str, str], build: Callable[
     for table, section in ((sim, "simulation"), (cert, "certificate")):
         if not isinstance(table, dict):
             raise _fail(path, f"[{section}]", "expected a table")
-    run_keys = ("t_final", "dt", "sample_every", "method", "rtol", "atol")
+    run_keys = (
+        "t_final",
+        "dt",
+        "sample_every",
+        "method",
+        "rtol",
+        "atol",
+        "t_eval",
+        "estimate_error",
+    )
     _check_keys(sim, set(run_keys), path, "simulation")
     _check_keys(cert, {"safety_distance"}, path, "certificate")
     fields = {k: sim[k] for k in run_keys if k in sim}
+    if "events" in doc:
+        fields["events"] = _events(doc["events"], path)
     if "safety_distance" in cert:
         fields["safety_distance"] = cert["safety_distance"]
     try:
@@ -257,7 +277,7 @@ def _from_document(doc: dict, path: str, where: dict[str, str], build: Callable[
         field = str(exc).split(":", 1)[0]
         section = "certificate" if field == "safety_distance" else "simulation"
         raise _fail(path, f"[{section}].{field}", str(exc).split(": ", 1)[-1]) from None
-    given = "simulation" in doc or "certificate" in doc
+    given = "simulation" in doc or "certificate" in doc or "events" in doc
     try:
         scenario = build(
             formation, leader, models, controller, initial, settings=settings if given else None
@@ -265,6 +285,31 @@ def _from_document(doc: dict, path: str, where: dict[str, str], build: Callable[
     except BearingError as exc:
         raise _fail(path, _section_of(str(exc)), str(exc)) from None
     return scenario, settings
+
+
+def _events(tables: Any, path: str) -> list:
+    """The ``[[events]]`` of a file: each a table of ``kind``, ``threshold`` and, as the
+    kind needs, ``agents`` and ``terminal``."""
+    from .events import Event
+
+    if not (isinstance(tables, list) and all(isinstance(t, dict) for t in tables)):
+        raise _fail(path, "[[events]]", "expected an array of tables [[events]]")
+    out = []
+    for k, table in enumerate(tables):
+        _check_keys(table, {"kind", "threshold", "agents", "terminal"}, path, f"events.{k}")
+        agents = table.get("agents")
+        try:
+            out.append(
+                Event(
+                    table.get("kind"),
+                    table.get("threshold"),
+                    None if agents is None else tuple(agents),
+                    table.get("terminal", False),
+                )
+            )
+        except (InvalidInput, TypeError) as exc:
+            raise _fail(path, f"[[events]] {k}", str(exc)) from None
+    return out
 
 
 def _gain_value(value: Any) -> Any:

@@ -66,9 +66,25 @@ def to_document(scenario, settings: Any = None) -> dict:
         for key, default in (("method", "rk4"), ("rtol", DEFAULT_RTOL), ("atol", DEFAULT_ATOL)):
             if getattr(s, key) != default:
                 doc["simulation"][key] = getattr(s, key)
+        if s.t_eval is not None:
+            doc["simulation"]["t_eval"] = list(s.t_eval)
+        if s.estimate_error:
+            doc["simulation"]["estimate_error"] = True
         if s.safety_distance is not None:
             doc["certificate"] = {"safety_distance": s.safety_distance}
+        if s.events:
+            doc["events"] = [_event(e) for e in s.events]
     return doc
+
+
+def _event(e: Any) -> dict[str, Any]:
+    """One ``[[events]]`` table."""
+    table: dict[str, Any] = {"kind": e.kind, "threshold": e.threshold}
+    if e.agents is not None:
+        table["agents"] = list(e.agents)
+    if e.terminal:
+        table["terminal"] = True
+    return table
 
 
 def _labels(agents: list[Any]) -> list[Any]:

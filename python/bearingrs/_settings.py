@@ -62,6 +62,19 @@ def _resolve_method(settings: Any, method: Any, rtol: Any, atol: Any) -> tuple[s
     return _check_method(method, rtol, atol)
 
 
+def check_times(t_eval: Any) -> list[float] | None:
+    """``t_eval``: ``None`` or a 1-D sequence of finite times (their order and range are
+    checked against a run's span)."""
+    if t_eval is None:
+        return None
+    times = np.asarray(t_eval)
+    if times.dtype == object or not np.issubdtype(times.dtype, np.number) or times.ndim != 1:
+        raise InvalidInput(f"t_eval: expected a 1-D sequence of times, got {t_eval!r:.80}")
+    if np.iscomplexobj(times):
+        raise InvalidInput("t_eval: complex times; expected real ones")
+    return [finite_scalar(f"t_eval[{k}]", t) for k, t in enumerate(times)]
+
+
 def _check_diagnostics(diagnostics: Any) -> None:
     """``diagnostics`` of a run: ``None``, ``True`` or ``False``."""
     if not (diagnostics is None or isinstance(diagnostics, (bool, np.bool_))):
@@ -98,9 +111,10 @@ class Settings(Value):
     """How a scenario asks to be run: ``t_final``, ``dt``, ``sample_every``, the safety
     distance of Proposition 1 (``None``: none given) and the integration ``method``
     (``"rk4"``, or ``"dopri5"`` with ``rtol`` and ``atol``; ``dt`` is then the largest
-    step). ``Scenario.simulate()`` and ``Scenario.certificate()`` use them where no
-    argument is given; scenario files carry them in ``[simulation]`` and
-    ``[certificate]``."""
+    step), the output times ``t_eval``, the ``events`` to locate and whether RK4's error
+    is estimated (``estimate_error``). ``Scenario.simulate()`` and
+    ``Scenario.certificate()`` use them where no argument is given; scenario files carry
+    them in ``[simulation]``, ``[[events]]`` and ``[certificate]``."""
 
     t_final: float
     dt: float
@@ -109,6 +123,9 @@ class Settings(Value):
     method: str
     rtol: float
     atol: float
+    t_eval: tuple[float, ...] | None
+    events: tuple[Any, ...]
+    estimate_error: bool
 
     def __init__(
         self,
@@ -119,9 +136,27 @@ class Settings(Value):
         method: str = "rk4",
         rtol: float = DEFAULT_RTOL,
         atol: float = DEFAULT_ATOL,
+        t_eval: Any = None,
+        events: Any = (),
+        estimate_error: bool = False,
     ) -> None:
+        from .events import check_events
+
         t_final, dt, sample_every = _run_arguments(t_final, dt, sample_every)
         method, rtol, atol = _check_method(method, rtol, atol)
+        times = check_times(t_eval)
+        if times is not None:
+            end = _core.step_count(t_final, dt) * dt
+            for k, t in enumerate(times):
+                if not 0 <= t <= end or (k and t <= times[k - 1]):
+                    raise InvalidInput(
+                        f"t_eval[{k}]: {t:.6g}; expected increasing times in [0, {end:.6g}]"
+                    )
+        watched = tuple(check_events(events, 2**62))
+        if not isinstance(estimate_error, (bool, np.bool_)):
+            raise InvalidInput(f"estimate_error: {estimate_error!r}; expected True or False")
+        if estimate_error and method != "rk4":
+            raise InvalidInput("estimate_error: the global error is estimated for RK4 runs")
         self._set("t_final", t_final)
         self._set("dt", dt)
         self._set("sample_every", sample_every)
@@ -135,6 +170,9 @@ class Settings(Value):
         self._set("method", method)
         self._set("rtol", rtol)
         self._set("atol", atol)
+        self._set("t_eval", None if times is None else tuple(times))
+        self._set("events", watched)
+        self._set("estimate_error", bool(estimate_error))
 
     def _arguments(self) -> dict[str, Any]:
         return {
@@ -145,6 +183,9 @@ class Settings(Value):
             "method": self.method,
             "rtol": self.rtol,
             "atol": self.atol,
+            "t_eval": self.t_eval,
+            "events": self.events,
+            "estimate_error": self.estimate_error,
         }
 
     def __repr__(self) -> str:

@@ -11,7 +11,14 @@ from . import _core, _progress, _result_file, _scenario_reader, _scenario_writer
 from ._arrays import finite_scalar, integer
 from ._controller import Controller, gain_text
 from ._initial import Initial
-from ._settings import MAX_STEPS, Settings, _check_diagnostics, _resolve_method, _resolve_run
+from ._settings import (
+    MAX_STEPS,
+    Settings,
+    _check_diagnostics,
+    _resolve_method,
+    _resolve_run,
+    check_times,
+)
 from ._value import Value, same
 from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
 from .events import check_events, occurrences
@@ -245,7 +252,7 @@ class Scenario(Value):
         atol: float | None = None,
         t_eval: Any = None,
         events: Any = None,
-        estimate_error: bool = False,
+        estimate_error: bool | None = None,
     ) -> Result:
         """Simulates the closed loop (fixed-step RK4, or ``method="dopri5"``); see
         :func:`bearingrs.simulate`. Arguments left out come from the scenario's
@@ -346,7 +353,7 @@ def simulate(
     atol: float | None = None,
     t_eval: Any = None,
     events: Any = None,
-    estimate_error: bool = False,
+    estimate_error: bool | None = None,
 ) -> Result:
     """Simulates the closed loop of ``scenario`` with fixed-step RK4 (the default) or
     adaptive Dormand-Prince 5(4).
@@ -375,7 +382,8 @@ def simulate(
     :mod:`bearingrs.events` (``br.events.min_distance_below(gamma)``, ...), located inside
     the steps; ``result.events`` lists their occurrences. ``result.stats`` counts accepted
     and rejected steps and evaluations of the right-hand side. Left out, ``method``,
-    ``rtol`` and ``atol`` come from ``scenario.settings`` (``"rk4"``, ``1e-6``, ``1e-9``).
+    ``rtol``, ``atol``, ``t_eval``, ``events`` and ``estimate_error`` come from
+    ``scenario.settings`` (``"rk4"``, ``1e-6``, ``1e-9``, none, none, ``False``).
 
     ``estimate_error`` (RK4 only): also run at ``dt / 2`` and estimate the global error of
     every sampled position by Richardson extrapolation, ``|q(dt) - q(dt/2)| * 16 / 15``
@@ -405,8 +413,14 @@ def simulate(
         )
     _check_diagnostics(diagnostics)
     method, rtol, atol = _resolve_method(scenario.settings, method, rtol, atol)
-    times = _check_times(t_eval)
+    settings = scenario.settings
+    if settings is not None:
+        t_eval = settings.t_eval if t_eval is None else t_eval
+        events = settings.events if events is None else events
+        estimate_error = settings.estimate_error if estimate_error is None else estimate_error
+    times = check_times(t_eval)
     watched = check_events(events, scenario.formation.n)
+    estimate_error = False if estimate_error is None else estimate_error
     if not isinstance(estimate_error, (bool, np.bool_)):
         raise InvalidInput(f"estimate_error: {estimate_error!r}; expected True or False")
     if estimate_error and method != "rk4":
@@ -459,16 +473,3 @@ def _richardson(coarse: np.ndarray, fine: np.ndarray) -> np.ndarray:
     estimate = np.linalg.norm(coarse - fine, axis=-1) * (16.0 / 15.0)
     estimate.setflags(write=False)
     return estimate
-
-
-def _check_times(t_eval: Any) -> list[float] | None:
-    """``t_eval``: ``None`` or a 1-D sequence of finite times (their order and range are
-    the core's to check, with the run's span)."""
-    if t_eval is None:
-        return None
-    times = np.asarray(t_eval)
-    if times.dtype == object or not np.issubdtype(times.dtype, np.number) or times.ndim != 1:
-        raise InvalidInput(f"t_eval: expected a 1-D sequence of times, got {t_eval!r:.80}")
-    if np.iscomplexobj(times):
-        raise InvalidInput("t_eval: complex times; expected real ones")
-    return [float(t) for t in times]
