@@ -3,80 +3,16 @@ the example notebooks, executed once a session."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 import bearingrs as br
 from bearingrs import reference
 
 
-def initial_state(sc: br.Scenario):
-    """Initial state of a scenario computed independently of the Rust core:
-    positions of all agents, followers' velocities, observer states, parameter estimates."""
-    f = sc.formation
-    ini = sc.initial
-    n, d = f.n, f.dim
-    q0 = np.zeros((n, d))
-    q0[f.leaders] = ini.leader_positions
-    q0[f.followers] = ini.follower_positions
-    eta0 = sc.leader.eta0
-    nf = len(f.followers)
-    if ini.eta_hat is not None:
-        eta_hat0 = ini.eta_hat
-    elif ini.eta_tilde is not None:
-        eta_hat0 = ini.eta_tilde + eta0
-    else:
-        eta_hat0 = np.tile(eta0, (nf, 1))
-    models = sc.model_list()
-    if ini.theta_hat is not None:
-        theta_hat0 = [np.array(t) for t in ini.theta_hat]
-    elif ini.theta_tilde is not None:
-        theta_hat0 = [t + m.theta for t, m in zip(ini.theta_tilde, models)]
-    else:
-        theta_hat0 = [np.zeros(m.n_params) for m in models]
-    if ini.follower_velocities is not None:
-        qdot0 = ini.follower_velocities
-    else:
-        # zeta_f(0) = F eta_hat_f - (B q)_f with (B q)_i = sum_j P(g*_ij)(q_i - q_j), summed
-        # edge by edge (no dense B, so that benchmarks at 10^5 agents can use it too)
-        e, g = np.asarray(f.edges), np.asarray(f.bearings)
-        diff = q0[e[:, 0]] - q0[e[:, 1]]
-        proj = diff - g * np.sum(g * diff, axis=1, keepdims=True)
-        Bq_all = np.zeros((n, d))
-        np.add.at(Bq_all, e[:, 0], proj)
-        np.add.at(Bq_all, e[:, 1], -proj)
-        Bq = Bq_all[f.followers]
-        zeta = eta_hat0 @ sc.leader.F.T - Bq
-        s0 = ini.s if ini.s is not None else np.zeros((nf, d))
-        qdot0 = s0 + zeta
-    return q0, qdot0, eta_hat0, theta_hat0
-
-
 def reference_run(sc: br.Scenario, t_final: float, dt: float, sample_every: int = 1) -> dict:
     """The NumPy reference's trajectory of a scenario."""
-    f = sc.formation
-    q0, qdot0, eta_hat0, theta_hat0 = initial_state(sc)
-    k_s, k_theta = sc.gains_per_follower()
     return reference.simulate(
-        n=f.n,
-        dim=f.dim,
-        edges=f.edges,
-        bearings=f.bearings,
-        leaders=f.leaders,
-        S=sc.leader.S,
-        F=sc.leader.F,
-        eta0=sc.leader.eta0,
-        models=[(m.kind, m.theta) for m in sc.model_list()],
-        observer_gain=sc.controller.observer_gain,
-        k_s=k_s,
-        k_theta=k_theta,
-        q0=q0,
-        qdot0=qdot0,
-        eta_hat0=eta_hat0,
-        theta_hat0=theta_hat0,
-        t_final=t_final,
-        dt=dt,
-        sample_every=sample_every,
+        **reference.scenario_arguments(sc), t_final=t_final, dt=dt, sample_every=sample_every
     )
 
 

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 import bearingrs as br
-
-from conftest import initial_state
+from bearingrs.reference import initial_state
 
 
 def test_result_arrays_have_the_documented_shapes(seed):

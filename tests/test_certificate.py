@@ -10,8 +10,7 @@ from scipy.spatial.distance import pdist
 
 import bearingrs as br
 from bearingrs import reference
-
-from conftest import initial_state
+from bearingrs.reference import initial_state
 
 
 def independent_terms(sc: br.Scenario, gamma: float) -> dict:

@@ -7,11 +7,15 @@ import itertools
 import numpy as np
 
 __all__ = [
+    "ClosedLoopRef",
     "bearing_laplacian",
+    "closed_loop",
+    "initial_state",
     "laplacian",
     "model_matrices",
     "regressor",
     "riccati",
+    "scenario_arguments",
     "simulate",
 ]
 
@@ -233,6 +237,201 @@ def _apply(Kc, Kdiag, x):
     return Kdiag * x if Kdiag is not None else np.einsum("abg,bg->ag", Kc, x)
 
 
+class ClosedLoopRef:
+    """The reference's closed loop (leader system, observer, adaptive EL followers) as one
+    autonomous ODE ``y' = rhs(t, y)``, built by :func:`closed_loop`.
+
+    ``y0`` is the flat initial state; ``rhs(t, y)`` has SciPy's signature (``t`` is unused)
+    and is exactly the right-hand side :func:`simulate` integrates. The layout of ``y`` is
+    the reference's own; read positions out of it with :meth:`positions` (all agents) or
+    :meth:`follower_positions` (followers in ascending order), both in user numbering.
+    """
+
+    def __init__(
+        self,
+        *,
+        n,
+        dim,
+        edges,
+        bearings,
+        leaders,
+        S,
+        F,
+        eta0,
+        models,
+        observer_gain,
+        k_s,
+        k_theta,
+        q0,
+        qdot0,
+        eta_hat0,
+        theta_hat0,
+    ):
+        d, n, mu = int(dim), int(n), float(observer_gain)
+        S = np.asarray(S, dtype=float)
+        w = S.shape[0]
+        F = np.asarray(F, dtype=float).reshape(d, w)
+        eta0 = np.asarray(eta0, dtype=float).reshape(w)
+        lead = np.array(sorted({int(i) for i in leaders}), dtype=np.int64)
+        if lead.size == 0:
+            raise ValueError("leaders: at least one leader is required")
+        foll = np.setdiff1d(np.arange(n), lead)
+        nf = foll.size
+        if len(models) != nf:
+            raise ValueError(f"models: expected {nf} entries (one per follower), got {len(models)}")
+        # Internal numbering: followers 0..nf-1, then leaders; perm[internal] = user index.
+        # Internal arrays are component-first: positions (d, n), eta_hat (w, nf), ...
+        perm = np.concatenate([foll, lead])
+        inv = np.empty(n, dtype=np.int64)
+        inv[perm] = np.arange(n)
+        q0 = np.asarray(q0, dtype=float).reshape(n, d)
+
+        # Directed edges leaving a follower, sorted by source: neighbour sums are segment sums.
+        src, dst, g = _directed(edges, bearings)
+        src, dst, g = inv[src], inv[dst], g.reshape(-1, d)
+        order = np.argsort(src, kind="stable")
+        order = order[src[order] < nf]
+        e_src, e_dst, e_g = src[order], dst[order], np.ascontiguousarray(g[order].T)
+        deg = np.bincount(e_src, minlength=nf)
+        starts = np.concatenate([[0], np.cumsum(deg)[:-1]])
+
+        def segsum(vals):  # (k, E) -> (k, nf)
+            if np.all(deg > 0):
+                return np.add.reduceat(vals, starts, axis=1)
+            return np.array([np.bincount(e_src, weights=v, minlength=nf) for v in vals])
+
+        def proj_sum(X):  # sum_j P(g_ij) (x_i - x_j) per follower, X (d, n) internal numbering
+            diff = np.repeat(X[:, :nf], deg, axis=1) - np.take(X, e_dst, axis=1)
+            return segsum(diff - e_g * np.einsum("ke,ke->e", e_g, diff))
+
+        Lg = riccati(S, F) @ F.T
+
+        # Model groups: followers sharing a kind are processed together.
+        kinds = [str(m[0]) for m in models]
+        o_qd = n * d
+        o_eh = o_qd + nf * d
+        o_eta = o_eh + nf * w
+        th_off = o_eta + w
+        groups = []
+        for kind in dict.fromkeys(kinds):
+            r = _kind(kind, d)
+            idx = np.array([i for i, k in enumerate(kinds) if k == kind], dtype=np.int64)
+            sel = slice(idx[0], idx[-1] + 1) if np.all(np.diff(idx) == 1) else idx
+            cls = _model(kind, d)
+            th_true = [cls._default_theta if models[i][1] is None else models[i][1] for i in idx]
+            theta = np.array(th_true, dtype=float).reshape(-1, r).T
+            _, ks, ks_diag = _gain_stack(k_s, idx, d)
+            kt_g, kt, kt_diag = _gain_stack(k_theta, idx, r)
+            th0 = np.array([np.asarray(theta_hat0[i], dtype=float).reshape(r) for i in idx]).T
+            groups.append(
+                {
+                    "kind": kind,
+                    "cls": cls,
+                    "idx": idx,
+                    "sel": sel,
+                    "r": r,
+                    "theta": theta,
+                    "ks": ks,
+                    "ks_diag": ks_diag,
+                    "kt": kt,
+                    "kt_diag": kt_diag,
+                    "kt_inv": np.linalg.inv(kt_g),
+                    "th0": th0,
+                    "th": slice(th_off, th_off + idx.size * r),
+                }
+            )
+            th_off += idx.size * r
+
+        y = np.empty(th_off)
+        y[:o_qd] = q0[perm].T.ravel()
+        y[o_qd:o_eh] = np.asarray(qdot0, dtype=float).reshape(nf, d).T.ravel()
+        y[o_eh:o_eta] = np.asarray(eta_hat0, dtype=float).reshape(nf, w).T.ravel()
+        y[o_eta : o_eta + w] = eta0
+        for gr in groups:
+            y[gr["th"]] = gr["th0"].ravel()
+
+        def unpack(y):
+            return (
+                y[:o_qd].reshape(d, n),
+                y[o_qd:o_eh].reshape(d, nf),
+                y[o_eh:o_eta].reshape(w, nf),
+                y[o_eta : o_eta + w],
+            )
+
+        def rhs(y, extras=False):
+            Q, qd, eh, eta = unpack(y)
+            vc = F @ eta
+            vhat = F @ eh
+            X = np.empty((3, d, n))  # positions, velocities, velocity estimates of all agents
+            X[0] = Q
+            X[1, :, :nf], X[1, :, nf:] = qd, vc[:, None]
+            X[2, :, :nf], X[2, :, nf:] = vhat, vc[:, None]
+            X2 = X.reshape(3 * d, n)
+            diff = np.repeat(X2[:, :nf], deg, axis=1)
+            diff -= np.take(X2, e_dst, axis=1)
+            D3 = diff.reshape(3, d, -1)
+            D3[:2] -= e_g * np.einsum("ke,bke->be", e_g, D3[:2])[:, None, :]
+            sums = segsum(diff).reshape(3, d, nf)
+            zeta = vhat - sums[0]
+            eh_dot = S @ eh - mu * (Lg @ sums[2])
+            zeta_dot = F @ eh_dot - sums[1]
+            s = qd - zeta
+            out = np.empty_like(y)
+            Qdot = out[:o_qd].reshape(d, n)
+            Qdot[:, :nf], Qdot[:, nf:] = qd, vc[:, None]
+            out[o_eh:o_eta] = eh_dot.ravel()
+            out[o_eta : o_eta + w] = S @ eta
+            qdd = out[o_qd:o_eh].reshape(d, nf)
+            tau = np.empty((d, nf))
+            for gr in groups:
+                sel = gr["sel"]
+                q_i, qd_i, s_i = Q[:, :nf][:, sel], qd[:, sel], s[:, sel]
+                Y = gr["cls"]._reference_regressor(q_i, qd_i, zeta[:, sel], zeta_dot[:, sel])
+                th = y[gr["th"]].reshape(gr["r"], -1)
+                tau_i = np.einsum("drg,rg->dg", Y, th) - _apply(gr["ks"], gr["ks_diag"], s_i)
+                ys = np.einsum("drg,dg->rg", Y, s_i)
+                out[gr["th"]] = -_apply(gr["kt"], gr["kt_diag"], ys).ravel()
+                mdiag, hterm = gr["cls"]._reference_dynamics(gr["theta"], q_i, qd_i)
+                qdd[:, sel] = (tau_i - hterm) / mdiag
+                tau[:, sel] = tau_i
+            return (out, s, tau) if extras else out
+
+        self.n, self.dim, self.n_followers = n, d, nf
+        self.leaders, self.followers = lead, foll
+        # simulate's target, V2 and sampling read the rest
+        self._w, self._mu, self._S, self._F, self._Lg = w, mu, S, F, Lg
+        self._perm, self._q0 = perm, q0
+        self._e_src, self._e_dst, self._e_g, self._deg = e_src, e_dst, e_g, deg
+        self._groups, self._segsum, self._proj_sum = groups, segsum, proj_sum
+        self._unpack, self._rhs, self._y0 = unpack, rhs, y
+
+    @property
+    def y0(self):
+        """The flat initial state (a fresh copy)."""
+        return self._y0.copy()
+
+    def rhs(self, t, y):
+        """``dy/dt`` at state ``y``; ``t`` is unused (the closed loop is autonomous)."""
+        return self._rhs(y)
+
+    def positions(self, y):
+        """Positions of all agents at state ``y``, (n, d) in user numbering."""
+        out = np.empty((self.n, self.dim))
+        out[self._perm] = self._unpack(y)[0].T
+        return out
+
+    def follower_positions(self, y):
+        """Positions of the followers at state ``y``, (n_f, d), followers ascending."""
+        return self._unpack(y)[0][:, : self.n_followers].T.copy()
+
+
+def closed_loop(**arguments) -> ClosedLoopRef:
+    """The closed loop of :func:`simulate`'s arguments less ``t_final``, ``dt`` and
+    ``sample_every``, for integrating with another method (e.g. ``scipy.integrate.solve_ivp``
+    on ``.rhs`` from ``.y0``)."""
+    return ClosedLoopRef(**arguments)
+
+
 def simulate(
     *,
     n,
@@ -279,134 +478,31 @@ def simulate(
     (T x I) blkdiag(X_k) (T x I)^T, A_k^T X_k + X_k A_k = -I, A_k = S - mu lambda_k L_gain F)
     for n_f <= 2000, and is NaN for larger n_f.
     """
-    d, n, h, mu = int(dim), int(n), float(dt), float(observer_gain)
-    S = np.asarray(S, dtype=float)
-    w = S.shape[0]
-    F = np.asarray(F, dtype=float).reshape(d, w)
-    eta0 = np.asarray(eta0, dtype=float).reshape(w)
-    lead = np.array(sorted({int(i) for i in leaders}), dtype=np.int64)
-    if lead.size == 0:
-        raise ValueError("leaders: at least one leader is required")
-    foll = np.setdiff1d(np.arange(n), lead)
-    nf = foll.size
-    if len(models) != nf:
-        raise ValueError(f"models: expected {nf} entries (one per follower), got {len(models)}")
-    # Internal numbering: followers 0..nf-1, then leaders; perm[internal] = user index.
-    # Internal arrays are component-first: positions (d, n), eta_hat (w, nf), ...
-    perm = np.concatenate([foll, lead])
-    inv = np.empty(n, dtype=np.int64)
-    inv[perm] = np.arange(n)
-    q0 = np.asarray(q0, dtype=float).reshape(n, d)
-
-    # Directed edges leaving a follower, sorted by source: neighbour sums are segment sums.
-    src, dst, g = _directed(edges, bearings)
-    src, dst, g = inv[src], inv[dst], g.reshape(-1, d)
-    order = np.argsort(src, kind="stable")
-    order = order[src[order] < nf]
-    e_src, e_dst, e_g = src[order], dst[order], np.ascontiguousarray(g[order].T)
-    deg = np.bincount(e_src, minlength=nf)
-    starts = np.concatenate([[0], np.cumsum(deg)[:-1]])
-
-    def segsum(vals):  # (k, E) -> (k, nf)
-        if np.all(deg > 0):
-            return np.add.reduceat(vals, starts, axis=1)
-        return np.array([np.bincount(e_src, weights=v, minlength=nf) for v in vals])
-
-    def proj_sum(X):  # sum_j P(g_ij) (x_i - x_j) per follower, X (d, n) internal numbering
-        diff = np.repeat(X[:, :nf], deg, axis=1) - np.take(X, e_dst, axis=1)
-        return segsum(diff - e_g * np.einsum("ke,ke->e", e_g, diff))
-
-    Lg = riccati(S, F) @ F.T
-
-    # Model groups: followers sharing a kind are processed together.
-    kinds = [str(m[0]) for m in models]
-    o_qd = n * d
-    o_eh = o_qd + nf * d
-    o_eta = o_eh + nf * w
-    th_off = o_eta + w
-    groups = []
-    for kind in dict.fromkeys(kinds):
-        r = _kind(kind, d)
-        idx = np.array([i for i, k in enumerate(kinds) if k == kind], dtype=np.int64)
-        sel = slice(idx[0], idx[-1] + 1) if np.all(np.diff(idx) == 1) else idx
-        cls = _model(kind, d)
-        th_true = [cls._default_theta if models[i][1] is None else models[i][1] for i in idx]
-        theta = np.array(th_true, dtype=float).reshape(-1, r).T
-        _, ks, ks_diag = _gain_stack(k_s, idx, d)
-        kt_g, kt, kt_diag = _gain_stack(k_theta, idx, r)
-        th0 = np.array([np.asarray(theta_hat0[i], dtype=float).reshape(r) for i in idx]).T
-        groups.append(
-            {
-                "kind": kind,
-                "cls": cls,
-                "idx": idx,
-                "sel": sel,
-                "r": r,
-                "theta": theta,
-                "ks": ks,
-                "ks_diag": ks_diag,
-                "kt": kt,
-                "kt_diag": kt_diag,
-                "kt_inv": np.linalg.inv(kt_g),
-                "th0": th0,
-                "th": slice(th_off, th_off + idx.size * r),
-            }
-        )
-        th_off += idx.size * r
-
-    y = np.empty(th_off)
-    y[:o_qd] = q0[perm].T.ravel()
-    y[o_qd:o_eh] = np.asarray(qdot0, dtype=float).reshape(nf, d).T.ravel()
-    y[o_eh:o_eta] = np.asarray(eta_hat0, dtype=float).reshape(nf, w).T.ravel()
-    y[o_eta : o_eta + w] = eta0
-    for gr in groups:
-        y[gr["th"]] = gr["th0"].ravel()
-
-    def unpack(y):
-        return (
-            y[:o_qd].reshape(d, n),
-            y[o_qd:o_eh].reshape(d, nf),
-            y[o_eh:o_eta].reshape(w, nf),
-            y[o_eta : o_eta + w],
-        )
-
-    def rhs(y, extras=False):
-        Q, qd, eh, eta = unpack(y)
-        vc = F @ eta
-        vhat = F @ eh
-        X = np.empty((3, d, n))  # positions, velocities, velocity estimates of all agents
-        X[0] = Q
-        X[1, :, :nf], X[1, :, nf:] = qd, vc[:, None]
-        X[2, :, :nf], X[2, :, nf:] = vhat, vc[:, None]
-        X2 = X.reshape(3 * d, n)
-        diff = np.repeat(X2[:, :nf], deg, axis=1)
-        diff -= np.take(X2, e_dst, axis=1)
-        D3 = diff.reshape(3, d, -1)
-        D3[:2] -= e_g * np.einsum("ke,bke->be", e_g, D3[:2])[:, None, :]
-        sums = segsum(diff).reshape(3, d, nf)
-        zeta = vhat - sums[0]
-        eh_dot = S @ eh - mu * (Lg @ sums[2])
-        zeta_dot = F @ eh_dot - sums[1]
-        s = qd - zeta
-        out = np.empty_like(y)
-        Qdot = out[:o_qd].reshape(d, n)
-        Qdot[:, :nf], Qdot[:, nf:] = qd, vc[:, None]
-        out[o_eh:o_eta] = eh_dot.ravel()
-        out[o_eta : o_eta + w] = S @ eta
-        qdd = out[o_qd:o_eh].reshape(d, nf)
-        tau = np.empty((d, nf))
-        for gr in groups:
-            sel = gr["sel"]
-            q_i, qd_i, s_i = Q[:, :nf][:, sel], qd[:, sel], s[:, sel]
-            Y = gr["cls"]._reference_regressor(q_i, qd_i, zeta[:, sel], zeta_dot[:, sel])
-            th = y[gr["th"]].reshape(gr["r"], -1)
-            tau_i = np.einsum("drg,rg->dg", Y, th) - _apply(gr["ks"], gr["ks_diag"], s_i)
-            ys = np.einsum("drg,dg->rg", Y, s_i)
-            out[gr["th"]] = -_apply(gr["kt"], gr["kt_diag"], ys).ravel()
-            mdiag, hterm = gr["cls"]._reference_dynamics(gr["theta"], q_i, qd_i)
-            qdd[:, sel] = (tau_i - hterm) / mdiag
-            tau[:, sel] = tau_i
-        return (out, s, tau) if extras else out
+    loop = closed_loop(
+        n=n,
+        dim=dim,
+        edges=edges,
+        bearings=bearings,
+        leaders=leaders,
+        S=S,
+        F=F,
+        eta0=eta0,
+        models=models,
+        observer_gain=observer_gain,
+        k_s=k_s,
+        k_theta=k_theta,
+        q0=q0,
+        qdot0=qdot0,
+        eta_hat0=eta_hat0,
+        theta_hat0=theta_hat0,
+    )
+    d, n, nf, h = loop.dim, loop.n, loop.n_followers, float(dt)
+    lead, foll = loop.leaders, loop.followers
+    w, mu, S, F, Lg = loop._w, loop._mu, loop._S, loop._F, loop._Lg
+    perm, q0 = loop._perm, loop._q0
+    e_src, e_dst, e_g, deg = loop._e_src, loop._e_dst, loop._e_g, loop._deg
+    groups, segsum, proj_sum = loop._groups, loop._segsum, loop._proj_sum
+    unpack, rhs, y = loop._unpack, loop._rhs, loop._y0
 
     # Target at t = 0: B_ff q*_f = -B_fl q_l.
     Xl = np.zeros((d, n))
@@ -520,3 +616,74 @@ def simulate(
             j += 1
     res["theta_hat"] = theta_hist
     return res
+
+
+# ----------------------------------------------------------------------------------------------
+# A Scenario's data as the reference's arguments
+# ----------------------------------------------------------------------------------------------
+def initial_state(scenario):
+    """Initial state of ``scenario`` computed independently of the Rust core: positions of
+    all agents (n, d), the followers' velocities, observer states and parameter estimates."""
+    f = scenario.formation
+    ini = scenario.initial
+    n, d = f.n, f.dim
+    q0 = np.zeros((n, d))
+    q0[f.leaders] = ini.leader_positions
+    q0[f.followers] = ini.follower_positions
+    eta0 = scenario.leader.eta0
+    nf = len(f.followers)
+    if ini.eta_hat is not None:
+        eta_hat0 = ini.eta_hat
+    elif ini.eta_tilde is not None:
+        eta_hat0 = ini.eta_tilde + eta0
+    else:
+        eta_hat0 = np.tile(eta0, (nf, 1))
+    models = scenario.model_list()
+    if ini.theta_hat is not None:
+        theta_hat0 = [np.array(t) for t in ini.theta_hat]
+    elif ini.theta_tilde is not None:
+        theta_hat0 = [t + m.theta for t, m in zip(ini.theta_tilde, models)]
+    else:
+        theta_hat0 = [np.zeros(m.n_params) for m in models]
+    if ini.follower_velocities is not None:
+        qdot0 = ini.follower_velocities
+    else:
+        # zeta_f(0) = F eta_hat_f - (B q)_f with (B q)_i = sum_j P(g*_ij)(q_i - q_j), summed
+        # edge by edge (no dense B, so that benchmarks at 10^5 agents can use it too)
+        e, g = np.asarray(f.edges), np.asarray(f.bearings)
+        diff = q0[e[:, 0]] - q0[e[:, 1]]
+        proj = diff - g * np.sum(g * diff, axis=1, keepdims=True)
+        Bq_all = np.zeros((n, d))
+        np.add.at(Bq_all, e[:, 0], proj)
+        np.add.at(Bq_all, e[:, 1], -proj)
+        Bq = Bq_all[f.followers]
+        zeta = eta_hat0 @ scenario.leader.F.T - Bq
+        s0 = ini.s if ini.s is not None else np.zeros((nf, d))
+        qdot0 = s0 + zeta
+    return q0, qdot0, eta_hat0, theta_hat0
+
+
+def scenario_arguments(scenario) -> dict:
+    """The keyword arguments of :func:`closed_loop` (and of :func:`simulate`, less the run's
+    ``t_final``, ``dt`` and ``sample_every``) that describe ``scenario``."""
+    f = scenario.formation
+    q0, qdot0, eta_hat0, theta_hat0 = initial_state(scenario)
+    k_s, k_theta = scenario.gains_per_follower()
+    return {
+        "n": f.n,
+        "dim": f.dim,
+        "edges": f.edges,
+        "bearings": f.bearings,
+        "leaders": f.leaders,
+        "S": scenario.leader.S,
+        "F": scenario.leader.F,
+        "eta0": scenario.leader.eta0,
+        "models": [(m.kind, m.theta) for m in scenario.model_list()],
+        "observer_gain": scenario.controller.observer_gain,
+        "k_s": k_s,
+        "k_theta": k_theta,
+        "q0": q0,
+        "qdot0": qdot0,
+        "eta_hat0": eta_hat0,
+        "theta_hat0": theta_hat0,
+    }
