@@ -39,8 +39,8 @@ RTOLS = [10.0 ** (-k / 2) for k in range(4, 27)]  # 1e-2 ... 1e-13 by half-decad
 RK4_GROWTH = 2.0**0.25
 SCIPY_METHODS = ("RK45", "DOP853", "LSODA")
 # LSODA allocates a dense N x N Jacobian of the N-component state up front and factors it
-# (unblocked LINPACK, N^3 / 3 flops) once it finds the problem stiff: 1.7 GB at the 32 x 32
-# lattice's N = 14531, 180 GB at 10^4 agents; it is run only up to this N
+# (unblocked LINPACK, N^3 / 3 flops) whenever it finds the problem stiff, as the lattices
+# are: gigabytes and minutes a factorisation from N = 10^4 on; it is run only up to this N
 LSODA_MAX_STATE = 4000
 
 
@@ -109,8 +109,11 @@ def rust_run(case: Case, method: str, setting: float):
     seconds = time.perf_counter() - t0
     if abs(res.t[-1] - T) > 1e-9 * T:
         raise RuntimeError(f"{method} at {setting:g} ended at t = {res.t[-1]!r}, not {T!r}")
-    stats = getattr(res, "stats", None)
-    detail = f"{stats['rhs_evaluations']} rhs" if stats and method != "rk4" else ""
+    if method == "rk4":
+        detail = f"{4 * call['sample_every']} rhs"  # four stages a step
+    else:
+        stats = getattr(res, "stats", None)
+        detail = f"{stats['rhs_evaluations']} rhs" if stats else ""
     return res.q[-1][sc.formation.followers], seconds, detail
 
 
@@ -206,7 +209,11 @@ def set_reference(case: Case, dopri5: bool) -> None:
     )
     print(f"{case.name}: reference {what}; relative difference {diff:.2e}, scale {case.scale:.4g}")
     if diff > 1e-2 * min(TARGETS):
-        print(f"  warning: the reference is not 100x finer than the target {min(TARGETS):g}")
+        # RK4's rounding error grows with its step count: a finer reference is not always closer
+        print(
+            f"  note: the reference's check differs by {diff / min(TARGETS):.1%} of the target "
+            f"{min(TARGETS):g}; an error that close to the target is uncertain"
+        )
 
 
 def met(attempts: list[Attempt], target: float) -> Attempt | None:
@@ -219,8 +226,10 @@ def met(attempts: list[Attempt], target: float) -> Attempt | None:
 
 
 def search(case: Case, method: str, run, settings, cap: float) -> list[Attempt]:
-    """Attempts from loose to tight until two in a row meet the tightest target, a run
-    passes the cap or the settings end."""
+    """Attempts from loose to tight until two in a row meet the tightest target, two in a
+    row pass the cap, or the settings end. A failed run or a single capped one does not
+    end the search: at loose tolerances SciPy's step controller can hunt at the stability
+    boundary (or give up), and a tighter tolerance is then much faster."""
     attempts: list[Attempt] = []
     for setting in settings:
         q, seconds, detail = run(setting)
@@ -233,7 +242,7 @@ def search(case: Case, method: str, run, settings, cap: float) -> list[Attempt]:
         sys.stdout.flush()
         if len(attempts) >= 2 and all(x.error <= min(TARGETS) for x in attempts[-2:]):
             break
-        if detail.startswith(">") or (detail.startswith("failed") and attempts[-2:-1]):
+        if len(attempts) >= 2 and all(x.detail.startswith(">") for x in attempts[-2:]):
             break
     return attempts
 
