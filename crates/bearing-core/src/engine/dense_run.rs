@@ -209,7 +209,8 @@ struct Run<'a, 'e> {
 
 impl Run<'_, '_> {
     /// Handles one accepted step from `t0` to `t1`: its events, then the outputs up to its
-    /// end or to a terminal event. Returns whether the run stops here.
+    /// end or to a terminal event. Returns whether the run stops here (at a terminal event,
+    /// or after the last output time when no event is watched).
     fn step(
         &mut self,
         sys: &mut ClosedLoop,
@@ -259,7 +260,9 @@ impl Run<'_, '_> {
             }
         }
         self.scratch = y;
-        Ok(stop_at.is_some())
+        // with every output written and nothing watched, the rest of the run shows nothing
+        let done = self.next_out == self.outputs.len() && self.watcher.is_empty();
+        Ok(stop_at.is_some() || done)
     }
 
     fn interrupted(&mut self, time: f64) -> CoreError {
@@ -323,7 +326,8 @@ impl Run<'_, '_> {
         t_end: f64,
         progress: &mut dyn FnMut(Progress) -> bool,
     ) -> Result<StepCounts> {
-        const TOTAL: usize = 1_000_000;
+        // progress in the fixed-step run's steps of `dt`: the time done, in units of dt
+        let total = opts.n_steps().max(1);
         let mut dp = Dopri5::new(y.len(), tol);
         let mut t = 0.0;
         if t_end == 0.0 {
@@ -354,8 +358,8 @@ impl Run<'_, '_> {
                 }
                 if dp.counts().accepted % report_every == 0
                     && !progress(Progress {
-                        step: ((t / t_end) * TOTAL as f64) as usize,
-                        total: TOTAL,
+                        step: (((t / t_end) * total as f64) as usize).min(total),
+                        total,
                     })
                 {
                     return Err(self.interrupted(t));
@@ -365,10 +369,7 @@ impl Run<'_, '_> {
             }
             h = proposal.min(opts.dt);
         }
-        progress(Progress {
-            step: TOTAL,
-            total: TOTAL,
-        });
+        progress(Progress { step: total, total });
         Ok(dp.counts())
     }
 }
