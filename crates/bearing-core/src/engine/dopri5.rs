@@ -229,18 +229,18 @@ impl Dopri5 {
         let n = y.len();
         let Tolerances { rtol, atol } = self.tol;
         let k = &self.k;
+        let y_new = &self.y_new;
         let chunk_sum = |c: usize| {
             let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+            let m = range.len();
+            // the slices cut to the chunk, so that the loop runs without bounds checks
+            let (y, y_new) = (&y[range.clone()][..m], &y_new[range.clone()][..m]);
+            let [k1, k3, k4, k5, k6, k7] = [0, 2, 3, 4, 5, 6].map(|j| &k[j][range.clone()][..m]);
             let mut sum = 0.0;
-            for i in range {
+            for i in 0..m {
                 let e = h
-                    * (E1 * k[0][i]
-                        + E3 * k[2][i]
-                        + E4 * k[3][i]
-                        + E5 * k[4][i]
-                        + E6 * k[5][i]
-                        + E7 * k[6][i]);
-                let sk = atol + rtol * y[i].abs().max(self.y_new[i].abs());
+                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+                let sk = atol + rtol * y[i].abs().max(y_new[i].abs());
                 sum += (e / sk) * (e / sk);
             }
             sum
@@ -357,20 +357,45 @@ impl Dopri5 {
 /// long states; the result does not depend on the split).
 fn combine(out: &mut [f64], y: &[f64], h: f64, a: &[f64], k: &[Vec<f64>]) {
     let one = |(c, out): (usize, &mut [f64])| {
-        let base = c * CHUNK;
-        for (j, o) in out.iter_mut().enumerate() {
-            let i = base + j;
-            let mut sum = 0.0;
-            for (aj, kj) in a.iter().zip(k) {
-                sum += aj * kj[i];
-            }
-            *o = y[i] + h * sum;
+        let range = c * CHUNK..c * CHUNK + out.len();
+        // one loop per number of stages, the stages' slices cut to the chunk: a plain
+        // stream of multiply-adds that the compiler packs
+        match a.len() {
+            1 => combine_chunk::<1>(out, &y[range.clone()], h, a, k, range),
+            2 => combine_chunk::<2>(out, &y[range.clone()], h, a, k, range),
+            3 => combine_chunk::<3>(out, &y[range.clone()], h, a, k, range),
+            4 => combine_chunk::<4>(out, &y[range.clone()], h, a, k, range),
+            5 => combine_chunk::<5>(out, &y[range.clone()], h, a, k, range),
+            _ => combine_chunk::<6>(out, &y[range.clone()], h, a, k, range),
         }
     };
     if out.len() >= PARALLEL_LEN {
         out.par_chunks_mut(CHUNK).enumerate().for_each(one);
     } else {
         out.chunks_mut(CHUNK).enumerate().for_each(one);
+    }
+}
+
+/// [`combine`] on one chunk with `N` stages.
+#[inline(always)]
+fn combine_chunk<const N: usize>(
+    out: &mut [f64],
+    y: &[f64],
+    h: f64,
+    a: &[f64],
+    k: &[Vec<f64>],
+    range: std::ops::Range<usize>,
+) {
+    let n = out.len();
+    let y = &y[..n];
+    let a: [f64; N] = std::array::from_fn(|j| a[j]);
+    let k: [&[f64]; N] = std::array::from_fn(|j| &k[j][range.clone()][..n]);
+    for i in 0..n {
+        let mut sum = 0.0;
+        for j in 0..N {
+            sum += a[j] * k[j][i];
+        }
+        out[i] = y[i] + h * sum;
     }
 }
 
