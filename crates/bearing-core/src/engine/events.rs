@@ -279,7 +279,7 @@ impl Watcher {
             cells: Vec::new(),
         };
         for e in 0..w.events.len() {
-            w.armed[e] = w.value_at(e, initial, 0.0).0 >= 0.0;
+            w.armed[e] = w.value_at(e, initial, 0.0) >= 0.0;
         }
         w
     }
@@ -289,8 +289,8 @@ impl Watcher {
         self.events.is_empty()
     }
 
-    /// The quantity of event `e` minus its threshold at `theta`, and the agents involved.
-    fn value_at(&mut self, e: usize, c: &Curves, theta: f64) -> (f64, Vec<usize>) {
+    /// The quantity of event `e` minus its threshold at `theta`.
+    fn value_at(&mut self, e: usize, c: &Curves, theta: f64) -> f64 {
         let d = c.d;
         match self.events[e].kind {
             EventKind::DistanceBelow {
@@ -301,7 +301,7 @@ impl Watcher {
                 c.position(i, theta, &mut a[..d]);
                 c.position(j, theta, &mut b[..d]);
                 let dist = crate::distance::difference_norm(&a[..d], &b[..d]).0;
-                (dist - distance, vec![i, j])
+                dist - distance
             }
             EventKind::MinDistanceBelow { distance } => {
                 let n = c.positions.len() / (d * TERMS);
@@ -310,14 +310,11 @@ impl Watcher {
                 for a in 0..n {
                     c.position(a, theta, &mut ends[a * d..(a + 1) * d]);
                 }
-                let (dist, i, j) = crate::distance::closest_pair(&ends, d, &mut self.order);
+                let dist = crate::distance::min_pairwise_distance(&ends, d, &mut self.order);
                 self.ends = ends;
-                (dist - distance, vec![i.min(j), i.max(j)])
+                dist - distance
             }
-            EventKind::PositionErrorBelow { error } => {
-                let (largest, who) = c.largest_error(theta);
-                (largest - error, vec![who])
-            }
+            EventKind::PositionErrorBelow { error } => c.largest_error(theta).0 - error,
         }
     }
 
@@ -330,7 +327,7 @@ impl Watcher {
         let mut hits = Vec::new();
         for e in 0..self.events.len() {
             if !self.armed[e] {
-                self.armed[e] = self.value_at(e, c, 1.0).0 >= 0.0;
+                self.armed[e] = self.value_at(e, c, 1.0) >= 0.0;
                 continue;
             }
             let found = match self.events[e].kind {
@@ -345,7 +342,7 @@ impl Watcher {
             };
             if let Some((theta, agents)) = found {
                 // back at or above the threshold by the step's end: armed for the next
-                self.armed[e] = theta < 1.0 && self.value_at(e, c, 1.0).0 >= 0.0;
+                self.armed[e] = theta < 1.0 && self.value_at(e, c, 1.0) >= 0.0;
                 hits.push((theta, e, agents));
             }
         }
