@@ -468,6 +468,29 @@ mod tests {
     }
 
     #[test]
+    fn the_continuous_extension_is_exact_for_a_constant_field() {
+        // y' = c: every stage is c, so the extension must be y + theta h c, which asks
+        // sum d_i = 0 of its coefficients
+        struct Drift;
+        impl OdeSystem for Drift {
+            fn len(&self) -> usize {
+                1
+            }
+            fn rhs(&mut self, _y: &[f64], dy: &mut [f64]) {
+                dy[0] = 3.0;
+            }
+        }
+        let mut dp = Dopri5::new(1, Tolerances::default());
+        dp.attempt(&mut Drift, &[1.0], 0.5);
+        let mut out = [0.0];
+        dp.dense(&[1.0], 0.5, 0.3, &mut out);
+        assert!((out[0] - 1.45).abs() < 1e-14, "{}", out[0]);
+        let c = dp.extension(&[1.0], 0.5, 0);
+        assert!((c[0] - 1.0).abs() < 1e-15 && (c[1] - 1.5).abs() < 1e-14);
+        assert!(c[2..].iter().all(|v| v.abs() < 1e-14), "{c:?}");
+    }
+
+    #[test]
     fn the_error_estimate_is_the_difference_of_the_two_embedded_solutions() {
         // h sum e_i k_i is y5 - y4; on the oscillator y5 is far more accurate than y4, so
         // the estimate is about the local error of y4, of order h^5
