@@ -148,7 +148,7 @@ pub fn simulate_dense(
     } else {
         sampler.forget_first();
     }
-    let shape = Shape::new(sc, prepared)?;
+    let shape = Shape::new(sc, prepared, sys.layout())?;
     let shape_curves = if dense.events.is_empty() {
         Curves::default()
     } else {

@@ -1,7 +1,7 @@
 //! The two dense outputs over one step (RK4's cubic Hermite interpolant, Dormand-Prince's
 //! continuous extension) and the positions' polynomials that events are located in.
 
-use crate::engine::closed_loop::ClosedLoop;
+use crate::engine::closed_loop::{ClosedLoop, Layout};
 use crate::engine::dopri5::Dopri5;
 use crate::engine::events::{Curves, MAX_DEGREE};
 use crate::engine::integrate::OdeSystem;
@@ -22,12 +22,8 @@ pub(super) trait Dense {
 /// Where the positions sit in the state and what turns the state into positions and
 /// position errors.
 pub(super) struct Shape {
-    d: usize,
-    w: usize,
-    q: usize,
-    qd: usize,
-    eta: usize,
-    delta: usize,
+    /// The closed loop's state layout.
+    layout: Layout,
     pub(super) followers: Vec<usize>,
     leaders: Vec<usize>,
     leader_pos0: Vec<f64>,
@@ -38,18 +34,12 @@ pub(super) struct Shape {
 }
 
 impl Shape {
-    pub(super) fn new(sc: &Scenario, prepared: &Prepared) -> Result<Self> {
+    pub(super) fn new(sc: &Scenario, prepared: &Prepared, layout: Layout) -> Result<Self> {
         let fm = &sc.formation;
-        let (d, w, nf) = (fm.dim(), sc.leader.w(), fm.n_followers());
-        let q = w + d;
+        let (d, w) = (layout.d, layout.w);
         let f = sc.leader.f();
         Ok(Shape {
-            d,
-            w,
-            q,
-            qd: q + nf * d,
-            eta: 0,
-            delta: w,
+            layout,
             followers: fm.followers().to_vec(),
             leaders: fm.leaders().to_vec(),
             leader_pos0: sc.initial.leader_positions.clone(),
@@ -61,18 +51,18 @@ impl Shape {
 
     /// Room for the curves of a step.
     pub(super) fn empty(&self) -> Curves {
+        let d = self.layout.d;
         Curves {
-            d: self.d,
-            positions: vec![0.0; self.n * self.d * (MAX_DEGREE + 1)],
-            errors: vec![0.0; self.followers.len() * self.d * (MAX_DEGREE + 1)],
+            d,
+            positions: vec![0.0; self.n * d * (MAX_DEGREE + 1)],
+            errors: vec![0.0; self.followers.len() * d * (MAX_DEGREE + 1)],
         }
     }
 
     /// The common velocity of the leaders, `F eta`, at `y`.
     fn leader_velocity(&self, y: &[f64], p: usize) -> f64 {
-        (0..self.w)
-            .map(|c| self.f[p * self.w + c] * y[self.eta + c])
-            .sum()
+        let (w, eta) = (self.layout.w, self.layout.eta);
+        (0..w).map(|c| self.f[p * w + c] * y[eta + c]).sum()
     }
 
     /// The curves of a step that stays at `y` (the initial state's values).
@@ -93,10 +83,11 @@ impl Shape {
     /// `entry` over the step, given the entry (`velocity`) or the leader coordinate
     /// (`Err(p)`) that is its rate.
     fn curves(&self, poly: impl Fn(usize, Rate) -> [f64; MAX_DEGREE + 1], c: &mut Curves) {
-        let (d, t) = (self.d, MAX_DEGREE + 1);
+        let (l, t) = (self.layout, MAX_DEGREE + 1);
+        let d = l.d;
         let mut delta = [[0.0; MAX_DEGREE + 1]; crate::limits::MAX_DIM];
         for (p, dp) in delta.iter_mut().enumerate().take(d) {
-            *dp = poly(self.delta + p, Rate::Leader(p));
+            *dp = poly(l.delta + p, Rate::Leader(p));
         }
         for (k, &a) in self.leaders.iter().enumerate() {
             for p in 0..d {
@@ -107,8 +98,8 @@ impl Shape {
         }
         for (i, &a) in self.followers.iter().enumerate() {
             for p in 0..d {
-                let e = self.q + i * d + p;
-                let pos = poly(e, Rate::Entry(self.qd + i * d + p));
+                let e = l.q + i * d + p;
+                let pos = poly(e, Rate::Entry(l.qd + i * d + p));
                 c.positions[(a * d + p) * t..][..t].copy_from_slice(&pos);
                 let err = &mut c.errors[(i * d + p) * t..][..t];
                 for k in 0..t {
