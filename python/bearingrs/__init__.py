@@ -13,9 +13,10 @@ from __future__ import annotations
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from . import ensemble, errors, events, formations, models, reference, scenarios
+from . import communication, ensemble, errors, events, formations, models, reference, scenarios
 from ._core import __version__
 from .campaign import sweep
+from .communication import Communication, Switch
 from .errors import (
     AssumptionViolated,
     BearingError,
@@ -39,6 +40,7 @@ __all__ = [
     "AssumptionViolated",
     "BearingError",
     "CampaignBusy",
+    "Communication",
     "Controller",
     "Formation",
     "Initial",
@@ -55,7 +57,9 @@ __all__ = [
     "Settings",
     "SimulationDiverged",
     "SimulationInterrupted",
+    "Switch",
     "__version__",
+    "communication",
     "ensemble",
     "errors",
     "events",

@@ -21,6 +21,7 @@ from ._settings import (
 )
 from ._value import Value, same
 from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
+from .communication import Communication
 from .events import check_events, occurrences
 from .formation import Formation
 from .leader import LeaderSystem
@@ -55,6 +56,8 @@ class Scenario(Value):
     controller: Controller
     initial: Initial
     settings: Settings | None
+    #: What the followers receive and measure of their neighbours; ideal by default.
+    communication: Communication
 
     def __init__(
         self,
@@ -64,6 +67,7 @@ class Scenario(Value):
         controller: Controller,
         initial: Initial,
         settings: Settings | None = None,
+        communication: Communication | None = None,
     ) -> None:
         if not isinstance(formation, Formation):
             raise InvalidInput(f"formation: {type(formation).__name__}; expected a Formation")
@@ -75,6 +79,13 @@ class Scenario(Value):
             raise InvalidInput(f"initial: {type(initial).__name__}; expected an Initial")
         if settings is not None and not isinstance(settings, Settings):
             raise InvalidInput(f"settings: {type(settings).__name__}; expected a Settings")
+        if communication is None:
+            communication = Communication()
+        if not isinstance(communication, Communication):
+            raise InvalidInput(
+                f"communication: {type(communication).__name__}; expected a br.Communication"
+            )
+        communication._check_links(formation)
         shared = isinstance(models, Model)
         if not shared:
             if isinstance(models, (str, bytes)) or not isinstance(models, Sequence):
@@ -92,6 +103,7 @@ class Scenario(Value):
         self._set("controller", controller)
         self._set("initial", initial)
         self._set("settings", settings)
+        self._set("communication", communication)
         # one model shared by every follower crosses to the core once
         ms = [models] if shared else list(models)
         for i, m in enumerate(ms):
@@ -119,6 +131,7 @@ class Scenario(Value):
             "controller": self.controller,
             "initial": self.initial,
             "settings": self.settings,
+            "communication": self.communication,
         }
 
     def _meaning(self) -> tuple[Any, ...]:
@@ -134,6 +147,7 @@ class Scenario(Value):
             k_theta,
             self.initial,
             self.settings,
+            self.communication,
         )
 
     def __eq__(self, other: object) -> bool:
@@ -170,6 +184,7 @@ class Scenario(Value):
             ("controller", controller),
             ("initial", Initial._trusted(parts)),
             ("settings", None),
+            ("communication", Communication()),
             ("_gains", (list(k_s), list(k_theta))),
             ("_core", core),
         ):
@@ -428,6 +443,21 @@ def simulate(
             "estimate_error: the global error is estimated for RK4 runs (against a run at "
             "dt / 2); a dopri5 run controls its local error by rtol and atol"
         )
+    communication = scenario.communication
+    if not communication.ideal:
+        asked = (
+            ("method", method != "rk4"),
+            ("t_eval", times is not None),
+            ("events", bool(watched)),
+            ("estimate_error", bool(estimate_error)),
+        )
+        for name, given in asked:
+            if given:
+                raise InvalidInput(
+                    f"{name}: not available with communication ({communication!r}); a run "
+                    "with communication takes RK4 steps and records at its own sample times"
+                )
+    linked = None if communication.ideal else communication._core()
     callback = _progress.resolve(progress, "simulating")
 
     def run(t_end: float, h: float, every: int, at: Any, with_events: list) -> Result:
@@ -444,6 +474,7 @@ def simulate(
                 atol=atol,
                 t_eval=at,
                 events=[e._core() for e in with_events],
+                communication=linked,
             )
         except (SimulationDiverged, SimulationInterrupted) as exc:
             if exc.partial is not None:

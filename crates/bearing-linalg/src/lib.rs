@@ -42,5 +42,5 @@ pub mod spectral;
 pub mod test_problems;
 
 pub use error::{LinalgError, Result};
-pub use rng::Rng;
+pub use rng::{keyed_uniform, Rng};
 pub use sparse::CsrMatrix;

@@ -1,6 +1,7 @@
 //! Python bindings of bearing-core: conversion, validation of shapes and error mapping only.
 
 mod certify;
+mod communication;
 mod convert;
 mod dense;
 mod ensemble;

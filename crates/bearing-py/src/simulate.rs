@@ -10,7 +10,7 @@ use bearing_core::analysis::certificate::Certificate;
 use bearing_core::engine::ensemble::{simulate_ensemble, Keep};
 use bearing_core::engine::prepared::Prepared;
 use bearing_core::engine::simulate::V2Along;
-use bearing_core::engine::watch::simulate_dense_watched;
+use bearing_core::engine::watch::{simulate_communicating_watched, simulate_dense_watched};
 use bearing_core::generators::LatticeLeaders;
 use bearing_core::paper::models::FollowerModels;
 use bearing_core::paper::scenario::{InitialObserver, InitialParameters, InitialVelocity};
@@ -253,7 +253,8 @@ impl PyScenario {
     /// `t_eval` output times, `events` tuples `(kind, threshold, agents, terminal)`: the dict
     /// also holds `events` (occurrences), `stats` and `terminated_by`.
     #[pyo3(signature = (t_final, dt, sample_every=1, max_output_bytes=None, progress=None,
-        diagnostics=None, method="rk4", rtol=1e-6, atol=1e-9, t_eval=None, events=Vec::new()))]
+        diagnostics=None, method="rk4", rtol=1e-6, atol=1e-9, t_eval=None, events=Vec::new(),
+        communication=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate<'py>(
         &self,
@@ -269,12 +270,54 @@ impl PyScenario {
         atol: f64,
         t_eval: Option<Vec<f64>>,
         events: Vec<crate::dense::EventArgs>,
+        communication: Option<crate::communication::CommunicationArgs>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let opts = run_options(py, t_final, dt, sample_every, max_output_bytes, diagnostics)?;
         let dense = crate::dense::dense_options(method, rtol, atol, t_eval, events)
             .map_err(|e| to_pyerr(py, e))?;
+        let comm = communication
+            .map(crate::communication::communication)
+            .transpose()
+            .map_err(|e| to_pyerr(py, e))?
+            .filter(|c| !c.is_ideal());
         let sc = &self.inner;
         let prepared = self.prepared(py)?;
+        if let Some(comm) = comm {
+            if !dense.is_plain() {
+                return Err(to_pyerr(
+                    py,
+                    CoreError::invalid(
+                        "communication",
+                        "a run with communication takes RK4 steps and samples at its own \
+                         times: method=\"dopri5\", t_eval and events are not available with it",
+                    ),
+                ));
+            }
+            let trajectory = watched(py, progress, |watch| {
+                simulate_communicating_watched(
+                    sc,
+                    &prepared,
+                    &opts,
+                    &comm,
+                    Duration::from_millis(100),
+                    watch,
+                )
+            })?;
+            let steps = opts.n_steps();
+            let run = bearing_core::engine::dense_run::DenseRun {
+                trajectory: Default::default(),
+                events: Vec::new(),
+                counts: bearing_core::engine::dopri5::StepCounts {
+                    accepted: steps,
+                    rejected: 0,
+                    rhs_evaluations: 4 * steps,
+                },
+                terminated_by: None,
+            };
+            let out = trajectory_dict(py, trajectory)?;
+            crate::dense::add_outcome(py, &out, &run)?;
+            return Ok(out);
+        }
         // the watcher is called on this thread at most ten times a second, while a large
         // run's time loop works on the thread pool: for Ctrl-C, which only this thread
         // sees, and the progress bar

@@ -12,6 +12,7 @@
 mod followers;
 mod law;
 mod rates;
+mod received;
 mod rk4;
 mod stages;
 mod team;
@@ -24,6 +25,7 @@ use crate::paper::models::ElModel;
 use crate::paper::scenario::{InitialVelocity, Scenario};
 use followers::{dispatch_runtime, Followers, Models, Visitor};
 use law::{Dim, Law, Runtime, Stage};
+pub use received::{Entry, Received};
 
 /// Followers per block: the unit of a stage's work, one thread's at a time.
 pub(crate) const BLOCK: usize = 256;
@@ -93,6 +95,10 @@ pub struct ClosedLoop {
     neighbour_ptr: Vec<usize>,
     neighbour_idx: Vec<u32>,
     neighbour_axis: Vec<f64>,
+    /// The neighbour entries (who reads whom over which edge), in the lists' order.
+    entries: Vec<Entry>,
+    /// What the followers have received of their neighbours, when not their exact states.
+    received: Option<Received>,
     models: Followers,
     /// `Lambda_s`, row-major `d x d`: one shared (`k_s_stride = 0`) or one per follower.
     k_s: Vec<f64>,
@@ -161,13 +167,19 @@ impl ClosedLoop {
         let mut neighbour_ptr = Vec::with_capacity(nf + 1);
         neighbour_ptr.push(0);
         let (mut neighbour_idx, mut neighbour_axis) = (Vec::new(), Vec::new());
-        for &agent in fm.followers() {
+        let mut entries = Vec::new();
+        for (follower, &agent) in fm.followers().iter().enumerate() {
             for &(j, k) in &adjacency[agent] {
                 // P(g) = P(-g): the orientation of the stored bearing does not matter.
                 let record = match fm.follower_slot(j) {
                     Some(fj) => fj,
                     None => nf + fm.leader_slot(j).expect("agent is a leader"),
                 };
+                entries.push(Entry {
+                    follower,
+                    slot: record,
+                    edge: k,
+                });
                 neighbour_idx.push(slot(record));
                 let g = fm.bearing(k);
                 if d == 2 {
@@ -245,6 +257,8 @@ impl ClosedLoop {
             neighbour_ptr,
             neighbour_idx,
             neighbour_axis,
+            entries,
+            received: None,
             models: Followers::new(&sc.models),
             k_s,
             k_s_stride,
@@ -396,6 +410,7 @@ impl ClosedLoop {
         let v = Evaluate {
             law: self.law(),
             stage: self.stage(y, &agents),
+            received: self.received.as_ref(),
             diag: &mut diag,
         };
         // Not on the hot path: run-time dimensions keep one compiled copy per model type
@@ -410,6 +425,7 @@ impl ClosedLoop {
 struct Evaluate<'a, 'b> {
     law: Law<'a>,
     stage: Stage<'a>,
+    received: Option<&'a Received>,
     diag: &'b mut Diagnostics,
 }
 
@@ -429,14 +445,33 @@ impl Visitor for Evaluate<'_, '_> {
                 .own(d, me, (lo, hi), &self.stage.theta_hat[start..end]);
             let terms = law::terms_of(dim, model, me);
             let gains = self.law.gains(d, i, (start, end - start));
-            let rates = self.law.follower(
-                (dim, wdim),
-                (model, gains),
-                own,
-                self.stage.agents,
-                terms,
-                &mut scratch[..end - start],
-            );
+            let theta_dot = &mut scratch[..end - start];
+            let rates = match self.received {
+                None => self.law.follower(
+                    (dim, wdim),
+                    (model, gains),
+                    own,
+                    self.stage.agents,
+                    terms,
+                    theta_dot,
+                ),
+                Some(r) => {
+                    let sums = received::received_sums(
+                        (dim, wdim),
+                        own,
+                        &r.records[lo * record..hi * record],
+                        &r.up[lo..hi],
+                    );
+                    self.law.follower_from_sums(
+                        (dim, wdim),
+                        (model, gains),
+                        own,
+                        &sums,
+                        terms,
+                        theta_dot,
+                    )
+                }
+            };
             self.diag.zeta[i * d..(i + 1) * d].copy_from_slice(&rates.zeta[..d]);
             self.diag.s[i * d..(i + 1) * d].copy_from_slice(&rates.s[..d]);
             self.diag.tau[i * d..(i + 1) * d].copy_from_slice(&rates.tau[..d]);

@@ -2,6 +2,7 @@
 //! simulation driver and the watched (interruptible) run.
 
 pub mod closed_loop;
+pub mod communication;
 pub mod dense_run;
 pub mod dopri5;
 pub mod ensemble;

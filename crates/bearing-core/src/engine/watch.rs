@@ -11,6 +11,7 @@
 //! progress and ask whether to stop.
 
 use crate::engine::closed_loop::splits_over_threads;
+use crate::engine::communication::{simulate_communicating, Communication};
 use crate::engine::dense_run::{simulate_dense, DenseOptions, DenseRun};
 use crate::engine::dopri5::StepCounts;
 use crate::engine::prepared::Prepared;
@@ -146,6 +147,20 @@ pub fn simulate_dense_watched(
     }
     throttled(sc, every, watch, |progress| {
         simulate_dense(sc, prepared, opts, dense, progress)
+    })
+}
+
+/// [`simulate_communicating`] watched like [`simulate_watched`].
+pub fn simulate_communicating_watched(
+    sc: &Scenario,
+    prepared: &Prepared,
+    opts: &SimOptions,
+    comm: &Communication,
+    every: Duration,
+    watch: &mut dyn FnMut(Progress) -> bool,
+) -> Result<Trajectory> {
+    throttled(sc, every, watch, |progress| {
+        simulate_communicating(sc, prepared, opts, comm, None, progress)
     })
 }
 

@@ -219,45 +219,35 @@ impl Law<'_> {
         terms: [f64; 2],
         theta_dot: &mut [f64],
     ) -> FollowerRates {
+        let sums = neighbour_sums((dim, wdim), own, agents);
+        self.follower_from_sums((dim, wdim), (model, gains), own, &sums, terms, theta_dot)
+    }
+
+    /// [`Law::follower`] from the neighbour sums it reads (its neighbours' exact states in
+    /// the paper's law, or what it has received and measured of them, `received.rs`).
+    #[inline(always)]
+    pub(super) fn follower_from_sums<D: Dim, W: Dim, M: ElModel>(
+        &self,
+        (dim, wdim): (D, W),
+        (model, gains): (&M, Gains<'_>),
+        own: Own<'_>,
+        sums: &NeighbourSums,
+        terms: [f64; 2],
+        theta_dot: &mut [f64],
+    ) -> FollowerRates {
         let (d, w) = (dim.get(), wdim.get());
         let stride = record_len(d, w);
         // The matrices at their exact lengths: with compile-time `d` and `w` every index
         // below is then a constant within bounds, and no check is left in the code.
         let (s_mat, injection, f) = (&self.s[..w * w], &self.injection[..w * w], &self.f[..d * w]);
         let me = &own.record[..stride];
-        // pair_i: q_i then qd_i
         let (pair_i, ehi) = (&me[..2 * d], &me[2 * d..]);
         let (qi, qdi) = (&pair_i[..d], &pair_i[d..]);
-        // sum_j eta_hat_j, and sum_j P(g_ij) q_ij, then sum_j P(g_ij) qd_ij
-        let mut acc_e = [0.0; MAX_LEADER_STATE];
-        let mut acc_p = [0.0; 2 * MAX_DIM];
-        let degree = own.neighbours.len();
-        // neighbours and axes zipped: one check per follower, not two per neighbour
-        let neighbours = own
-            .neighbours
-            .iter()
-            .zip(own.axes[..degree * d].chunks_exact(d));
-        if D::FIXED == Some(2) {
-            planar_neighbours(wdim, pair_i, neighbours, agents, (&mut acc_e, &mut acc_p));
-        } else {
-            for (&j, g) in neighbours {
-                // one check: an offset from a u32 plus the stride cannot overflow
-                let j = j as usize;
-                let other = &agents[j..j + stride];
-                neighbour(
-                    dim,
-                    wdim,
-                    pair_i,
-                    g,
-                    (&other[..2 * d], &other[2 * d..]),
-                    (&mut acc_e, &mut acc_p),
-                );
-            }
-        }
+        let (mut acc_e, acc_p) = (sums.eta, &sums.p);
         // sum_j (eta_hat_i - eta_hat_j) = deg_i eta_hat_i - sum_j eta_hat_j: the neighbour
         // loop reads nothing of eta_hat_i
         // through i64, which converts in one instruction (from u64 it takes five)
-        let degree = degree as i64 as f64;
+        let degree = sums.degree as i64 as f64;
         for a in 0..w {
             acc_e[a] = degree * ehi[a] - acc_e[a];
         }
@@ -277,7 +267,7 @@ impl Law<'_> {
             planar_local(
                 wdim,
                 (s_mat, injection, f),
-                (ehi, &acc_e, qdi, &acc_p),
+                (ehi, &acc_e, qdi, acc_p),
                 &mut rates,
                 &mut zeta_dot,
             );
@@ -337,6 +327,56 @@ impl Law<'_> {
         }
         rates
     }
+}
+
+/// What a follower sums over its neighbours: `sum_j eta_hat_j`, then `sum_j P(g_ij) q_ij` and
+/// `sum_j P(g_ij) qd_ij` (`d` values each), and how many neighbours it has.
+pub(super) struct NeighbourSums {
+    pub eta: [f64; MAX_LEADER_STATE],
+    pub p: [f64; 2 * MAX_DIM],
+    pub degree: usize,
+}
+
+/// The neighbour sums of the paper's law: every neighbour's exact state, read from `agents`.
+#[inline(always)]
+fn neighbour_sums<D: Dim, W: Dim>(
+    (dim, wdim): (D, W),
+    own: Own<'_>,
+    agents: &[f64],
+) -> NeighbourSums {
+    let (d, w) = (dim.get(), wdim.get());
+    let stride = record_len(d, w);
+    let pair_i = &own.record[..2 * d];
+    let mut sums = NeighbourSums {
+        eta: [0.0; MAX_LEADER_STATE],
+        p: [0.0; 2 * MAX_DIM],
+        degree: own.neighbours.len(),
+    };
+    let degree = sums.degree;
+    // neighbours and axes zipped: one check per follower, not two per neighbour
+    let neighbours = own
+        .neighbours
+        .iter()
+        .zip(own.axes[..degree * d].chunks_exact(d));
+    let acc = (&mut sums.eta, &mut sums.p);
+    if D::FIXED == Some(2) {
+        planar_neighbours(wdim, pair_i, neighbours, agents, acc);
+    } else {
+        for (&j, g) in neighbours {
+            // one check: an offset from a u32 plus the stride cannot overflow
+            let j = j as usize;
+            let other = &agents[j..j + stride];
+            neighbour(
+                dim,
+                wdim,
+                pair_i,
+                g,
+                (&other[..2 * d], &other[2 * d..]),
+                (&mut *acc.0, &mut *acc.1),
+            );
+        }
+    }
+    sums
 }
 
 /// Adds neighbour `j`'s terms: `eta_hat_j`, and `P(g_ij) q_ij`, `P(g_ij) qd_ij` (`q` then

@@ -9,7 +9,8 @@
 
 use super::followers::{dispatch, Models, Visitor};
 use super::law::{pack, terms_of, Dim, Law, Runtime, Stage};
-use super::{ClosedLoop, BLOCK};
+use super::received::received_sums;
+use super::{ClosedLoop, Received, BLOCK};
 use crate::limits::{record_len, MAX_PARAMS};
 use crate::paper::models::ElModel;
 use rayon::prelude::*;
@@ -62,6 +63,7 @@ impl ClosedLoop {
                 eta_hat_dot,
                 theta_dot,
             },
+            received: self.received.as_ref(),
             parallel,
         };
         dispatch(&self.models, l.d, l.w, all);
@@ -81,6 +83,7 @@ struct RatesAll<'a, 'b> {
     law: Law<'a>,
     stage: Stage<'a>,
     out: Out<'b>,
+    received: Option<&'a Received>,
     parallel: bool,
 }
 
@@ -92,6 +95,7 @@ impl Visitor for RatesAll<'_, '_> {
         let work = Work {
             law: &self.law,
             stage: &self.stage,
+            received: self.received,
             models,
         };
         if self.parallel {
@@ -106,6 +110,7 @@ impl Visitor for RatesAll<'_, '_> {
 struct Work<'a, 'm, M> {
     law: &'a Law<'a>,
     stage: &'a Stage<'a>,
+    received: Option<&'a Received>,
     models: Models<'m, M>,
 }
 
@@ -163,14 +168,25 @@ impl<M: ElModel + Sync> Work<'_, '_, M> {
             let own = law.own(d, me, (lo, hi), &self.stage.theta_hat[start..end]);
             let terms = terms_of(dim, model, me);
             let gains = law.gains(d, i, (start, end - start));
-            let rates = law.follower(
-                (dim, wdim),
-                (model, gains),
-                own,
-                self.stage.agents,
-                terms,
-                th,
-            );
+            let rates = match self.received {
+                None => law.follower(
+                    (dim, wdim),
+                    (model, gains),
+                    own,
+                    self.stage.agents,
+                    terms,
+                    th,
+                ),
+                Some(r) => {
+                    let sums = received_sums(
+                        (dim, wdim),
+                        own,
+                        &r.records[lo * record..hi * record],
+                        &r.up[lo..hi],
+                    );
+                    law.follower_from_sums((dim, wdim), (model, gains), own, &sums, terms, th)
+                }
+            };
             out.qdd[slot * d..(slot + 1) * d].copy_from_slice(&rates.qdd[..d]);
             out.eta_hat_dot[slot * w..(slot + 1) * w].copy_from_slice(&rates.eta_hat_dot[..w]);
             out.theta_dot[start - base..end - base].copy_from_slice(th);

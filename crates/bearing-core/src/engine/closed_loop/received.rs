@@ -1,0 +1,124 @@
+//! What each follower has received and measured of its neighbours, when that is not their
+//! exact state (`docs/communication.md`): one record per entry of the neighbour lists, and
+//! whether the link of that entry is up.
+//!
+//! The law reads these in place of the neighbours' records: the relative position and
+//! velocity come measured (not as a difference of two states), the observer state as
+//! received, and a link that is down adds nothing and does not count in the degree.
+
+use super::law::{Dim, NeighbourSums, Own};
+use super::ClosedLoop;
+use crate::limits::{record_len, MAX_DIM, MAX_LEADER_STATE};
+
+/// The received records of every neighbour entry (in the order of the neighbour lists, so
+/// follower `i`'s are its span of them): `q_i - q_j`, `qd_i - qd_j`, then `eta_hat_j`
+/// ([`record_len`] values), and whether each entry's link is up.
+#[derive(Debug, Clone, Default)]
+pub struct Received {
+    pub(crate) records: Vec<f64>,
+    pub(crate) up: Vec<bool>,
+}
+
+/// One entry of the neighbour lists: follower slot `follower` reads agent slot `slot`
+/// (`< n_f` a follower, else `n_f +` the leader's index), over edge `edge` of the formation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Entry {
+    /// The reading follower's slot.
+    pub follower: usize,
+    /// The slot of the agent read.
+    pub slot: usize,
+    /// The formation's edge between them.
+    pub edge: usize,
+}
+
+impl ClosedLoop {
+    /// The entries of the neighbour lists, in order.
+    pub fn entries(&self) -> &[Entry] {
+        &self.entries
+    }
+
+    /// Reads the neighbours' values from `received` instead of their states (`None`: the
+    /// paper's exact values, the default).
+    pub fn set_received(&mut self, received: Option<Received>) {
+        if let Some(r) = &received {
+            let stride = record_len(self.layout.d, self.layout.w);
+            assert!(
+                r.records.len() == self.entries.len() * stride && r.up.len() == self.entries.len(),
+                "one received record per neighbour entry"
+            );
+        }
+        self.received = received;
+    }
+
+    /// The received values, taken out (the law then reads the exact values until they are
+    /// set again).
+    pub fn take_received(&mut self) -> Option<Received> {
+        self.received.take()
+    }
+
+    /// Writes the exact records of the entries `which` from the packed agents of one state
+    /// (as [`ClosedLoop::pack_agents`] gives them) into `received`.
+    pub fn exact_into(
+        &self,
+        agents: &[f64],
+        which: impl Iterator<Item = usize>,
+        received: &mut Received,
+    ) {
+        let (d, w) = (self.layout.d, self.layout.w);
+        let stride = record_len(d, w);
+        for e in which {
+            let entry = self.entries[e];
+            let me = &agents[entry.follower * stride..][..stride];
+            let other = &agents[entry.slot * stride..][..stride];
+            let rec = &mut received.records[e * stride..][..stride];
+            for p in 0..2 * d {
+                rec[p] = me[p] - other[p];
+            }
+            rec[2 * d..].copy_from_slice(&other[2 * d..]);
+        }
+    }
+
+    /// Packs every agent of state `y` (followers, then leaders) into `agents`, resized.
+    pub fn pack_agents(&self, y: &[f64], agents: &mut Vec<f64>) {
+        agents.resize(self.agents_len(), 0.0);
+        self.pack_all(y, agents);
+    }
+}
+
+/// The neighbour sums of follower `own` from its received records (its span `records`,
+/// `up`): the same projections as the paper's law, of the measured differences.
+#[inline(always)]
+pub(super) fn received_sums<D: Dim, W: Dim>(
+    (dim, wdim): (D, W),
+    own: Own<'_>,
+    records: &[f64],
+    up: &[bool],
+) -> NeighbourSums {
+    let (d, w) = (dim.get(), wdim.get());
+    let stride = record_len(d, w);
+    let mut sums = NeighbourSums {
+        eta: [0.0; MAX_LEADER_STATE],
+        p: [0.0; 2 * MAX_DIM],
+        degree: 0,
+    };
+    let axes = own.axes.chunks_exact(d);
+    for ((rec, g), &is_up) in records.chunks_exact(stride).zip(axes).zip(up) {
+        if !is_up {
+            continue;
+        }
+        sums.degree += 1;
+        for a in 0..w {
+            sums.eta[a] += rec[2 * d + a];
+        }
+        for half in 0..2 {
+            let x = &rec[half * d..][..d];
+            let acc = &mut sums.p[half * d..][..d];
+            let gx = (1..d).fold(g[0] * x[0], |s, p| s + g[p] * x[p]);
+            // the plane stores the normal n (P = n n^T), space the bearing g (P = I - g g^T)
+            for p in 0..d {
+                acc[p] += if d == 2 { g[p] * gx } else { x[p] - g[p] * gx };
+            }
+        }
+    }
+    sums
+}
