@@ -113,7 +113,14 @@ def _spectral(scenario, log: _Outputs) -> dict[str, Any]:
 
 
 def _summary(
-    scenario, result, cert, spectral, wall: float, steps: int, watch: Any = None
+    scenario,
+    result,
+    cert,
+    spectral,
+    wall: float,
+    steps: int,
+    watch: Any = None,
+    gamma: float | None = None,
 ) -> dict[str, Any]:
     f = scenario.formation
     out: dict[str, Any] = {
@@ -129,7 +136,7 @@ def _summary(
         "rhs_evaluations": result.stats.get("rhs_evaluations", 4 * steps),
         "wall_time_s": wall,
         **result.summary(),
-        **_first_loss(result, watch),
+        **_first_loss(result, watch, gamma),
         "V1_max_rise": float(np.max(np.diff(result.V1))) if len(result.V1) > 1 else 0.0,
     }
     if cert is not None:
@@ -139,8 +146,16 @@ def _summary(
     return out
 
 
-def _first_loss(result, watch) -> dict[str, Any]:
-    """When the run first came closer than the safety distance, and which pair did."""
+def _first_loss(result, watch, gamma: float | None = None) -> dict[str, Any]:
+    """When the run first came closer than the safety distance, and which pair did: located
+    inside the step by the event ``watch``, or (a run with communication, which takes no
+    events) the first sample below ``gamma``."""
+    if watch is None and gamma:
+        below = np.flatnonzero(result.min_distance < gamma)
+        return {
+            "safety_distance_lost_at": float(result.t[below[0]]) if below.size else None,
+            "safety_distance_lost_by": None,
+        }
     first = next((e for e in result.events if e.event == watch), None)
     return {
         "safety_distance_lost_at": None if first is None else first.time,
@@ -192,7 +207,9 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
     # the first loss of the safety distance, located inside the step it happens in, beside
     # the events the file asks for
     asked = list(scenario.settings.events) if scenario.settings is not None else []
-    loss = events.min_distance_below(gamma) if gamma else None
+    # a run with communication takes no events: its loss is read off the samples
+    linked = not scenario.communication.ideal
+    loss = events.min_distance_below(gamma) if gamma and not linked else None
     watch = asked + ([loss] if loss is not None else [])
     try:
         result = scenario.simulate(
@@ -216,7 +233,7 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
         log.attempt("result.npz", result.save, out / "result.npz")
         spectral = _spectral(scenario, log)
         summary = log.attempt(
-            "summary", _summary, scenario, result, cert, spectral, wall, steps, loss
+            "summary", _summary, scenario, result, cert, spectral, wall, steps, loss, gamma
         )
         if summary is not None and result.error_estimate is not None:
             summary["largest_error_estimate"] = float(result.error_estimate.max())
@@ -317,7 +334,17 @@ def _tell(args, scenario, completed, report, cert, summary, gamma, steps, wall, 
             "the error "
             f"{v['least_distance_less_error']:.6g} at t = {v['at_time']:.6g} s)",
         )
-    if gamma and summary is not None:
+    if not scenario.communication.ideal:
+        _say(args, f"  communication: {scenario.communication!r} (docs/communication.md)")
+    if gamma and summary is not None and not scenario.communication.ideal:
+        lost = summary["safety_distance_lost_at"]
+        _say(
+            args,
+            f"  the run keeps gamma = {gamma:g} at every sample"
+            if lost is None
+            else f"  the run is first below gamma = {gamma:g} at the sample t = {lost:.10g} s",
+        )
+    elif gamma and summary is not None:
         lost = summary["safety_distance_lost_at"]
         if lost is None:
             _say(args, f"  the run keeps gamma = {gamma:g} throughout (checked inside every step)")

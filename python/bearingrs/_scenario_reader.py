@@ -113,7 +113,15 @@ def _tables(doc: dict, path: str) -> None:
     """Each section a table (``[[models]]`` a table or an array of tables)."""
     if not isinstance(doc, dict):
         raise _fail(path, "top level", f"a {type(doc).__name__}; expected a table")
-    for section in ("formation", "leader", "controller", "initial", "simulation", "certificate"):
+    for section in (
+        "formation",
+        "leader",
+        "controller",
+        "initial",
+        "simulation",
+        "certificate",
+        "communication",
+    ):
         if section in doc and not isinstance(doc[section], dict):
             raise _fail(path, f"[{section}]", f"a {type(doc[section]).__name__}; expected a table")
     models = doc.get("models")
@@ -140,6 +148,7 @@ def _from_document(doc: dict, path: str, where: dict[str, str], build: Callable[
             "simulation",
             "certificate",
             "events",
+            "communication",
         },
         path,
         "top level",
@@ -278,9 +287,17 @@ def _from_document(doc: dict, path: str, where: dict[str, str], build: Callable[
         section = "certificate" if field == "safety_distance" else "simulation"
         raise _fail(path, f"[{section}].{field}", str(exc).split(": ", 1)[-1]) from None
     given = "simulation" in doc or "certificate" in doc or "events" in doc
+    where["section"] = "communication"
+    communication = _communication(doc.get("communication", {}), path)
     try:
         scenario = build(
-            formation, leader, models, controller, initial, settings=settings if given else None
+            formation,
+            leader,
+            models,
+            controller,
+            initial,
+            settings=settings if given else None,
+            communication=communication,
         )
     except BearingError as exc:
         raise _fail(path, _section_of(str(exc)), str(exc)) from None
@@ -310,6 +327,49 @@ def _events(tables: Any, path: str) -> list:
         except (InvalidInput, TypeError) as exc:
             raise _fail(path, f"[[events]] {k}", str(exc)) from None
     return out
+
+
+_COMMUNICATION_KEYS = {
+    "period",
+    "offsets",
+    "delay",
+    "loss",
+    "position_noise",
+    "velocity_noise",
+    "noise",
+    "schedule",
+    "seed",
+}
+
+
+def _communication(table: dict, path: str) -> Any:
+    """The ``[communication]`` table: ``br.Communication``'s fields, ``delay`` one value or
+    ``[[i, j, tau], ...]``, ``schedule`` tables of ``time``, ``remove`` and ``add``."""
+    from .communication import Communication, Switch
+
+    _check_keys(table, _COMMUNICATION_KEYS, path, "communication")
+    fields = dict(table)
+    delay = fields.get("delay")
+    if isinstance(delay, list):
+        if not all(isinstance(x, list) and len(x) == 3 for x in delay):
+            raise _fail(path, "[communication].delay", "expected a delay or [[i, j, tau], ...]")
+        fields["delay"] = {(x[0], x[1]): x[2] for x in delay}
+    schedule = fields.get("schedule", [])
+    if not (isinstance(schedule, list) and all(isinstance(t, dict) for t in schedule)):
+        raise _fail(path, "[communication].schedule", "expected tables of time, remove and add")
+    switches = []
+    for k, t in enumerate(schedule):
+        _check_keys(t, {"time", "remove", "add"}, path, f"communication.schedule.{k}")
+        try:
+            switches.append(Switch(t.get("time"), t.get("remove", []), t.get("add", [])))
+        except InvalidInput as exc:
+            raise _fail(path, f"[communication].schedule[{k}]", str(exc)) from None
+    fields["schedule"] = switches
+    try:
+        return Communication(**fields)
+    except InvalidInput as exc:
+        field = str(exc).split(":", 1)[0].split("[", 1)[0]
+        raise _fail(path, f"[communication].{field}", str(exc).split(": ", 1)[-1]) from None
 
 
 def _gain_value(value: Any) -> Any:
@@ -358,6 +418,7 @@ def _section_of(message: str) -> str:
         ("models", "[[models]]"),
         ("leader.", "[leader]"),
         ("formation", "[formation]"),
+        ("communication", "[communication]"),
     ):
         if field.startswith(prefix):
             return section

@@ -74,7 +74,36 @@ def to_document(scenario, settings: Any = None) -> dict:
             doc["certificate"] = {"safety_distance": s.safety_distance}
         if s.events:
             doc["events"] = [_event(e) for e in s.events]
+    link = _communication(scenario.communication)
+    if link:
+        doc["communication"] = link
     return doc
+
+
+def _communication(c: Any) -> dict[str, Any]:
+    """The ``[communication]`` table: the fields that differ from the ideal case's."""
+    table: dict[str, Any] = {}
+    if c.period is not None:
+        table["period"] = c.period
+    if c.offsets is not None:
+        table["offsets"] = c.offsets if isinstance(c.offsets, str) else c.offsets.tolist()
+    if isinstance(c.delay, dict):
+        table["delay"] = [[i, j, tau] for (i, j), tau in c.delay.items()]
+    elif c.delay != 0.0:
+        table["delay"] = c.delay
+    for key in ("loss", "position_noise", "velocity_noise"):
+        if getattr(c, key) != 0.0:
+            table[key] = getattr(c, key)
+    if c.noise != "gaussian":
+        table["noise"] = c.noise
+    if c.schedule:
+        table["schedule"] = [
+            {"time": s.time, "remove": [list(e) for e in s.remove], "add": [list(e) for e in s.add]}
+            for s in c.schedule
+        ]
+    if c.seed != 0:
+        table["seed"] = c.seed
+    return table
 
 
 def _event(e: Any) -> dict[str, Any]:
@@ -126,6 +155,8 @@ def _value(v: Any) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_value(x) for x in v) + "]"
+    if isinstance(v, dict):  # an inline table
+        return "{" + ", ".join(f"{k} = {_value(x)}" for k, x in v.items()) + "}"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 

@@ -161,6 +161,8 @@ def _simulate(scenarios, settings, tolerance, progress=False):
             f"simulation.method: {settings.method!r}; a campaign's runs are RK4 ensembles "
             "(simulate dopri5 runs with Scenario.simulate(method='dopri5'))"
         )
+    if not scenarios[0].communication.ideal:
+        return _simulate_each(scenarios, settings, tolerance, progress)
     return scenarios[0].simulate_ensemble(
         [s.initial for s in scenarios],
         t_final=settings.t_final,
@@ -170,6 +172,33 @@ def _simulate(scenarios, settings, tolerance, progress=False):
         tolerance=tolerance,
         progress=progress,
     )
+
+
+class _Each:
+    """The metrics of runs simulated one by one, as an ensemble's read (``status``,
+    ``errors``, ``columns``)."""
+
+    def __init__(self, n: int) -> None:
+        self.status = ["ok"] * n
+        self.errors = [""] * n
+        self.columns: dict[str, list[float]] = {m: [float("nan")] * n for m in _FROM_ENSEMBLE}
+
+
+def _simulate_each(scenarios, settings, tolerance, progress):
+    """Runs with communication, which the ensemble engine does not take: one by one, with
+    the metrics read off each run's samples (the same samples the ensemble folds)."""
+    out = _Each(len(scenarios))
+    for k, sc in enumerate(scenarios):
+        try:
+            result = sc.simulate(
+                settings.t_final, settings.dt, settings.sample_every, progress=progress
+            )
+        except SimulationDiverged as exc:
+            out.status[k], out.errors[k] = "diverged", f"SimulationDiverged: {exc}"
+            continue
+        for m, v in trajectory_metrics(result, _FROM_ENSEMBLE, tolerance).items():
+            out.columns[m][k] = v
+    return out
 
 
 #: What :func:`run_tasks` takes from an ensemble member's metrics for each of :data:`METRICS`.
@@ -199,6 +228,7 @@ def _shared(scenario, settings) -> tuple:
         scenario.leader,
         models if not isinstance(models, list) else tuple(models),
         scenario.controller,
+        scenario.communication,
         settings.t_final,
         settings.dt,
         settings.sample_every,

@@ -15,6 +15,7 @@ graph. A scenario with it runs exactly as one without it, bit for bit and at the
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -284,6 +285,75 @@ class Communication(Value):
                     down -= set(map(frozenset, s.add))
             out.append((t, tuple(e for e in up if frozenset(e) not in down)))
         return out
+
+    def _check_items(self, scenario: Any) -> list[Any]:
+        """What :meth:`Scenario.check` adds for this communication: that the paper's
+        guarantees are for the ideal case only, and per mode of the schedule Assumption 1,
+        Lemma 2 and the observer gain condition of Lemma 3 on that mode's graph."""
+        from .errors import BearingError
+        from .report import CheckItem
+
+        items = [
+            CheckItem(
+                name="Communication",
+                condition=(
+                    "the paper's: continuous, exact and instant over a fixed graph (Theorem 1 "
+                    "and Proposition 1 are proved for it alone)"
+                ),
+                value=0.0,
+                relation="==",
+                threshold=1.0,
+                passed=False,
+                detail=(
+                    f"{self!r}: no result of the paper covers this run; what the schedule's "
+                    "modes meet is reported below, each a condition for that graph held "
+                    "forever, not for the switching (docs/communication.md)"
+                ),
+            )
+        ]
+        if not self.schedule:
+            return items
+        f = scenario.formation
+        kept = ("Assumption 1", "Lemma 2", "Lemma 3, Theorem 1")
+        for t, up in self.modes(f):
+            name = f"mode t >= {t:g} s"
+            rows = [k for k, e in enumerate(f.edges.tolist()) if tuple(e) in set(up)]
+            try:
+                mode = type(f)(
+                    f.edges[rows],
+                    f.bearings[rows],
+                    list(f.leaders),
+                    n=f.n,
+                    agents=None if f._agents is None else f.agents,
+                )
+                report = scenario.replace(formation=mode, communication=Communication()).check(1)
+            except BearingError as exc:
+                items.append(
+                    CheckItem(
+                        name=f"Assumption 1, {name}",
+                        condition="the mode's graph gives a scenario (B_ff nonsingular)",
+                        value=0.0,
+                        relation="==",
+                        threshold=1.0,
+                        passed=False,
+                        detail=f"{len(rows)} of {len(f.edges)} links up: {exc}",
+                    )
+                )
+                continue
+            for item in report.items:
+                if item.name in kept:
+                    detail = f"{len(rows)} of {len(f.edges)} links up; {item.detail}"
+                    items.append(replace(item, name=f"{item.name}, {name}", detail=detail))
+        return items
+
+    def _certificate_premise(self) -> tuple[str, bool, str]:
+        """The premise of Proposition 1 that this communication breaks."""
+        return (
+            "Communication",
+            False,
+            f"{self!r}: Proposition 1 rests on Theorem 1, proved for continuous, exact and "
+            "instant links over a fixed graph; with this communication it guarantees nothing",
+        )
 
     def __repr__(self) -> str:
         if self.ideal:

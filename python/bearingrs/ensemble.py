@@ -287,6 +287,13 @@ def simulate_ensemble(
     """
     if not (hasattr(scenario, "_initial_parts") and hasattr(scenario, "_core")):
         raise InvalidInput(f"scenario: {type(scenario).__name__}; expected a Scenario")
+    communication = getattr(scenario, "communication", None)
+    if communication is not None and not communication.ideal:
+        raise InvalidInput(
+            f"communication: {communication!r}; an ensemble runs the paper's ideal "
+            "communication; simulate runs with communication one by one with "
+            "Scenario.simulate, or with br.sweep"
+        )
     if (initials is None) == (draws is None):
         raise InvalidInput(
             "initials: give either initials (a list of Initial) or draws= with members="

@@ -313,8 +313,10 @@ class Scenario(Value):
         bearings, the target, the observer gain condition of Lemma 3, Properties 2.1 to 2.3
         of every distinct follower model at ``samples`` random states). Print the report
         for a table."""
-        items = self._core.check(integer("samples", samples, 1))
-        return CheckReport([CheckItem(**i) for i in items])
+        items = [CheckItem(**i) for i in self._core.check(integer("samples", samples, 1))]
+        if not self.communication.ideal:
+            items += self.communication._check_items(self)
+        return CheckReport(items)
 
     def certificate(self, safety_distance: float | None = None) -> Certificate:
         """Proposition 1 with every term, for the safety distance ``gamma`` (default: the
@@ -326,9 +328,12 @@ class Scenario(Value):
                     "give certificate(safety_distance) or Settings(..., safety_distance=...)"
                 )
             safety_distance = self.settings.safety_distance
-        return Certificate(
-            self._core.certificate(finite_scalar("safety_distance", safety_distance))
-        )
+        data = self._core.certificate(finite_scalar("safety_distance", safety_distance))
+        if not self.communication.ideal:
+            # proved for the ideal case only: not a guarantee for this scenario's runs
+            premise = self.communication._certificate_premise()
+            data = dict(data, valid=False, premises=[*data["premises"], premise])
+        return Certificate(data)
 
     def __repr__(self) -> str:
         return (
