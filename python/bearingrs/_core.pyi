@@ -145,6 +145,7 @@ class Scenario:
         atol: float = 1e-09,
         t_eval: list[float] | None = None,
         events: list[tuple[str, float, tuple[int, int] | None, bool]] = ...,
+        communication: tuple[Any, ...] | None = None,
     ) -> dict[str, Any]: ...
     def simulate_ensemble(
         self,

@@ -110,7 +110,7 @@ class Communication(Value):
     """
 
     period: float | None
-    offsets: None | str | np.ndarray
+    offsets: str | np.ndarray | None
     delay: float | dict[tuple[int, int], float]
     loss: float
     position_noise: float

@@ -20,8 +20,8 @@ from ._settings import (
     check_times,
 )
 from ._value import Value, same
-from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
 from .communication import Communication
+from .errors import InvalidInput, SimulationDiverged, SimulationInterrupted
 from .events import check_events, occurrences
 from .formation import Formation
 from .leader import LeaderSystem
