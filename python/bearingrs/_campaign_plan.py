@@ -28,7 +28,16 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python < 3.11
     import tomli as tomllib
 
-_SECTIONS = ("formation", "leader", "models", "controller", "initial", "simulation", "certificate")
+_SECTIONS = (
+    "formation",
+    "leader",
+    "models",
+    "controller",
+    "initial",
+    "simulation",
+    "certificate",
+    "communication",
+)
 _DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std")}
 _FORMAT = "bearingrs-sweep/1"
 #: The most runs a campaign may have, and the largest master seed (a TOML integer).
