@@ -1,9 +1,17 @@
 //! The communication options of `_core.Scenario.simulate`, as Python hands them over
 //! (checked for type and range there; against the scenario and the step in the core).
 
+use crate::convert::trajectory_dict;
+use crate::watching::watched;
 use bearing_core::engine::communication::{Communication, Delay, Noise, Offsets, Switch};
-use bearing_core::CoreError;
+use bearing_core::engine::dense_run::DenseRun;
+use bearing_core::engine::dopri5::StepCounts;
+use bearing_core::engine::prepared::Prepared;
+use bearing_core::engine::watch::simulate_communicating_watched;
+use bearing_core::{CoreError, Scenario, SimOptions};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::time::Duration;
 
 /// The offsets: `"random"` or one value per agent (`None`: synchronous).
 #[derive(FromPyObject)]
@@ -75,4 +83,33 @@ pub(crate) fn communication(args: CommunicationArgs) -> bearing_core::Result<Com
             .collect(),
         seed,
     })
+}
+
+/// The run of `sc` with communication `comm`, as `_core.Scenario.simulate` returns a plain
+/// RK4 run (its samples, no events, the step counts).
+pub(crate) fn simulate<'py>(
+    py: Python<'py>,
+    sc: &Scenario,
+    prepared: &Prepared,
+    opts: &SimOptions,
+    comm: &Communication,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let trajectory = watched(py, progress, |watch| {
+        simulate_communicating_watched(sc, prepared, opts, comm, Duration::from_millis(100), watch)
+    })?;
+    let steps = opts.n_steps();
+    let run = DenseRun {
+        trajectory: Default::default(),
+        events: Vec::new(),
+        counts: StepCounts {
+            accepted: steps,
+            rejected: 0,
+            rhs_evaluations: 4 * steps,
+        },
+        terminated_by: None,
+    };
+    let out = trajectory_dict(py, trajectory)?;
+    crate::dense::add_outcome(py, &out, &run)?;
+    Ok(out)
 }

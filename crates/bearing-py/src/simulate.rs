@@ -10,7 +10,7 @@ use bearing_core::analysis::certificate::Certificate;
 use bearing_core::engine::ensemble::{simulate_ensemble, Keep};
 use bearing_core::engine::prepared::Prepared;
 use bearing_core::engine::simulate::V2Along;
-use bearing_core::engine::watch::{simulate_communicating_watched, simulate_dense_watched};
+use bearing_core::engine::watch::simulate_dense_watched;
 use bearing_core::generators::LatticeLeaders;
 use bearing_core::paper::models::FollowerModels;
 use bearing_core::paper::scenario::{InitialObserver, InitialParameters, InitialVelocity};
@@ -293,30 +293,7 @@ impl PyScenario {
                     ),
                 ));
             }
-            let trajectory = watched(py, progress, |watch| {
-                simulate_communicating_watched(
-                    sc,
-                    &prepared,
-                    &opts,
-                    &comm,
-                    Duration::from_millis(100),
-                    watch,
-                )
-            })?;
-            let steps = opts.n_steps();
-            let run = bearing_core::engine::dense_run::DenseRun {
-                trajectory: Default::default(),
-                events: Vec::new(),
-                counts: bearing_core::engine::dopri5::StepCounts {
-                    accepted: steps,
-                    rejected: 0,
-                    rhs_evaluations: 4 * steps,
-                },
-                terminated_by: None,
-            };
-            let out = trajectory_dict(py, trajectory)?;
-            crate::dense::add_outcome(py, &out, &run)?;
-            return Ok(out);
+            return crate::communication::simulate(py, sc, &prepared, &opts, &comm, progress);
         }
         // the watcher is called on this thread at most ten times a second, while a large
         // run's time loop works on the thread pool: for Ctrl-C, which only this thread

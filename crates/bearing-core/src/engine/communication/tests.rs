@@ -81,7 +81,10 @@ fn a_follower_cut_off_from_every_link_runs_its_observer_open_loop() {
     let slot = sc.formation.follower_slot(cut).expect("a follower");
     assert!(gap(slot) < 1e-10, "cut-off follower: {}", gap(slot));
     let other = (slot + 1) % nf;
-    assert!(gap(other) > 1e-3, "a connected follower follows its neighbours");
+    assert!(
+        gap(other) > 1e-3,
+        "a connected follower follows its neighbours"
+    );
 }
 
 #[test]
@@ -99,12 +102,18 @@ fn a_sampled_lossy_noisy_run_is_the_same_on_one_two_and_four_threads_and_follows
         seed,
         ..Communication::default()
     };
-    let one = pool(1).install(|| run(&sc, &opts, &comm(9))).expect("1 thread");
+    let one = pool(1)
+        .install(|| run(&sc, &opts, &comm(9)))
+        .expect("1 thread");
     for threads in [2, 4] {
-        let many = pool(threads).install(|| run(&sc, &opts, &comm(9))).expect("threads");
+        let many = pool(threads)
+            .install(|| run(&sc, &opts, &comm(9)))
+            .expect("threads");
         assert_eq!(many, one, "{threads} threads");
     }
-    let other = pool(2).install(|| run(&sc, &opts, &comm(10))).expect("seed 10");
+    let other = pool(2)
+        .install(|| run(&sc, &opts, &comm(10)))
+        .expect("seed 10");
     assert_ne!(other.q, one.q, "another seed, other draws");
 }
 
@@ -116,8 +125,12 @@ fn a_continuous_delay_is_read_off_the_history_the_same_on_any_thread_count() {
         delay: Delay::Uniform(2.5e-3),
         ..Communication::default()
     };
-    let one = pool(1).install(|| run(&sc, &opts, &comm)).expect("1 thread");
-    let two = pool(2).install(|| run(&sc, &opts, &comm)).expect("2 threads");
+    let one = pool(1)
+        .install(|| run(&sc, &opts, &comm))
+        .expect("1 thread");
+    let two = pool(2)
+        .install(|| run(&sc, &opts, &comm))
+        .expect("2 threads");
     assert_eq!(one, two);
 }
 
