@@ -37,6 +37,7 @@ __all__ = [
     "riccati",
     "scenario_arguments",
     "simulate",
+    "simulate_communicating",
 ]
 
 
@@ -191,3 +192,7 @@ def scenario_arguments(scenario) -> dict:
         "eta_hat0": eta_hat0,
         "theta_hat0": theta_hat0,
     }
+
+
+# The communicating reference (docs/communication.md), next to the ideal one it extends.
+from ._reference_communication import simulate_communicating  # noqa: E402
