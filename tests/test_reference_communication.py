@@ -1,0 +1,357 @@
+"""The communicating NumPy reference (docs/communication.md) against facts found without it:
+the ideal reference, SplitMix64's published outputs and Python-int arithmetic, the draws'
+laws, a brute-force sampled loop written here, orders of convergence and closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import bearingrs as br
+from bearingrs import reference
+from bearingrs._reference_communication import (
+    LOSS,
+    OFFSET,
+    POSITION,
+    VELOCITY,
+    counter_uniform,
+    random_offsets,
+    standard_draw,
+)
+from bearingrs._reference_draws import _mix
+
+from conftest import require
+
+MASK = 2**64 - 1
+
+
+def _mix_int(z):
+    z = (z + 0x9E3779B97F4A7C15) & MASK
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK
+    return z ^ (z >> 31)
+
+
+def _uniform_int(seed, *key):
+    h = _mix_int(seed)
+    for x in key:
+        h = _mix_int(h ^ x)
+    return (h >> 11) * 2.0**-53
+
+
+@pytest.fixture(scope="module")
+def certified():
+    sc = br.scenarios.seed_example_certified()
+    return sc, reference.scenario_arguments(sc)
+
+
+# ----------------------------------------------------------------------------------------------
+# The draws
+# ----------------------------------------------------------------------------------------------
+def test_mix_is_splitmix64():
+    # SplitMix64's first two outputs from state 0, as published with the generator
+    z = np.array([0, 0x9E3779B97F4A7C15], dtype=np.uint64)
+    assert [int(x) for x in _mix(z)] == [0xE220A8397B1DCDAF, 0x6E789E6AA1B965F4]
+    assert _mix_int(0) == 0xE220A8397B1DCDAF
+
+
+def test_counter_uniform_is_the_chain_in_python_ints():
+    keys = [
+        (0, LOSS, 0, 0, 0, 0),
+        (7, POSITION, 3, 5, 12, 1),
+        (2**64 - 1, VELOCITY, 2**40, 2**63, 2**64 - 1, 5),
+        (123456789, OFFSET, 9, 0, 0, 0),
+    ]
+    for key in keys:
+        assert counter_uniform(*key) == _uniform_int(*key), key
+    # vectorised over broadcast keys, each element its own chain
+    i, k = np.arange(4)[:, None], np.arange(3)[None, :]
+    u = counter_uniform(11, LOSS, i, 2, k, 0)
+    assert u.shape == (4, 3)
+    for a in range(4):
+        for b in range(3):
+            assert u[a, b] == _uniform_int(11, LOSS, a, 2, b, 0)
+
+
+def test_counter_uniform_refuses_negative_keys():
+    with pytest.raises(ValueError, match="negative"):
+        counter_uniform(0, LOSS, -1, 0, 0, 0)
+    with pytest.raises(ValueError, match="seed"):
+        counter_uniform(-1, LOSS, 0, 0, 0, 0)
+
+
+def test_uniform_draws_have_the_uniform_mean_and_variance():
+    N = 100_000
+    u = counter_uniform(5, LOSS, np.arange(N) % 7, np.arange(N) // 7, np.arange(N), 0)
+    assert u.min() >= 0.0 and u.max() < 1.0
+    # five standard errors: sd(mean) = sqrt(1/12 / N), sd(var) = sqrt((1/80 - 1/144) / N)
+    assert abs(u.mean() - 0.5) <= 5 * np.sqrt(1 / 12 / N)
+    assert abs(u.var() - 1 / 12) <= 5 * np.sqrt((1 / 80 - 1 / 144) / N)
+
+
+def test_gaussian_draws_have_unit_variance_and_kurtosis_three():
+    N = 100_000
+    z = standard_draw(9, POSITION, 2, 3, np.arange(N), 1, "gaussian")
+    assert abs(z.mean()) <= 5 / np.sqrt(N)
+    assert abs(z.var() - 1.0) <= 5 * np.sqrt(2 / N)
+    kurtosis = np.mean((z - z.mean()) ** 4) / z.var() ** 2
+    assert abs(kurtosis - 3.0) <= 5 * np.sqrt(24 / N)
+    # the documented pair of uniforms of coordinate c: indices 2c and 2c + 1
+    u1 = counter_uniform(9, POSITION, 2, 3, 17, 2)
+    u2 = counter_uniform(9, POSITION, 2, 3, 17, 3)
+    assert z[17] == np.sqrt(-2.0 * np.log(1.0 - u1)) * np.cos(2.0 * np.pi * u2)
+
+
+def test_uniform_noise_is_bounded_by_sqrt3_with_unit_variance():
+    N = 100_000
+    z = standard_draw(9, VELOCITY, np.arange(N), 4, 0, 1, "uniform")
+    assert np.all(np.abs(z) <= np.sqrt(3.0))
+    assert abs(z.mean()) <= 5 / np.sqrt(N)
+    assert abs(z.var() - 1.0) <= 5 * np.sqrt(0.8 / N)  # var(z^2) = 9/5 - 1
+    assert z[3] == np.sqrt(3.0) * (2.0 * counter_uniform(9, VELOCITY, 3, 4, 0, 2) - 1.0)
+
+
+def test_random_offsets_are_the_documented_floor():
+    P = 7
+    o = random_offsets(3, 50, P)
+    expected = [min(int(_uniform_int(3, OFFSET, i, 0, 0, 0) * P), P - 1) for i in range(50)]
+    assert o.tolist() == expected
+    assert o.min() >= 0 and o.max() <= P - 1 and len(set(o.tolist())) > 1
+
+
+# ----------------------------------------------------------------------------------------------
+# The ideal case and the argument checks
+# ----------------------------------------------------------------------------------------------
+def _assert_same_run(a, b):
+    assert a.keys() == b.keys()
+    for key in a:
+        if key == "theta_hat":
+            for x, y in zip(a[key], b[key]):
+                np.testing.assert_array_equal(x, y)
+        else:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_no_communication_is_the_ideal_run_bit_for_bit(certified):
+    _, args = certified
+    ideal = reference.simulate(**args, t_final=0.1, dt=1e-3, sample_every=7)
+    run = reference.simulate_communicating(**args, t_final=0.1, dt=1e-3, sample_every=7)
+    _assert_same_run(ideal, run)
+    # explicit zero delays and a schedule that changes nothing are the ideal case too
+    explicit = reference.simulate_communicating(
+        **args, t_final=0.1, dt=1e-3, sample_every=7, delay={(2, 0): 0.0}, schedule=[(0.0, [], [])]
+    )
+    _assert_same_run(ideal, explicit)
+
+
+def test_loss_zero_with_sampling_is_sampling_alone(certified):
+    _, args = certified
+    common = dict(t_final=0.1, dt=1e-3, sample_every=10, period=3e-3, delay=2e-3, seed=4)
+    common.update(offsets="random", position_noise=0.05)
+    alone = reference.simulate_communicating(**args, **common)
+    _assert_same_run(alone, reference.simulate_communicating(**args, **common, loss=0.0))
+    lossy = reference.simulate_communicating(**args, **common, loss=0.5)
+    assert not np.array_equal(alone["eta_hat"], lossy["eta_hat"])
+    # another seed draws other noise
+    other = reference.simulate_communicating(**args, **{**common, "seed": 5})
+    assert not np.array_equal(alone["q"], other["q"])
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"period": 2.5e-3}, "period"),
+        ({"period": 0.0}, "period"),
+        ({"period": 2e-3, "delay": 1.5e-3}, "delay of link"),
+        ({"delay": 0.5e-3}, "at least one step"),
+        ({"loss": 0.1}, "loss"),
+        ({"position_noise": 0.1}, "position_noise"),
+        ({"period": 2e-3, "loss": 1.5}, "loss"),
+        ({"period": 2e-3, "noise": "laplace"}, "noise"),
+        ({"period": 2e-3, "offsets": [0.0] * 5}, "offsets"),
+        ({"period": 2e-3, "offsets": [0.0, 0.0, 2e-3, 0, 0, 0]}, r"offsets\[2\]"),
+        ({"delay": {(0, 2): 1e-3}}, r"delay\[\(0, 2\)\]"),
+        ({"schedule": [(0.1, [(4, 0)], [])]}, "not a link"),
+        ({"schedule": [(0.1005, [(2, 0)], [])]}, r"schedule\[0\].time"),
+    ],
+)
+def test_invalid_communication_is_refused_naming_the_field(certified, kwargs, match):
+    _, args = certified
+    with pytest.raises(ValueError, match=match):
+        reference.simulate_communicating(**args, t_final=0.01, dt=1e-3, **kwargs)
+
+
+def test_times_within_1e_9_steps_of_whole_are_whole(certified):
+    _, args = certified
+    exact = reference.simulate_communicating(**args, t_final=0.02, dt=1e-3, period=3e-3)
+    near = reference.simulate_communicating(
+        **args, t_final=0.02, dt=1e-3, period=3e-3 * (1 + 1e-13)
+    )
+    _assert_same_run(exact, near)
+
+
+# ----------------------------------------------------------------------------------------------
+# Sampled data against a brute-force loop written here
+# ----------------------------------------------------------------------------------------------
+def _tiny():
+    """One leader (0) and two point-mass followers (1, 2) in the plane, all linked."""
+    r = np.sqrt(0.5)
+    return {
+        "n": 3,
+        "dim": 2,
+        "edges": [(0, 1), (1, 2), (0, 2)],
+        "bearings": [(-1.0, 0.0), (r, -r), (0.0, -1.0)],
+        "leaders": [0],
+        "S": [[0.0, 0.5], [-0.5, 0.0]],
+        "F": [[1.0, 0.0], [0.0, 1.0]],
+        "eta0": [1.0, 0.0],
+        "models": [("point_mass", (1.0, 0.3)), ("point_mass", (2.0, 0.5))],
+        "observer_gain": 1.5,
+        "k_s": [2.0, 3.0],
+        "k_theta": [1.0, 0.5],
+        "q0": [(0.0, 0.0), (1.2, 0.1), (0.3, 1.1)],
+        "qdot0": [(0.1, 0.0), (0.0, -0.2)],
+        "eta_hat0": [(0.8, 0.2), (1.1, -0.1)],
+        "theta_hat0": [(0.0, 0.0), (0.5, 0.1)],
+    }
+
+
+def _brute_force(a, steps, dt, *, P, offsets, D, loss, sigma, noise, seed, schedule):
+    """The tiny system's closed loop, written out agent by agent; what follower i uses from
+    j at step n is found by searching every earlier step: the latest of i's instants m with
+    m + D <= n over which the link was up at m and at m + D (for eta_hat also not lost),
+    else the values at t = 0."""
+    from scipy.linalg import solve_continuous_are
+
+    S, F = np.array(a["S"]), np.array(a["F"])
+    Pr = solve_continuous_are(S.T, F.T, np.eye(2), np.eye(2))  # P S^T + S P - P F'F P + I = 0
+    mu, mass, damping = a["observer_gain"], [1.0, 2.0], [0.3, 0.5]
+    links = [(1, 0), (1, 2), (2, 0), (2, 1)]  # (receiver, sender)
+    bearing = {frozenset(e): np.array(g) for e, g in zip(a["edges"], a["bearings"])}
+    proj = {(i, j): np.eye(2) - np.outer(bearing[frozenset((i, j))], bearing[frozenset((i, j))])
+            for i, j in links}  # fmt: skip
+    up = {(i, j): np.ones(steps + 1, dtype=bool) for i, j in links}
+    for time, remove, add in schedule:
+        n0 = round(time / dt)
+        for pair, value in [(p, False) for p in remove] + [(p, True) for p in add]:
+            for link in (tuple(pair), tuple(pair)[::-1]):
+                if link in up:
+                    up[link][n0:] = value
+
+    def unpack(x):  # x: dict of agent states
+        return x
+
+    def exact(x, i, j):
+        qj = x["q"][j]
+        vj = F @ x["eta"] if j == 0 else x["qd"][j]
+        ej = x["eta"] if j == 0 else x["eh"][j]
+        return x["q"][i] - qj, x["qd"][i] - vj, ej
+
+    def used(hist, n):
+        out = {}
+        for i, j in links:
+            r, v, e = exact(hist[0], i, j)
+            found_rv = found_e = False
+            for m in range(n - D, -1, -1):
+                if (
+                    m < offsets[i]
+                    or (m - offsets[i]) % P
+                    or not (up[(i, j)][m] and up[(i, j)][m + D])
+                ):
+                    continue
+                k = (m - offsets[i]) // P
+                rm, vm, em = exact(hist[m], i, j)
+                if not found_rv:
+                    c = np.arange(2)
+                    r = rm + sigma * standard_draw(seed, POSITION, i, j, k, c, noise)
+                    v = vm + sigma * standard_draw(seed, VELOCITY, i, j, k, c, noise)
+                    found_rv = True
+                if not counter_uniform(seed, LOSS, i, j, k, 0) < loss:
+                    e, found_e = em, True
+                if found_e:
+                    break
+            out[(i, j)] = (r, v, e, up[(i, j)][n])
+        return out
+
+    def rate(x, values, extras=False):
+        dx = {"q": {}, "qd": {}, "eh": {}, "th": {}}
+        dx["q"][0], dx["eta"] = F @ x["eta"], S @ x["eta"]
+        s_out, tau_out = {}, {}
+        for f in (1, 2):
+            sum_r, sum_v, sum_e = np.zeros(2), np.zeros(2), np.zeros(2)
+            for (i, j), (r, v, e, is_up) in values.items():
+                if i == f and is_up:
+                    sum_r += proj[(i, j)] @ r
+                    sum_v += proj[(i, j)] @ v
+                    sum_e += x["eh"][f] - e
+            zeta = F @ x["eh"][f] - sum_r
+            eh_dot = S @ x["eh"][f] - mu * Pr @ F.T @ F @ sum_e
+            zeta_dot = F @ eh_dot - sum_v
+            s = x["qd"][f] - zeta
+            Y = np.column_stack([zeta_dot, x["qd"][f]])
+            tau = Y @ x["th"][f] - a["k_s"][f - 1] * s
+            dx["q"][f], dx["eh"][f] = x["qd"][f], eh_dot
+            dx["qd"][f] = (tau - damping[f - 1] * x["qd"][f]) / mass[f - 1]
+            dx["th"][f] = -a["k_theta"][f - 1] * (Y.T @ s)
+            s_out[f], tau_out[f] = s, tau
+        return (dx, s_out, tau_out) if extras else dx
+
+    def axpy(x, c, dx):  # x + c dx, agent by agent
+        out = {"eta": x["eta"] + c * dx["eta"]}
+        for key in ("q", "qd", "eh", "th"):
+            out[key] = {f: x[key][f] + c * dx[key][f] for f in x[key]}
+        return out
+
+    x = {
+        "eta": np.array(a["eta0"]),
+        "q": {i: np.array(a["q0"][i]) for i in range(3)},
+        "qd": {f: np.array(a["qdot0"][f - 1]) for f in (1, 2)},
+        "eh": {f: np.array(a["eta_hat0"][f - 1]) for f in (1, 2)},
+        "th": {f: np.array(a["theta_hat0"][f - 1]) for f in (1, 2)},
+    }
+    hist, out = [x], []
+    for n in range(steps + 1):
+        values = used(hist, n)
+        _, s, tau = rate(x, values, extras=True)
+        out.append((x, s, tau))
+        if n == steps:
+            break
+        k1 = rate(x, values)
+        k2 = rate(axpy(x, dt / 2, k1), values)
+        k3 = rate(axpy(x, dt / 2, k2), values)
+        k4 = rate(axpy(x, dt, k3), values)
+        x = axpy(axpy(axpy(axpy(x, dt / 6, k1), dt / 3, k2), dt / 3, k3), dt / 6, k4)
+        hist.append(x)
+    return out
+
+
+@pytest.mark.parametrize(
+    "P, offsets, D, loss, sigma, noise, schedule",
+    [
+        (1, (0, 0, 0), 0, 0.0, 0.0, "gaussian", ()),  # every value held for one step
+        (3, (0, 2, 1), 2, 0.0, 0.0, "gaussian", ()),  # offsets and delay
+        (2, (0, 1, 0), 1, 0.4, 0.05, "gaussian", ()),  # with loss and noise
+        (2, (0, 0, 1), 3, 0.3, 0.05, "uniform", [(0.0, [(1, 2)], []), (0.35, [], [(1, 2)]),
+                                                (0.6, [(0, 2)], []), (0.75, [], [(0, 2)])]),
+    ],
+)  # fmt: skip
+def test_sampled_runs_meet_a_brute_force_loop(P, offsets, D, loss, sigma, noise, schedule):
+    require("scipy", "pip install scipy")
+    a, dt, steps, seed = _tiny(), 0.05, 20, 12
+    ref = reference.simulate_communicating(
+        **a, t_final=steps * dt, dt=dt, period=P * dt, offsets=np.array(offsets) * dt,
+        delay=D * dt, loss=loss, position_noise=sigma, velocity_noise=sigma, noise=noise,
+        schedule=schedule, seed=seed,
+    )  # fmt: skip
+    brute = _brute_force(a, steps, dt, P=P, offsets=offsets, D=D, loss=loss, sigma=sigma,
+                         noise=noise, seed=seed, schedule=schedule)  # fmt: skip
+    tol = dict(rtol=1e-12, atol=1e-13)
+    for n, (x, s, tau) in enumerate(brute):
+        np.testing.assert_allclose(ref["q"][n], [x["q"][i] for i in range(3)], **tol)
+        np.testing.assert_allclose(ref["qdot"][n][1:], [x["qd"][f] for f in (1, 2)], **tol)
+        np.testing.assert_allclose(ref["eta_hat"][n], [x["eh"][f] for f in (1, 2)], **tol)
+        np.testing.assert_allclose(ref["theta_hat"][0][n], x["th"][1], **tol)
+        np.testing.assert_allclose(ref["s"][n], [s[1], s[2]], **tol)
+        np.testing.assert_allclose(ref["tau"][n], [tau[1], tau[2]], **tol)
+    # the loop moved: the comparison is not of two resting states
+    assert np.max(np.abs(ref["q"][-1] - ref["q"][0])) > 0.1
