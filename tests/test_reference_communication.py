@@ -216,21 +216,88 @@ def _tiny():
     }
 
 
-def _brute_force(a, steps, dt, *, P, offsets, D, loss, sigma, noise, seed, schedule):
-    """The tiny system's closed loop, written out agent by agent; what follower i uses from
-    j at step n is found by searching every earlier step: the latest of i's instants m with
-    m + D <= n over which the link was up at m and at m + D (for eta_hat also not lost),
-    else the values at t = 0."""
-    from scipy.linalg import solve_continuous_are
+class _AgentByAgent:
+    """The tiny system's closed loop written out agent by agent on dicts of agent states,
+    from what each follower uses of each link: ``values[(i, j)] = (r, v, e, up)``."""
 
-    S, F = np.array(a["S"]), np.array(a["F"])
-    Pr = solve_continuous_are(S.T, F.T, np.eye(2), np.eye(2))  # P S^T + S P - P F'F P + I = 0
-    mu, mass, damping = a["observer_gain"], [1.0, 2.0], [0.3, 0.5]
-    links = [(1, 0), (1, 2), (2, 0), (2, 1)]  # (receiver, sender)
-    bearing = {frozenset(e): np.array(g) for e, g in zip(a["edges"], a["bearings"])}
-    proj = {(i, j): np.eye(2) - np.outer(bearing[frozenset((i, j))], bearing[frozenset((i, j))])
-            for i, j in links}  # fmt: skip
-    up = {(i, j): np.ones(steps + 1, dtype=bool) for i, j in links}
+    links = ((1, 0), (1, 2), (2, 0), (2, 1))  # (receiver, sender)
+
+    def __init__(self, a):
+        from scipy.linalg import solve_continuous_are
+
+        self.a = a
+        self.S, self.F = np.array(a["S"]), np.array(a["F"])
+        # P S^T + S P - P F^T F P + I = 0
+        self.Pr = solve_continuous_are(self.S.T, self.F.T, np.eye(2), np.eye(2))
+        self.mass, self.damping = [1.0, 2.0], [0.3, 0.5]
+        bearing = {frozenset(e): np.array(g) for e, g in zip(a["edges"], a["bearings"])}
+        self.proj = {
+            (i, j): np.eye(2) - np.outer(bearing[frozenset((i, j))], bearing[frozenset((i, j))])
+            for i, j in self.links
+        }
+        self.x0 = {
+            "eta": np.array(a["eta0"]),
+            "q": {i: np.array(a["q0"][i]) for i in range(3)},
+            "qd": {f: np.array(a["qdot0"][f - 1]) for f in (1, 2)},
+            "eh": {f: np.array(a["eta_hat0"][f - 1]) for f in (1, 2)},
+            "th": {f: np.array(a["theta_hat0"][f - 1]) for f in (1, 2)},
+        }
+
+    def exact(self, x, i, j):
+        """(q_i - q_j, qdot_i - qdot_j, eta_hat_j) at state x (a leader's: F eta, eta)."""
+        vj = self.F @ x["eta"] if j == 0 else x["qd"][j]
+        ej = x["eta"] if j == 0 else x["eh"][j]
+        return x["q"][i] - x["q"][j], x["qd"][i] - vj, ej
+
+    def rate(self, x, values, extras=False):
+        a, S, F = self.a, self.S, self.F
+        dx = {"q": {0: F @ x["eta"]}, "qd": {}, "eh": {}, "th": {}, "eta": S @ x["eta"]}
+        s_out, tau_out = {}, {}
+        for f in (1, 2):
+            sum_r, sum_v, sum_e = np.zeros(2), np.zeros(2), np.zeros(2)
+            for (i, j), (r, v, e, is_up) in values.items():
+                if i == f and is_up:
+                    sum_r += self.proj[(i, j)] @ r
+                    sum_v += self.proj[(i, j)] @ v
+                    sum_e += x["eh"][f] - e
+            zeta = F @ x["eh"][f] - sum_r
+            eh_dot = S @ x["eh"][f] - a["observer_gain"] * self.Pr @ F.T @ F @ sum_e
+            zeta_dot = F @ eh_dot - sum_v
+            s = x["qd"][f] - zeta
+            Y = np.column_stack([zeta_dot, x["qd"][f]])
+            tau = Y @ x["th"][f] - a["k_s"][f - 1] * s
+            dx["q"][f], dx["eh"][f] = x["qd"][f], eh_dot
+            dx["qd"][f] = (tau - self.damping[f - 1] * x["qd"][f]) / self.mass[f - 1]
+            dx["th"][f] = -a["k_theta"][f - 1] * (Y.T @ s)
+            s_out[f], tau_out[f] = s, tau
+        return (dx, s_out, tau_out) if extras else dx
+
+    @staticmethod
+    def combine(*terms):
+        """sum of c x over (c, x) pairs, agent by agent."""
+        out = {"eta": sum(c * x["eta"] for c, x in terms)}
+        for key in ("q", "qd", "eh", "th"):
+            out[key] = {f: sum(c * x[key][f] for c, x in terms) for f in terms[0][1][key]}
+        return out
+
+    def rk4(self, x, dt, values_at):
+        """One RK4 step; ``values_at(c, x_c, k1)`` gives the links' values at each stage."""
+        k1 = self.rate(x, values_at(0.0, x, None))
+        x2 = self.combine((1.0, x), (dt / 2, k1))
+        k2 = self.rate(x2, values_at(0.5, x2, k1))
+        x3 = self.combine((1.0, x), (dt / 2, k2))
+        k3 = self.rate(x3, values_at(0.5, x3, k1))
+        x4 = self.combine((1.0, x), (dt, k3))
+        k4 = self.rate(x4, values_at(1.0, x4, k1))
+        return self.combine((1.0, x), (dt / 6, k1), (dt / 3, k2), (dt / 3, k3), (dt / 6, k4)), k1
+
+
+def _brute_force(a, steps, dt, *, P, offsets, D, loss, sigma, noise, seed, schedule):
+    """What follower i uses from j at step n, found by searching every earlier step: the
+    latest of i's instants m with m + D <= n over which the link was up at m and at m + D
+    (for eta_hat, also not lost), else the values at t = 0; held through the step."""
+    loop = _AgentByAgent(a)
+    up = {link: np.ones(steps + 1, dtype=bool) for link in loop.links}
     for time, remove, add in schedule:
         n0 = round(time / dt)
         for pair, value in [(p, False) for p in remove] + [(p, True) for p in add]:
@@ -238,19 +305,10 @@ def _brute_force(a, steps, dt, *, P, offsets, D, loss, sigma, noise, seed, sched
                 if link in up:
                     up[link][n0:] = value
 
-    def unpack(x):  # x: dict of agent states
-        return x
-
-    def exact(x, i, j):
-        qj = x["q"][j]
-        vj = F @ x["eta"] if j == 0 else x["qd"][j]
-        ej = x["eta"] if j == 0 else x["eh"][j]
-        return x["q"][i] - qj, x["qd"][i] - vj, ej
-
     def used(hist, n):
         out = {}
-        for i, j in links:
-            r, v, e = exact(hist[0], i, j)
+        for i, j in loop.links:
+            r, v, e = loop.exact(hist[0], i, j)
             found_rv = found_e = False
             for m in range(n - D, -1, -1):
                 if (
@@ -260,7 +318,7 @@ def _brute_force(a, steps, dt, *, P, offsets, D, loss, sigma, noise, seed, sched
                 ):
                     continue
                 k = (m - offsets[i]) // P
-                rm, vm, em = exact(hist[m], i, j)
+                rm, vm, em = loop.exact(hist[m], i, j)
                 if not found_rv:
                     c = np.arange(2)
                     r = rm + sigma * standard_draw(seed, POSITION, i, j, k, c, noise)
@@ -273,56 +331,28 @@ def _brute_force(a, steps, dt, *, P, offsets, D, loss, sigma, noise, seed, sched
             out[(i, j)] = (r, v, e, up[(i, j)][n])
         return out
 
-    def rate(x, values, extras=False):
-        dx = {"q": {}, "qd": {}, "eh": {}, "th": {}}
-        dx["q"][0], dx["eta"] = F @ x["eta"], S @ x["eta"]
-        s_out, tau_out = {}, {}
-        for f in (1, 2):
-            sum_r, sum_v, sum_e = np.zeros(2), np.zeros(2), np.zeros(2)
-            for (i, j), (r, v, e, is_up) in values.items():
-                if i == f and is_up:
-                    sum_r += proj[(i, j)] @ r
-                    sum_v += proj[(i, j)] @ v
-                    sum_e += x["eh"][f] - e
-            zeta = F @ x["eh"][f] - sum_r
-            eh_dot = S @ x["eh"][f] - mu * Pr @ F.T @ F @ sum_e
-            zeta_dot = F @ eh_dot - sum_v
-            s = x["qd"][f] - zeta
-            Y = np.column_stack([zeta_dot, x["qd"][f]])
-            tau = Y @ x["th"][f] - a["k_s"][f - 1] * s
-            dx["q"][f], dx["eh"][f] = x["qd"][f], eh_dot
-            dx["qd"][f] = (tau - damping[f - 1] * x["qd"][f]) / mass[f - 1]
-            dx["th"][f] = -a["k_theta"][f - 1] * (Y.T @ s)
-            s_out[f], tau_out[f] = s, tau
-        return (dx, s_out, tau_out) if extras else dx
-
-    def axpy(x, c, dx):  # x + c dx, agent by agent
-        out = {"eta": x["eta"] + c * dx["eta"]}
-        for key in ("q", "qd", "eh", "th"):
-            out[key] = {f: x[key][f] + c * dx[key][f] for f in x[key]}
-        return out
-
-    x = {
-        "eta": np.array(a["eta0"]),
-        "q": {i: np.array(a["q0"][i]) for i in range(3)},
-        "qd": {f: np.array(a["qdot0"][f - 1]) for f in (1, 2)},
-        "eh": {f: np.array(a["eta_hat0"][f - 1]) for f in (1, 2)},
-        "th": {f: np.array(a["theta_hat0"][f - 1]) for f in (1, 2)},
-    }
-    hist, out = [x], []
+    x, hist, out = loop.x0, [loop.x0], []
     for n in range(steps + 1):
         values = used(hist, n)
-        _, s, tau = rate(x, values, extras=True)
+        _, s, tau = loop.rate(x, values, extras=True)
         out.append((x, s, tau))
-        if n == steps:
-            break
-        k1 = rate(x, values)
-        k2 = rate(axpy(x, dt / 2, k1), values)
-        k3 = rate(axpy(x, dt / 2, k2), values)
-        k4 = rate(axpy(x, dt, k3), values)
-        x = axpy(axpy(axpy(axpy(x, dt / 6, k1), dt / 3, k2), dt / 3, k3), dt / 6, k4)
-        hist.append(x)
+        if n < steps:
+            x, _ = loop.rk4(x, dt, lambda c, x_c, k1, held=values: held)
+            hist.append(x)
     return out
+
+
+def _assert_meets(ref, brute):
+    tol = dict(rtol=1e-12, atol=1e-13)
+    for n, (x, s, tau) in enumerate(brute):
+        np.testing.assert_allclose(ref["q"][n], [x["q"][i] for i in range(3)], **tol)
+        np.testing.assert_allclose(ref["qdot"][n][1:], [x["qd"][f] for f in (1, 2)], **tol)
+        np.testing.assert_allclose(ref["eta_hat"][n], [x["eh"][f] for f in (1, 2)], **tol)
+        np.testing.assert_allclose(ref["theta_hat"][0][n], x["th"][1], **tol)
+        np.testing.assert_allclose(ref["s"][n], [s[1], s[2]], **tol)
+        np.testing.assert_allclose(ref["tau"][n], [tau[1], tau[2]], **tol)
+    # the loop moved: the comparison is not of two resting states
+    assert np.max(np.abs(ref["q"][-1] - ref["q"][0])) > 0.1
 
 
 @pytest.mark.parametrize(
@@ -345,13 +375,63 @@ def test_sampled_runs_meet_a_brute_force_loop(P, offsets, D, loss, sigma, noise,
     )  # fmt: skip
     brute = _brute_force(a, steps, dt, P=P, offsets=offsets, D=D, loss=loss, sigma=sigma,
                          noise=noise, seed=seed, schedule=schedule)  # fmt: skip
-    tol = dict(rtol=1e-12, atol=1e-13)
-    for n, (x, s, tau) in enumerate(brute):
-        np.testing.assert_allclose(ref["q"][n], [x["q"][i] for i in range(3)], **tol)
-        np.testing.assert_allclose(ref["qdot"][n][1:], [x["qd"][f] for f in (1, 2)], **tol)
-        np.testing.assert_allclose(ref["eta_hat"][n], [x["eh"][f] for f in (1, 2)], **tol)
-        np.testing.assert_allclose(ref["theta_hat"][0][n], x["th"][1], **tol)
-        np.testing.assert_allclose(ref["s"][n], [s[1], s[2]], **tol)
-        np.testing.assert_allclose(ref["tau"][n], [tau[1], tau[2]], **tol)
-    # the loop moved: the comparison is not of two resting states
-    assert np.max(np.abs(ref["q"][-1] - ref["q"][0])) > 0.1
+    _assert_meets(ref, brute)
+
+
+def _brute_force_delayed(a, steps, dt, delay):
+    """Continuous delayed values: at each RK4 stage of the step from t_n, link (i, j) reads
+    the state ``H(n + c - tau_ij / dt)``, the cubic Hermite interpolant of the step-end
+    states and of the first stages that left them (``y_0`` before the start)."""
+    loop = _AgentByAgent(a)
+    hist, rates = [loop.x0], {}
+
+    def H(x):
+        if x <= 0.0:
+            return hist[0]
+        m = int(np.floor(x))
+        t = x - m
+        if t == 0.0:
+            return hist[m]
+        h00, h10 = (1 + 2 * t) * (1 - t) ** 2, t * (1 - t) ** 2
+        h01, h11 = t**2 * (3 - 2 * t), t**2 * (t - 1)
+        terms = (h00, hist[m]), (h10 * dt, rates[m]), (h01, hist[m + 1]), (h11 * dt, rates[m + 1])
+        return loop.combine(*terms)
+
+    def values_at(n, c, x_c):
+        out = {}
+        for link in loop.links:
+            tau = delay.get(link, 0.0) / dt
+            out[link] = (*loop.exact(x_c if tau == 0.0 else H(n + c - tau), *link), True)
+        return out
+
+    x, out = loop.x0, []
+    for n in range(steps + 1):
+        _, s, tau = loop.rate(x, values_at(n, 0.0, x), extras=True)
+        out.append((x, s, tau))
+        if n < steps:
+
+            def at(c, x_c, k1, n=n):
+                if k1 is not None:
+                    rates[n] = k1
+                return values_at(n, c, x_c)
+
+            x, rates[n] = loop.rk4(x, dt, at)
+            hist.append(x)
+    return out
+
+
+@pytest.mark.parametrize(
+    "delay",
+    [
+        {(1, 0): 0.05, (1, 2): 0.05, (2, 0): 0.05, (2, 1): 0.05},  # one step: no interpolation
+        {(1, 0): 0.085, (1, 2): 0.085, (2, 0): 0.085, (2, 1): 0.085},
+        {(1, 0): 0.05, (1, 2): 0.125, (2, 1): 0.0625},  # per link, one without delay
+    ],
+)
+def test_continuous_delays_meet_a_brute_force_hermite_history(delay):
+    require("scipy", "pip install scipy")
+    a, dt, steps = _tiny(), 0.05, 20
+    uniform = len(set(delay.values())) == 1 and len(delay) == 4
+    given = next(iter(delay.values())) if uniform else delay
+    ref = reference.simulate_communicating(**a, t_final=steps * dt, dt=dt, delay=given)
+    _assert_meets(ref, _brute_force_delayed(a, steps, dt, delay))
