@@ -435,3 +435,81 @@ def test_continuous_delays_meet_a_brute_force_hermite_history(delay):
     given = next(iter(delay.values())) if uniform else delay
     ref = reference.simulate_communicating(**a, t_final=steps * dt, dt=dt, delay=given)
     _assert_meets(ref, _brute_force_delayed(a, steps, dt, delay))
+
+
+# ----------------------------------------------------------------------------------------------
+# Laws: orders of convergence and closed forms
+# ----------------------------------------------------------------------------------------------
+def test_the_error_against_the_ideal_run_is_first_order_in_period_and_delay(certified):
+    sc, args = certified
+    common = dict(t_final=0.5, dt=1e-3, sample_every=25)
+    ideal = reference.simulate(**args, **common)
+    f = sc.formation.followers
+
+    def error(**kwargs):
+        run = reference.simulate_communicating(**args, **common, **kwargs)
+        return np.max(np.abs(run["q"][:, f] - ideal["q"][:, f]))
+
+    held = [error(period=p * 1e-3) for p in (8, 4, 2)]
+    delayed = [error(delay=t * 1e-3) for t in (4, 2, 1)]
+    for errors in (held, delayed):
+        assert errors[-1] > 0.0
+        for coarse, fine in zip(errors, errors[1:]):
+            assert 1.8 <= coarse / fine <= 2.2, errors
+    # to first order a zero-order hold is a delay of half its period
+    np.testing.assert_allclose(held, delayed, rtol=0.03)
+
+
+def _riccati(S, F):
+    from scipy.linalg import solve_continuous_are
+
+    w = S.shape[0]
+    return solve_continuous_are(S.T, F.T, np.eye(w), np.eye(F.shape[0]))
+
+
+def test_a_follower_cut_off_by_the_schedule_runs_its_observer_open_loop(certified):
+    require("scipy", "pip install scipy")
+    from scipy.linalg import expm
+
+    sc, args = certified
+    cut, t_cut, dt = 4, 0.1, 1e-3
+    links = [tuple(e) for e in sc.formation.edges if cut in e]
+    run = reference.simulate_communicating(
+        **args, t_final=0.3, dt=dt, sample_every=10, schedule=[(t_cut, links, [])]
+    )
+    row = list(sc.formation.followers).index(cut)
+    at_cut = int(np.flatnonzero(np.isclose(run["t"], t_cut))[0])
+    eh_cut = run["eta_hat"][at_cut, row]
+    S = np.asarray(sc.leader.S)
+    for n in range(at_cut, len(run["t"])):
+        expected = expm(S * (run["t"][n] - t_cut)) @ eh_cut
+        np.testing.assert_allclose(run["eta_hat"][n, row], expected, rtol=1e-11, atol=1e-12)
+    # before the cut the neighbours' injection was at work: it does not run open loop there
+    before = expm(S * t_cut) @ run["eta_hat"][0, row]
+    assert np.max(np.abs(before - eh_cut)) > 1e-3
+
+
+def test_losing_every_transmission_keeps_the_initial_eta_received(certified):
+    """loss = 1 loses every transmission (u < 1 always): each follower's observer is then
+    eta_hat_dot_i = (S - mu deg_i P F^T F) eta_hat_i + mu P F^T F sum_j eta_hat_j(0)."""
+    require("scipy", "pip install scipy")
+    from scipy.linalg import expm
+
+    sc, args = certified
+    run = reference.simulate_communicating(
+        **args, t_final=0.4, dt=1e-3, sample_every=20, period=5e-3, offsets="random", loss=1.0
+    )
+    S, F = np.asarray(sc.leader.S), np.asarray(sc.leader.F)
+    mu, w = sc.controller.observer_gain, S.shape[0]
+    gain = mu * _riccati(S, F) @ F.T @ F
+    followers = list(sc.formation.followers)
+    initial = {j: np.asarray(sc.leader.eta0, dtype=float) for j in sc.formation.leaders}
+    initial.update({j: run["eta_hat"][0, row] for row, j in enumerate(followers)})
+    for row, i in enumerate(followers):
+        neighbours = [b if a == i else a for a, b in sc.formation.edges if i in (a, b)]
+        A = np.zeros((w + 1, w + 1))  # the affine system as a linear one on (eta_hat, 1)
+        A[:w, :w] = S - len(neighbours) * gain
+        A[:w, w] = gain @ sum(initial[j] for j in neighbours)
+        for n, t in enumerate(run["t"]):
+            expected = (expm(A * t) @ np.append(run["eta_hat"][0, row], 1.0))[:w]
+            np.testing.assert_allclose(run["eta_hat"][n, row], expected, rtol=1e-10, atol=1e-12)
