@@ -318,9 +318,9 @@ def simulate_communicating(
     :func:`bearingrs.reference.simulate`.
 
     ``scenario`` is :func:`bearingrs.reference.scenario_arguments`'s dict; ``t_final``,
-    ``dt`` and ``sample_every`` and the returned arrays are :func:`~bearingrs.reference.
-    simulate`'s, with ``s`` and ``tau`` evaluated with the values the followers use at each
-    recorded time (after that step end's switches and arrivals).
+    ``dt``, ``sample_every`` and the returned arrays are those of
+    :func:`bearingrs.reference.simulate`, with ``s`` and ``tau`` evaluated with the values
+    the followers use at each recorded time (after that step end's switches and arrivals).
 
     Times are in seconds and converted to steps of ``dt``; a time that must be whole steps
     (``period``, ``offsets``, a delay with sampling, a switch's time) and is more than 1e-9
