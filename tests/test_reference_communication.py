@@ -489,16 +489,19 @@ def test_a_follower_cut_off_by_the_schedule_runs_its_observer_open_loop(certifie
     assert np.max(np.abs(before - eh_cut)) > 1e-3
 
 
-def test_losing_every_transmission_keeps_the_initial_eta_received(certified):
+@pytest.mark.parametrize("name", ["seed_example_certified", "lattice_3d"])
+def test_losing_every_transmission_keeps_the_initial_eta_received(name):
     """loss = 1 loses every transmission (u < 1 always): each follower's observer is then
     eta_hat_dot_i = (S - mu deg_i P F^T F) eta_hat_i + mu P F^T F sum_j eta_hat_j(0)."""
     require("scipy", "pip install scipy")
     from scipy.linalg import expm
 
-    sc, args = certified
+    sc = getattr(br.scenarios, name)()
+    args = reference.scenario_arguments(sc)
     run = reference.simulate_communicating(
-        **args, t_final=0.4, dt=1e-3, sample_every=20, period=5e-3, offsets="random", loss=1.0
-    )
+        **args, t_final=0.2, dt=1e-3, sample_every=20, period=5e-3, offsets="random", loss=1.0,
+        position_noise=0.01, velocity_noise=0.01, seed=3,
+    )  # fmt: skip
     S, F = np.asarray(sc.leader.S), np.asarray(sc.leader.F)
     mu, w = sc.controller.observer_gain, S.shape[0]
     gain = mu * _riccati(S, F) @ F.T @ F
@@ -512,4 +515,5 @@ def test_losing_every_transmission_keeps_the_initial_eta_received(certified):
         A[:w, w] = gain @ sum(initial[j] for j in neighbours)
         for n, t in enumerate(run["t"]):
             expected = (expm(A * t) @ np.append(run["eta_hat"][0, row], 1.0))[:w]
-            np.testing.assert_allclose(run["eta_hat"][n, row], expected, rtol=1e-10, atol=1e-12)
+            # RK4's error on the lattice's stiffer observer (mu = 2, up to 9 neighbours) is 3e-12
+            np.testing.assert_allclose(run["eta_hat"][n, row], expected, rtol=1e-9, atol=1e-10)
