@@ -339,6 +339,18 @@ def simulate_communicating(
       ``remove``, ``add`` lists of undirected formation links ``(a, b)``; at the same step
       they apply in the schedule's order, each removing before adding;
     - ``seed``: the draws' seed, a whole number in ``[0, 2^64)``.
+
+    Where docs/communication.md is silent, this reference reads it so:
+
+    - ``t = 0`` is a step end: its switches apply, and an agent with offset 0 takes its
+      instant ``k = 0`` there (noise and loss included) before the first step;
+    - at a step end the samples are taken after the switches and before the arrivals (a
+      sample with ``D = 0`` arrives at once), and outputs are recorded last;
+    - a sample is taken only over a link up at its step and dropped if the link is down at
+      its arrival, whatever the link did in between;
+    - a delay delays the whole relative measurement, ``q_i - q_j`` at ``t - tau``;
+    - without sampling, a link's delayed values are read off the state's history whatever
+      the link's state was at the delayed time; the sums take the links up at the stage.
     """
     h = _number("dt", dt)
     if h <= 0.0:
