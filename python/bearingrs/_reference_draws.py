@@ -19,7 +19,7 @@ def _key(name, x):
     a = np.asarray(x)
     if a.dtype == np.uint64:
         return a
-    if a.dtype.kind not in "iub" and not (a.dtype == object and a.size == 0):
+    if a.dtype.kind not in "iub":
         raise ValueError(f"{name}: expected whole numbers in [0, 2^64), got dtype {a.dtype}")
     if a.dtype.kind == "i" and np.any(a < 0):
         raise ValueError(f"{name}: expected whole numbers in [0, 2^64), got a negative one")
