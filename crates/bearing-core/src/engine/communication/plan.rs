@@ -179,6 +179,19 @@ impl Plan {
         })
     }
 
+    /// Whether the formation's `edge` is up at step `step` (after that step's switches).
+    pub(super) fn up_at(&self, edge: usize, step: usize) -> bool {
+        let mut up = true;
+        for (_, down, back) in self.switches.iter().take_while(|s| s.0 <= step) {
+            if down.contains(&edge) {
+                up = false;
+            } else if back.contains(&edge) {
+                up = true;
+            }
+        }
+        up
+    }
+
     /// The largest delay, in steps.
     pub(super) fn max_delay(&self) -> f64 {
         self.delay.iter().copied().fold(0.0, f64::max)

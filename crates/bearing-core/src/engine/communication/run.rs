@@ -108,9 +108,15 @@ impl Links {
                 continue;
             };
             self.due.clear();
+            // a sample is taken over a link that is up when it is taken, and received
+            // over one that is up when it arrives
             self.due.extend(which.iter().copied().filter(|&e| {
-                let o = self.plan.offsets[sys.entries()[e].follower];
-                received.up[e] && m >= o && (m - o) % p == 0
+                let entry = sys.entries()[e];
+                let o = self.plan.offsets[entry.follower];
+                received.up[e]
+                    && m >= o
+                    && (m - o) % p == 0
+                    && (delay == 0 || self.plan.up_at(entry.edge, m))
             }));
             if self.due.is_empty() {
                 continue;
