@@ -150,11 +150,9 @@ def test_times_that_are_not_whole_steps_are_refused_before_the_run(seed):
         (br.Communication(delay=5e-4), "communication.delay"),
         (br.Communication(schedule=[br.Switch(0.0105)]), r"communication.schedule\[0\].time"),
     ):
-        calls = []
+        calls: list[int] = []
         with pytest.raises(br.InvalidInput, match=field):
-            seed.replace(communication=comm).simulate(
-                0.1, DT, progress=lambda s, n: calls.append(s)
-            )
+            seed.replace(communication=comm).simulate(0.1, DT, progress=calls.append)
         assert calls == []
 
 
@@ -166,9 +164,9 @@ def test_what_a_communicating_run_does_not_take_is_refused_by_name(seed):
         (dict(t_eval=[0.5]), "t_eval"),
         (dict(estimate_error=True), "estimate_error"),
     ):
-        with pytest.raises(br.InvalidInput, match=f"^{field}"):
+        with pytest.raises(br.InvalidInput, match=rf"^{field}"):
             sc.simulate(1.0, DT, **kwargs)
-    with pytest.raises(br.InvalidInput, match="^communication"):
+    with pytest.raises(br.InvalidInput, match=r"^communication"):
         sc.simulate_ensemble(draws={"s": 0.0}, members=2, seed=0, t_final=0.1, dt=DT)
 
 
