@@ -152,7 +152,9 @@ def test_times_that_are_not_whole_steps_are_refused_before_the_run(seed):
     ):
         calls: list[int] = []
         with pytest.raises(br.InvalidInput, match=field):
-            seed.replace(communication=comm).simulate(0.1, DT, progress=calls.append)
+            seed.replace(communication=comm).simulate(
+                0.1, DT, progress=lambda s, n, c=calls: c.append(s)
+            )
         assert calls == []
 
 
