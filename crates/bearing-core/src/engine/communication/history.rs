@@ -32,9 +32,9 @@ impl History {
             len,
             capacity,
             y0: y0.to_vec(),
-            y: try_filled(capacity * len, 0.0, field)?,
+            y: try_filled(capacity.saturating_mul(len), 0.0, field)?,
             f: if with_rates {
-                try_filled(capacity * len, 0.0, field)?
+                try_filled(capacity.saturating_mul(len), 0.0, field)?
             } else {
                 Vec::new()
             },

@@ -36,7 +36,11 @@ pub fn simulate_communicating(
     let max_delay = plan.max_delay();
     let history = if max_delay > 0.0 {
         // the step ends back to the oldest delayed time read, and the step in progress
-        Some(History::new(&y0, max_delay.ceil() as usize + 2, !sampled)?)
+        Some(History::new(
+            &y0,
+            (max_delay.ceil() as usize).saturating_add(2),
+            !sampled,
+        )?)
     } else {
         None
     };

@@ -202,3 +202,22 @@ fn options_that_do_not_fit_the_step_or_the_graph_are_refused_naming_the_field() 
         "communication.schedule[0].time",
     );
 }
+
+#[test]
+fn a_history_that_cannot_fit_in_memory_is_refused_before_the_run() {
+    // 10^7 s of delay at dt = 1e-3 is 10^10 step ends of the whole state
+    let sc = seed_example().expect("seed");
+    let opts = SimOptions::new(0.01, 1e-3, 1);
+    for delay in [1e7, 1e300] {
+        let comm = Communication {
+            delay: Delay::Uniform(delay),
+            ..Communication::default()
+        };
+        match run(&sc, &opts, &comm) {
+            Err(crate::CoreError::OutOfMemory { field, .. }) => {
+                assert_eq!(field, "communication.delay")
+            }
+            other => panic!("expected OutOfMemory, got {other:?}"),
+        }
+    }
+}
