@@ -88,6 +88,8 @@ def scenario_html(sc: Any, graph: bool = True) -> str:
         rows.append(("settings", f"t_final={s.t_final:.6g}, dt={s.dt:.6g}, every {s.sample_every}"))
         if s.safety_distance is not None:
             rows.append(("safety distance", s.safety_distance))
+    link = getattr(sc, "communication", None)
+    rows.append(("communication", "ideal" if link is None or link.ideal else repr(link)))
     out = heading("bearingrs Scenario") + table(rows)
     if graph and f.n <= GRAPH_AGENTS:
         from . import plotting
