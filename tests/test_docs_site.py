@@ -29,6 +29,7 @@ DOCUMENTED = {
     "campaign": "sweep",
     "ensemble": "EnsembleResult",
     "events": "min_distance_below",
+    "communication": "Communication",
     "plotting": "plot_min_distance",
     "errors": "InvalidInput",
     "formations": "lattice_2d",
