@@ -13,13 +13,14 @@ from __future__ import annotations
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from . import ensemble, errors, events, formations, models, reference, scenarios
+from . import ensemble, errors, events, formations, models, reference, scenarios, sets
 from ._core import __version__
 from .campaign import sweep
 from .errors import (
     AssumptionViolated,
     BearingError,
     CampaignBusy,
+    CertificateViolated,
     InternalError,
     InvalidFile,
     InvalidInput,
@@ -30,6 +31,7 @@ from .errors import (
     SimulationDiverged,
     SimulationInterrupted,
 )
+from .falsification import Falsification, falsify
 from .formation import Formation
 from .leader import LeaderSystem
 from .result import Result
@@ -39,7 +41,9 @@ __all__ = [
     "AssumptionViolated",
     "BearingError",
     "CampaignBusy",
+    "CertificateViolated",
     "Controller",
+    "Falsification",
     "Formation",
     "Initial",
     "InternalError",
@@ -59,11 +63,13 @@ __all__ = [
     "ensemble",
     "errors",
     "events",
+    "falsify",
     "formations",
     "models",
     "plotting",
     "reference",
     "scenarios",
+    "sets",
     "simulate",
     "sweep",
 ]

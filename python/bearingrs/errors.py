@@ -71,10 +71,36 @@ class OutputError(BearingError, OSError):
         self.path = str(path)
 
 
+class CertificateViolated(BearingError, AssertionError):
+    """A run went below the least distance that Proposition 1 certifies for it, with every
+    premise of the certificate holding: a bug in the certificate or in the engine, never a
+    property of the scenario. ``path`` is the scenario file of the counterexample (it reruns
+    with ``bearingrs run``), ``value`` the run's least distance and ``bound`` the certified
+    one."""
+
+    path: str = ""
+    value: float = float("nan")
+    bound: float = float("nan")
+
+    def __init__(
+        self,
+        message: str = "",
+        *,
+        path: Any = "",
+        value: float = float("nan"),
+        bound: float = float("nan"),
+    ):
+        super().__init__(message)
+        self.path = str(path)
+        self.value = value
+        self.bound = bound
+
+
 __all__ = [
     "AssumptionViolated",
     "BearingError",
     "CampaignBusy",
+    "CertificateViolated",
     "InternalError",
     "InvalidFile",
     "InvalidInput",
