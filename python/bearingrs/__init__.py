@@ -13,7 +13,7 @@ from __future__ import annotations
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from . import ensemble, errors, events, formations, models, reference, scenarios, sets
+from . import design, ensemble, errors, events, formations, models, reference, scenarios, sets
 from ._core import __version__
 from .campaign import sweep
 from .errors import (
@@ -60,6 +60,7 @@ __all__ = [
     "SimulationDiverged",
     "SimulationInterrupted",
     "__version__",
+    "design",
     "ensemble",
     "errors",
     "events",

@@ -77,6 +77,17 @@ class Model(Value):
         """``inf_q lambda_min(M(q))`` (the paper's ``m_i``)."""
         return self._core.inertia_lower_bound
 
+    @property
+    def inertia_upper_bound(self) -> float | None:
+        """``sup_q lambda_max(M(q))``, or ``None`` for a kind that does not state it (the
+        sets a design or a sandwich certifies over positions need it when ``s(0) != 0``)."""
+        bound = self._inertia_upper_bound(self.theta)
+        return None if bound is None else float(bound)
+
+    @staticmethod
+    def _inertia_upper_bound(theta: np.ndarray) -> float | None:
+        return None
+
     def _v(self, name: str, x: Any) -> np.ndarray:
         return float_array(name, x, 1, (self.dim,))
 
@@ -180,6 +191,12 @@ class SeedPlanar(Model):
         return a, b, k1, k2, k3, d1, m2, d2
 
     @classmethod
+    def _inertia_upper_bound(cls, theta: np.ndarray) -> float:  # type: ignore[override]
+        # M = diag(a + b cos q2, m2)
+        a, b, *_, m2, _ = cls._coefficients(theta)
+        return max(a + abs(b), m2)
+
+    @classmethod
     def _reference_matrices(cls, theta, q, qd):  # type: ignore[override]
         a, b, k1, k2, k3, d1, m2, d2 = cls._coefficients(theta)
         g = q.shape[1]
@@ -241,6 +258,7 @@ class ConsistentPlanar(Model):
         a, b, d1, m2, d2 = theta
         return a, b, -0.5 * b, -0.5 * b, 0.5 * b, d1, m2, d2
 
+    _inertia_upper_bound = classmethod(SeedPlanar._inertia_upper_bound.__func__)  # type: ignore[attr-defined]
     _reference_matrices = classmethod(SeedPlanar._reference_matrices.__func__)  # type: ignore[attr-defined]
     _reference_dynamics = classmethod(SeedPlanar._reference_dynamics.__func__)  # type: ignore[attr-defined]
 
@@ -283,6 +301,10 @@ class PointMass(Model):
         if t.size != 2:
             raise InvalidInput(f"theta: {t.size} values; a point mass has exactly 2 (m, c)")
         return cls(dim, t[0], t[1])
+
+    @staticmethod
+    def _inertia_upper_bound(theta: np.ndarray) -> float:
+        return float(theta[0])
 
     @staticmethod
     def _reference_matrices(theta, q, qd):
@@ -372,6 +394,10 @@ class MarineVehicle(Model):
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self._arguments().items())
         return f"MarineVehicle({args})"
+
+    @staticmethod
+    def _inertia_upper_bound(theta: np.ndarray) -> float:
+        return float(np.max(theta[:3]))
 
     @staticmethod
     def _reference_matrices(theta, q, qd):
