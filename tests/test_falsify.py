@@ -4,6 +4,7 @@ found least distances."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 import pathlib
@@ -214,6 +215,54 @@ def test_no_shipped_certified_scenario_has_a_counterexample():
         out = br.falsify(sc, over, budget=64, seed=0, t_final=20.0)
         assert out.history["certified_bound"].notna().all()
         assert (out.history["min_distance"] >= out.history["certified_bound"]).all()
+
+
+def sandwich_script():
+    path = ROOT / "scripts" / "sandwich.py"
+    spec = importlib.util.spec_from_file_location("sandwich", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_sandwich_holds_on_every_member_of_the_docs_family():
+    script = sandwich_script()
+    sc, family = script.seed_family()
+    frame = br.conservativeness(sc, family, budget=24, seed=0, t_final=5.0)
+    assert list(frame["member"]) == list(family)
+    assert frame["certified"].notna().all()
+    # certified <= true worst <= any run's value (found and sampled alike)
+    assert (frame["certified"] <= frame[["falsified", "sampled"]].min(axis=1)).all()
+    assert (frame["sharp_bound"] >= frame["paper_bound"]).all()
+    # the set's supremum of |q~_f(0)|: the corner of the box
+    radii = np.array(list(family), dtype=float)
+    assert np.allclose(frame["q_tilde0_max"], radii * math.sqrt(2 * sc.formation.n_followers))
+
+
+def test_set_bounds_are_at_most_the_bound_of_every_member():
+    sc = br.Scenario.load(ROOT / "scenarios" / "seed_example_certified.toml")
+    over = {
+        "initial.follower_positions": br.sets.Box(-2.0, 2.0, around="target"),
+        "initial.eta_tilde": br.sets.Ball(0.8),
+    }
+    from bearingrs._sandwich import set_bounds
+
+    bounds = set_bounds(sc, over)
+    rng = np.random.default_rng(0)
+    target = sc.formation.target(sc.initial.leader_positions)[sc.formation.followers]
+    shaped = {
+        k: v.shaped(np.shape(target) if "positions" in k else (4, 3)) for k, v in over.items()
+    }
+    for _ in range(200):
+        q = target + shaped["initial.follower_positions"].sample(rng, 1)[0]
+        eta = shaped["initial.eta_tilde"].sample(rng, 1)[0]
+        member = sc.replace(initial=sc.initial.replace(follower_positions=q, eta_tilde=eta))
+        cert = member.certificate(0.0)
+        assert cert.valid
+        assert bounds["paper_bound"] <= cert.target_min_distance - cert.paper_rhs + 1e-9
+        assert bounds["sharp_bound"] <= cert.target_min_distance - cert.sharp_rhs + 1e-9
+        assert cert.q_tilde0 <= bounds["q_tilde0_max"] + 1e-12
+        assert cert.D_bar <= bounds["D_bar_max"] + 1e-12
 
 
 @pytest.mark.parametrize("region", [br.sets.Box(-1.0, [2.0, 3.0]), br.sets.Ball(1.5)])

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from . import design, ensemble, errors, events, formations, models, reference, scenarios, sets
 from ._core import __version__
+from ._sandwich import conservativeness
 from .campaign import sweep
 from .errors import (
     AssumptionViolated,
@@ -60,6 +61,7 @@ __all__ = [
     "SimulationDiverged",
     "SimulationInterrupted",
     "__version__",
+    "conservativeness",
     "design",
     "ensemble",
     "errors",
