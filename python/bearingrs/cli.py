@@ -1,5 +1,5 @@
-"""The ``bearingrs`` command: demo, run, check, plot and sweep, with exit codes a script can
-rely on (:data:`EXIT_CODES`)."""
+"""The ``bearingrs`` command: demo, run, check, report, plot, sweep, falsify and design, with
+exit codes a script can rely on (:data:`EXIT_CODES`)."""
 
 from __future__ import annotations
 
@@ -25,6 +25,7 @@ from ._cli_exit import (
     _line,
     _warn,
 )
+from ._cli_falsify import _design, _falsify
 
 __all__ = [
     "DEMO_SETTINGS",
@@ -241,6 +242,64 @@ def _parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     sweep.set_defaults(func=_sweep)
+
+    falsify = command(
+        "falsify",
+        help="search a scenario file's initial set for its worst run",
+        description="Searches the followers' positions within a box around their target "
+        "(half-width --radius, default the file's own largest offset) and, with --eta-radius, "
+        "the observer error within a ball, for the run with the least inter-agent distance "
+        "(or --objective), with CMA-ES or random sampling, and writes OUT/worst.toml (the "
+        "worst scenario found, which `bearingrs run` reruns), history.csv (every run), "
+        "generations.csv and summary.json. Every run is checked against the least distance "
+        "Proposition 1 certifies for it: a run below it is saved as OUT/counterexample.toml "
+        "and the command fails (status 5).",
+    )
+    falsify.add_argument("scenario", help="a TOML scenario file")
+    falsify.add_argument("--out", required=True, help="output folder")
+    falsify.add_argument("--budget", type=_COUNT, default=2000, help="runs (2000)")
+    falsify.add_argument("--seed", type=_number(int, 0, strict=False), default=0, help="seed (0)")
+    falsify.add_argument("--method", choices=("cma", "random"), default="cma", help="(cma)")
+    falsify.add_argument(
+        "--objective",
+        choices=("min_distance", "max_position_error", "convergence_time"),
+        default="min_distance",
+        help="what the worst run is worst at (min_distance)",
+    )
+    falsify.add_argument("--radius", type=_NON_NEGATIVE, help="half-width of the offsets' box")
+    falsify.add_argument(
+        "--eta-radius", dest="eta_radius", type=_NON_NEGATIVE, help="radius of eta_tilde(0)'s ball"
+    )
+    falsify.add_argument(
+        "--t-final", dest="t_final", type=_POSITIVE, help="final time (default: the file's)"
+    )
+    falsify.add_argument("--dt", type=_POSITIVE, help="RK4 step (default: the file's)")
+    falsify.add_argument("--quiet", action="store_true", help="print nothing")
+    falsify.set_defaults(func=_falsify)
+
+    design = command(
+        "design",
+        help="leaders and gains for a scenario file's certificate",
+        description="leaders: the k agents (default: as many as the file's leaders) whose "
+        "choice as leaders maximises lambda_min(B_ff) on the file's target configuration, "
+        "with an upper bound over every choice. gains: the least observer gain meeting the "
+        "paper's condition with --margin, and the largest balls of |q~_f(0)| and "
+        "|eta_tilde(0)| the sharper form of Proposition 1 certifies with the file's gains.",
+    )
+    design.add_argument("what", choices=("leaders", "gains"), help="what to design")
+    design.add_argument("scenario", help="a TOML scenario file")
+    design.add_argument("-k", type=_COUNT, help="leaders: how many")
+    design.add_argument(
+        "--safety-distance",
+        dest="safety_distance",
+        type=_NON_NEGATIVE,
+        help="gains: gamma (default: the file's, else 0)",
+    )
+    design.add_argument(
+        "--margin", type=_POSITIVE, default=0.1, help="gains: 2 lambda mu >= 1 + margin (0.1)"
+    )
+    design.add_argument("--quiet", action="store_true", help="print nothing")
+    design.set_defaults(func=_design)
     return parser
 
 
