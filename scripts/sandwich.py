@@ -4,7 +4,7 @@ over a family of initial sets, for the certified seed example and a 5 x 4 lattic
     python scripts/sandwich.py [--budget N] [--out DIR]
 
 writes DIR/sandwich.csv, DIR/sandwich.md (the tables of the page) and DIR/sandwich.png (its
-figure; default DIR: docs/figures). The tests import :func:`seed_family` and
+figure, copied to docs/figures/sandwich.png; default DIR: sandwich). The tests import :func:`seed_family` and
 :func:`lattice_family` so that they check the ordering on the very sets of the figure.
 """
 
@@ -86,7 +86,7 @@ def _markdown(frame) -> str:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=int, default=96, help="runs per search (96)")
-    parser.add_argument("--out", default=str(ROOT / "docs" / "figures"), help="output folder")
+    parser.add_argument("--out", default="sandwich", help="output folder (sandwich)")
     args = parser.parse_args(argv)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -225,18 +225,19 @@ def sandwich_script():
     return module
 
 
-def test_the_sandwich_holds_on_every_member_of_the_docs_family():
-    script = sandwich_script()
-    sc, family = script.seed_family()
-    frame = br.conservativeness(sc, family, budget=24, seed=0, t_final=5.0)
-    assert list(frame["member"]) == list(family)
+@pytest.mark.parametrize("family", ["seed_family", "lattice_family"])
+def test_the_sandwich_holds_on_every_member_of_the_docs_families(family):
+    sc, members = getattr(sandwich_script(), family)()
+    frame = br.conservativeness(sc, members, budget=24, seed=0, t_final=5.0)
+    assert list(frame["member"]) == list(members)
     assert frame["certified"].notna().all()
     # certified <= true worst <= any run's value (found and sampled alike)
     assert (frame["certified"] <= frame[["falsified", "sampled"]].min(axis=1)).all()
     assert (frame["sharp_bound"] >= frame["paper_bound"]).all()
     # the set's supremum of |q~_f(0)|: the corner of the box
-    radii = np.array(list(family), dtype=float)
-    assert np.allclose(frame["q_tilde0_max"], radii * math.sqrt(2 * sc.formation.n_followers))
+    radii = np.array(list(members), dtype=float)
+    corner = radii * math.sqrt(sc.formation.dim * sc.formation.n_followers)
+    assert np.allclose(frame["q_tilde0_max"], corner)
 
 
 def test_set_bounds_are_at_most_the_bound_of_every_member():
