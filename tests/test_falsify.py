@@ -240,6 +240,27 @@ def test_the_sandwich_holds_on_every_member_of_the_docs_families(family):
     assert np.allclose(frame["q_tilde0_max"], corner)
 
 
+@pytest.mark.parametrize(
+    ("family", "options", "field"),
+    [
+        ([], {}, "family"),
+        ("radius", {}, "family"),
+        ([{"initial.x": BOX}], {}, "family[0]: over['initial.x']"),
+        ([OVER], {"budget": 0}, "budget"),
+        ([OVER], {"seed": 1.5}, "seed"),
+        ([OVER], {"client": "local"}, "client"),
+    ],
+)
+def test_conservativeness_names_bad_input_before_any_run(monkeypatch, family, options, field):
+    def no_runs(*args, **kwargs):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr("bearingrs._sandwich.falsify", no_runs)
+    with pytest.raises(br.InvalidInput) as info:
+        br.conservativeness(two_pairs(), family, **options)
+    assert str(info.value).startswith(field), str(info.value)
+
+
 def test_set_bounds_are_at_most_the_bound_of_every_member():
     sc = br.Scenario.load(ROOT / "scenarios" / "seed_example_certified.toml")
     over = {

@@ -47,7 +47,6 @@ def evaluate_members(
     run: tuple[float, float, int],
     tolerance: float,
     check_certificate: bool,
-    gamma: float = 0.0,
 ) -> dict[str, Any]:
     """The ensemble metrics of members ``overrides`` of ``doc``: lists over members of
     ``status`` and every metric of :data:`ENSEMBLE_METRICS`, and ``certified_bound``. A

@@ -13,9 +13,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ._arrays import integer
 from ._observer_blocks import observer_blocks
 from .errors import InvalidInput
-from .falsification import _check_over, falsify
+from .falsification import _check_client, _check_over, falsify
 from .scenario import Scenario
 from .sets import Ball, Box
 
@@ -130,8 +131,10 @@ def conservativeness(
     -------
     pandas.DataFrame
         One row per member: ``member`` (its label or index), ``q_tilde0_max`` and
-        ``D_bar_max`` (the suprema over the set), ``paper_bound`` and ``sharp_bound``
-        (:func:`set_bounds`; NaN where the premises fail), ``certified`` (the larger),
+        ``D_bar_max`` (their suprema over the set), ``paper_bound`` and ``sharp_bound``
+        (the least distances the two forms guarantee for every state of the set, from those
+        suprema; NaN where the premises fail or a set is of a field other than
+        ``initial.follower_positions`` and ``initial.eta_tilde``), ``certified`` (the larger),
         ``falsified`` (the least distance CMA-ES found), ``sampled`` (the least of uniform
         random sampling), ``gap`` (``min(falsified, sampled) - certified``: the true worst
         case lies in ``[certified, certified + gap]``). A run below its own certified bound
@@ -147,6 +150,9 @@ def conservativeness(
         raise InvalidInput(f"family: {type(family).__name__}; expected a list of dicts of sets")
     if not members:
         raise InvalidInput("family: empty; expected at least one set")
+    integer("budget", budget, 1)
+    integer("seed", seed, 0, 2**63 - 1)
+    _check_client(client)
     for label, over in zip(labels, members):
         try:
             _check_over(sc, over)

@@ -30,7 +30,7 @@ from .result import Result
 from .scenario import Scenario, Settings
 from .sets import is_set
 
-__all__ = ["OBJECTIVES", "Falsification", "falsify"]
+__all__ = ["OBJECTIVES", "VIOLATION_TOLERANCE", "Falsification", "falsify"]
 
 #: The named objectives: the metric and whether the worst case is its least (``"min"``) or
 #: its largest (``"max"``) value. A callable objective takes the dict of
@@ -44,8 +44,8 @@ OBJECTIVES = {
     "convergence_time": "max",
 }
 
-#: A found least distance this far below a certified bound (relative to the target's least
-#: distance, at least 1e-6 absolute) is a violation; closer, it is the integrator's error.
+#: A found least distance this far below a certified bound (relative to the bound's size,
+#: at least 1e-6 absolute) is a violation; closer, it may be the integrator's error.
 VIOLATION_TOLERANCE = 1e-6
 
 
@@ -147,8 +147,11 @@ def _check_over(sc: Scenario, over: Any) -> dict[str, Any]:
             out[name] = region.shaped(shape)
         except InvalidInput as exc:
             raise InvalidInput(f"over[{name!r}]: {exc}") from None
-    pairs = (("initial.follower_velocities", "initial.s"), ("initial.eta_hat", "initial.eta_tilde"))
-    pairs += (("initial.theta_hat", "initial.theta_tilde"),)
+    pairs = (
+        ("initial.follower_velocities", "initial.s"),
+        ("initial.eta_hat", "initial.eta_tilde"),
+        ("initial.theta_hat", "initial.theta_tilde"),
+    )
     for a, b in pairs:
         if a in out and b in out:
             raise InvalidInput(f"over[{b!r}]: given with {a!r}; search at most one of the two")
@@ -277,8 +280,8 @@ def falsify(
     t_final, dt, sample_every : optional
         The runs' settings; left out, from the scenario's.
     population : int, optional
-        Members per generation (default :func:`~bearingrs._falsify_search.default_population`
-        of the number of coordinates searched).
+        Members per generation (default ``max(8, 4 + floor(3 ln N))`` for ``N`` coordinates
+        searched, CMA-ES's default population but at least 8).
     tolerance : float
         Position error below which a member counts as converged (``convergence_time``).
     check_certificate : bool
@@ -333,7 +336,6 @@ def falsify(
     target_f = target[sc.formation.followers]
     fields = list(over)
     offsets = np.cumsum([0] + [over[k].dim for k in fields])
-    gamma = 0.0
     rows: list[dict[str, Any]] = []
     records: list[tuple[int, dict[str, Any], float]] = []  # (row, overrides, loss)
     generations: list[dict[str, Any]] = []
@@ -356,7 +358,7 @@ def falsify(
     def evaluate(points: np.ndarray) -> np.ndarray:
         made = [overrides_of(u) for u in points]
         overrides = [m[0] for m in made]
-        args = (doc, run, tolerance, check_certificate, gamma)
+        args = (doc, run, tolerance, check_certificate)
         if client is None:
             parts = [evaluate_members(overrides, *args)]
         else:
