@@ -4,8 +4,9 @@ over a family of initial sets, for the certified seed example and a 5 x 4 lattic
     python scripts/sandwich.py [--budget N] [--out DIR]
 
 writes DIR/sandwich.csv, DIR/sandwich.md (the tables of the page) and DIR/sandwich.png (its
-figure, copied to docs/figures/sandwich.png; default DIR: sandwich). The tests import :func:`seed_family` and
-:func:`lattice_family` so that they check the ordering on the very sets of the figure.
+figure, copied to docs/figures/sandwich.png; default DIR: sandwich). The tests import
+:func:`seed_family` and :func:`lattice_family` so that they check the ordering on the very
+sets of the figure.
 """
 
 from __future__ import annotations
