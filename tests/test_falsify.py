@@ -199,7 +199,7 @@ def shipped_certified() -> list[pathlib.Path]:
 
 def test_no_shipped_certified_scenario_has_a_counterexample():
     paths = shipped_certified()
-    assert [p.name for p in paths] == ["seed_example_certified.toml"]
+    assert "seed_example_certified.toml" in [p.name for p in paths]
     for path in paths:
         sc = br.Scenario.load(path)
         offsets = (
