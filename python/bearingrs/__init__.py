@@ -13,14 +13,27 @@ from __future__ import annotations
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from . import communication, ensemble, errors, events, formations, models, reference, scenarios
+from . import (
+    communication,
+    design,
+    ensemble,
+    errors,
+    events,
+    formations,
+    models,
+    reference,
+    scenarios,
+    sets,
+)
 from ._core import __version__
+from ._sandwich import conservativeness
 from .campaign import sweep
 from .communication import Communication, Switch
 from .errors import (
     AssumptionViolated,
     BearingError,
     CampaignBusy,
+    CertificateViolated,
     InternalError,
     InvalidFile,
     InvalidInput,
@@ -31,6 +44,7 @@ from .errors import (
     SimulationDiverged,
     SimulationInterrupted,
 )
+from .falsification import Falsification, falsify
 from .formation import Formation
 from .leader import LeaderSystem
 from .result import Result
@@ -40,8 +54,10 @@ __all__ = [
     "AssumptionViolated",
     "BearingError",
     "CampaignBusy",
+    "CertificateViolated",
     "Communication",
     "Controller",
+    "Falsification",
     "Formation",
     "Initial",
     "InternalError",
@@ -60,14 +76,18 @@ __all__ = [
     "Switch",
     "__version__",
     "communication",
+    "conservativeness",
+    "design",
     "ensemble",
     "errors",
     "events",
+    "falsify",
     "formations",
     "models",
     "plotting",
     "reference",
     "scenarios",
+    "sets",
     "simulate",
     "sweep",
 ]
