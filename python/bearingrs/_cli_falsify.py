@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from ._cli_commands import _fmt, _into, _load_scenario, _Outputs, _say, _write
+from ._cli_commands import _into, _load_scenario, _Outputs, _write
 from ._cli_exit import EXIT_OK
+from ._cli_summary import _fmt, _say
 
 
 def _offsets(scenario) -> np.ndarray:
