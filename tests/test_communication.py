@@ -162,7 +162,7 @@ def test_what_a_communicating_run_does_not_take_is_refused_by_name(seed):
     sc = seed.replace(communication=br.Communication(period=0.01))
     for kwargs, field in (
         (dict(method="dopri5"), "method"),
-        (dict(events=[br.events.min_distance_below(1.0)]), "events"),
+        (dict(events=[br.events.min_distance_below(1.0, terminal=True)]), "events"),
         (dict(t_eval=[0.5]), "t_eval"),
         (dict(estimate_error=True), "estimate_error"),
     ):
@@ -235,3 +235,24 @@ def test_a_campaign_over_the_communication_runs_each_setting(seed, tmp_path):
     for p, got in zip((0.005, 0.01), frame["min_distance"]):
         res = run(seed, br.Communication(period=p), 0.5, DT, 25)
         assert got == res.min_distance.min()
+
+
+def test_events_are_located_in_a_communicating_run_as_in_any_other():
+    # the printed seed example comes within 1 of a collision: the crossing lies between the
+    # samples around it, where the pair found is on either side of the threshold
+    link = br.Communication(period=5e-3, delay=1e-2, position_noise=0.01, seed=2)
+    sc = br.scenarios.seed_example().replace(communication=link)
+    gamma = 1.0
+    res = sc.simulate(T, DT, 1, events=[br.events.min_distance_below(gamma)], progress=False)
+    assert res.events, "the least distance falls below gamma"
+    hit = res.events[0]
+    k = int(np.searchsorted(res.t, hit.time))
+    assert res.t[k - 1] <= hit.time <= res.t[k]
+    # the first occurrence: never below before it, below at the sample after it
+    assert res.min_distance[:k].min() >= gamma > res.min_distance[k]
+    i, j = hit.agents
+    gap = [np.linalg.norm(res.q[m, i] - res.q[m, j]) for m in (k - 1, k)]
+    assert gap[0] >= gamma >= gap[1] - 1e-9
+    # watching changes nothing in the run
+    plain = sc.simulate(T, DT, 1, progress=False)
+    assert np.array_equal(plain.q, res.q)

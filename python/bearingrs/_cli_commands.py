@@ -139,9 +139,7 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
     # the first loss of the safety distance, located inside the step it happens in, beside
     # the events the file asks for
     asked = list(scenario.settings.events) if scenario.settings is not None else []
-    # a run with communication takes no events: its loss is read off the samples
-    linked = not scenario.communication.ideal
-    loss = events.min_distance_below(gamma) if gamma and not linked else None
+    loss = events.min_distance_below(gamma) if gamma else None
     watch = asked + ([loss] if loss is not None else [])
     try:
         result = scenario.simulate(
@@ -165,7 +163,7 @@ def _execute(args, scenario, settings: dict[str, Any], out: pathlib.Path, label:
         log.attempt("result.npz", result.save, out / "result.npz")
         spectral = _spectral(scenario, log)
         summary = log.attempt(
-            "summary", _summary, scenario, result, cert, spectral, wall, steps, loss, gamma
+            "summary", _summary, scenario, result, cert, spectral, wall, steps, loss
         )
         if summary is not None and result.error_estimate is not None:
             summary["largest_error_estimate"] = float(result.error_estimate.max())

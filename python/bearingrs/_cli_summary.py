@@ -36,7 +36,6 @@ def _summary(
     wall: float,
     steps: int,
     watch: Any = None,
-    gamma: float | None = None,
 ) -> dict[str, Any]:
     f = scenario.formation
     out: dict[str, Any] = {
@@ -52,7 +51,7 @@ def _summary(
         "rhs_evaluations": result.stats.get("rhs_evaluations", 4 * steps),
         "wall_time_s": wall,
         **result.summary(),
-        **_first_loss(result, watch, gamma),
+        **_first_loss(result, watch),
         "V1_max_rise": float(np.max(np.diff(result.V1))) if len(result.V1) > 1 else 0.0,
     }
     if cert is not None:
@@ -62,16 +61,8 @@ def _summary(
     return out
 
 
-def _first_loss(result, watch, gamma: float | None = None) -> dict[str, Any]:
-    """When the run first came closer than the safety distance, and which pair did: located
-    inside the step by the event ``watch``, or (a run with communication, which takes no
-    events) the first sample below ``gamma``."""
-    if watch is None and gamma:
-        below = np.flatnonzero(result.min_distance < gamma)
-        return {
-            "safety_distance_lost_at": float(result.t[below[0]]) if below.size else None,
-            "safety_distance_lost_by": None,
-        }
+def _first_loss(result, watch) -> dict[str, Any]:
+    """When the run first came closer than the safety distance, and which pair did."""
     first = next((e for e in result.events if e.event == watch), None)
     return {
         "safety_distance_lost_at": None if first is None else first.time,
@@ -147,15 +138,7 @@ def _tell(args, scenario, completed, report, cert, summary, gamma, steps, wall, 
         )
     if not scenario.communication.ideal:
         _say(args, f"  communication: {scenario.communication!r} (docs/communication.md)")
-    if gamma and summary is not None and not scenario.communication.ideal:
-        lost = summary["safety_distance_lost_at"]
-        _say(
-            args,
-            f"  the run keeps gamma = {gamma:g} at every sample"
-            if lost is None
-            else f"  the run is first below gamma = {gamma:g} at the sample t = {lost:.10g} s",
-        )
-    elif gamma and summary is not None:
+    if gamma and summary is not None:
         lost = summary["safety_distance_lost_at"]
         if lost is None:
             _say(args, f"  the run keeps gamma = {gamma:g} throughout (checked inside every step)")

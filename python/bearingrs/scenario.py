@@ -453,14 +453,15 @@ def simulate(
         asked = (
             ("method", method != "rk4"),
             ("t_eval", times is not None),
-            ("events", bool(watched)),
+            ("events", any(e.terminal for e in watched)),
             ("estimate_error", bool(estimate_error)),
         )
         for name, given in asked:
             if given:
                 raise InvalidInput(
                     f"{name}: not available with communication ({communication!r}); a run "
-                    "with communication takes RK4 steps and records at its own sample times"
+                    "with communication takes RK4 steps, records at its own sample times and "
+                    "watches events that are not terminal"
                 )
     linked = None if communication.ideal else communication._core()
     callback = _progress.resolve(progress, "simulating")

@@ -4,8 +4,7 @@
 use crate::convert::trajectory_dict;
 use crate::watching::watched;
 use bearing_core::engine::communication::{Communication, Delay, Noise, Offsets, Switch};
-use bearing_core::engine::dense_run::DenseRun;
-use bearing_core::engine::dopri5::StepCounts;
+use bearing_core::engine::events::Event;
 use bearing_core::engine::prepared::Prepared;
 use bearing_core::engine::watch::simulate_communicating_watched;
 use bearing_core::{CoreError, Scenario, SimOptions};
@@ -85,30 +84,22 @@ pub(crate) fn communication(args: CommunicationArgs) -> bearing_core::Result<Com
     })
 }
 
-/// The run of `sc` with communication `comm`, as `_core.Scenario.simulate` returns a plain
-/// RK4 run (its samples, no events, the step counts).
+/// The run of `sc` with communication `comm`, watching `events`, as `_core.Scenario.simulate`
+/// returns an RK4 run (its samples, the events' occurrences, the step counts).
 pub(crate) fn simulate<'py>(
     py: Python<'py>,
     sc: &Scenario,
     prepared: &Prepared,
     opts: &SimOptions,
     comm: &Communication,
+    events: &[Event],
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let trajectory = watched(py, progress, |watch| {
-        simulate_communicating_watched(sc, prepared, opts, comm, Duration::from_millis(100), watch)
+    let mut run = watched(py, progress, |watch| {
+        let every = Duration::from_millis(100);
+        simulate_communicating_watched(sc, prepared, opts, comm, events, every, watch)
     })?;
-    let steps = opts.n_steps();
-    let run = DenseRun {
-        trajectory: Default::default(),
-        events: Vec::new(),
-        counts: StepCounts {
-            accepted: steps,
-            rejected: 0,
-            rhs_evaluations: 4 * steps,
-        },
-        terminated_by: None,
-    };
+    let trajectory = std::mem::take(&mut run.trajectory);
     let out = trajectory_dict(py, trajectory)?;
     crate::dense::add_outcome(py, &out, &run)?;
     Ok(out)

@@ -7,6 +7,7 @@ use crate::leader::PyLeaderSystem;
 use crate::models::PyModel;
 use crate::watching::watched;
 use bearing_core::analysis::certificate::Certificate;
+use bearing_core::engine::dense_run::Method;
 use bearing_core::engine::ensemble::{simulate_ensemble, Keep};
 use bearing_core::engine::prepared::Prepared;
 use bearing_core::engine::simulate::V2Along;
@@ -283,17 +284,20 @@ impl PyScenario {
         let sc = &self.inner;
         let prepared = self.prepared(py)?;
         if let Some(comm) = comm {
-            if !dense.is_plain() {
+            if dense.method != Method::Rk4 || dense.t_eval.is_some() {
                 return Err(to_pyerr(
                     py,
                     CoreError::invalid(
                         "communication",
                         "a run with communication takes RK4 steps and samples at its own \
-                         times: method=\"dopri5\", t_eval and events are not available with it",
+                         times: method=\"dopri5\" and t_eval are not available with it",
                     ),
                 ));
             }
-            return crate::communication::simulate(py, sc, &prepared, &opts, &comm, progress);
+            let events = &dense.events;
+            return crate::communication::simulate(
+                py, sc, &prepared, &opts, &comm, events, progress,
+            );
         }
         // the watcher is called on this thread at most ten times a second, while a large
         // run's time loop works on the thread pool: for Ctrl-C, which only this thread

@@ -24,6 +24,8 @@ use dense::{Dense, Extension, Hermite, Shape};
 
 mod dense;
 
+pub(crate) use dense::{hermite_curves, Shape as PositionShape};
+
 /// The integration method.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Method {

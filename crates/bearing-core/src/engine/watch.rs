@@ -14,6 +14,7 @@ use crate::engine::closed_loop::splits_over_threads;
 use crate::engine::communication::{simulate_communicating, Communication};
 use crate::engine::dense_run::{simulate_dense, DenseOptions, DenseRun};
 use crate::engine::dopri5::StepCounts;
+use crate::engine::events::Event;
 use crate::engine::prepared::Prepared;
 use crate::engine::simulate::{simulate_prepared, Progress, SimOptions};
 use crate::error::Result;
@@ -156,11 +157,12 @@ pub fn simulate_communicating_watched(
     prepared: &Prepared,
     opts: &SimOptions,
     comm: &Communication,
+    events: &[Event],
     every: Duration,
     watch: &mut dyn FnMut(Progress) -> bool,
-) -> Result<Trajectory> {
+) -> Result<DenseRun> {
     throttled(sc, every, watch, |progress| {
-        simulate_communicating(sc, prepared, opts, comm, None, progress)
+        simulate_communicating(sc, prepared, opts, comm, events, None, progress)
     })
 }
 

@@ -6,6 +6,9 @@ use super::history::History;
 use super::plan::Plan;
 use super::{purpose, standard, Communication};
 use crate::engine::closed_loop::{ClosedLoop, Received};
+use crate::engine::dense_run::{hermite_curves, DenseRun, PositionShape};
+use crate::engine::dopri5::StepCounts;
+use crate::engine::events::{Curves, Event, EventHit, Watcher};
 use crate::engine::prepared::Prepared;
 use crate::engine::run_metrics::RunMetrics;
 use crate::engine::sampler::Sampler;
@@ -17,18 +20,31 @@ use crate::trajectory::Trajectory;
 
 /// Simulates `sc` with fixed-step RK4 under the communication `comm`: the samples of
 /// [`crate::engine::simulate::simulate_prepared`], or with `metrics` only the campaign
-/// metrics folded in. Refuses options that do not fit the scenario or the step before
-/// anything runs.
+/// metrics folded in, and the occurrences of `events`, located inside the steps on the
+/// positions' Hermite curves as in a run without communication (terminal events are
+/// refused: the state inside a step would need the values received inside it). Refuses
+/// options that do not fit the scenario or the step before anything runs.
 pub fn simulate_communicating(
     sc: &Scenario,
     prepared: &Prepared,
     opts: &SimOptions,
     comm: &Communication,
+    events: &[Event],
     metrics: Option<&mut RunMetrics>,
     progress: &mut dyn FnMut(Progress) -> bool,
-) -> Result<Trajectory> {
+) -> Result<DenseRun> {
     opts.check()?;
     prepared.ensure_serves(sc)?;
+    for (k, e) in events.iter().enumerate() {
+        e.kind.check(k, sc.formation.n())?;
+        if e.terminal {
+            return Err(CoreError::invalid(
+                format!("events[{k}]"),
+                "a terminal event is not available with communication (the state inside a \
+                 step would need what is received inside it); watch it without terminal",
+            ));
+        }
+    }
     let mut sys = ClosedLoop::new(sc, prepared.p_flat());
     let plan = Plan::new(comm, sc, &sys, opts.dt)?;
     let y0 = sys.initial_state(sc)?;
@@ -46,6 +62,19 @@ pub fn simulate_communicating(
     };
     let keep = metrics.as_ref().map(|m| m.tolerance());
     let mut sampler = Sampler::new(sc, prepared, opts, keep)?;
+    let watch = if events.is_empty() {
+        None
+    } else {
+        let shape = PositionShape::new(sc, prepared, sys.layout())?;
+        let watcher = Watcher::new(events.to_vec(), &shape.constant(&y0), sc.formation.n());
+        let curves = shape.empty();
+        Some(Watch {
+            shape,
+            watcher,
+            curves,
+            hits: Vec::new(),
+        })
+    };
     let mut links = Links {
         plan,
         history,
@@ -54,6 +83,7 @@ pub fn simulate_communicating(
         due: Vec::new(),
         dt: opts.dt,
         sampled,
+        watch,
     };
     let stride = record_len(sys.layout().d, sys.layout().w);
     let entries = sys.entries().len();
@@ -69,7 +99,40 @@ pub fn simulate_communicating(
     if let (Some(m), Some(folded)) = (metrics, sampler.metrics()) {
         *m = folded;
     }
-    outcome
+    let steps = opts.n_steps();
+    Ok(DenseRun {
+        trajectory: outcome?,
+        events: links.watch.map_or_else(Vec::new, |w| w.hits),
+        counts: StepCounts {
+            accepted: steps,
+            rejected: 0,
+            rhs_evaluations: 4 * steps,
+        },
+        terminated_by: None,
+    })
+}
+
+/// The events watched over a run, and their occurrences so far.
+struct Watch {
+    shape: PositionShape,
+    watcher: Watcher,
+    curves: Curves,
+    hits: Vec<EventHit>,
+}
+
+impl Watch {
+    /// Locates the events in the step from `y0` at `t0` to `y1`, of `h`.
+    fn step(&mut self, (y0, y1): (&[f64], &[f64]), t0: f64, h: f64) {
+        hermite_curves(&self.shape, (y0, y1), h, &mut self.curves);
+        for (theta, event, agents) in self.watcher.step(&self.curves, &self.shape.followers) {
+            let time = if theta >= 1.0 { t0 + h } else { t0 + theta * h };
+            self.hits.push(EventHit {
+                event,
+                time,
+                agents,
+            });
+        }
+    }
 }
 
 /// The run's communication state besides the received values (which the closed loop holds).
@@ -83,6 +146,7 @@ struct Links {
     due: Vec<usize>,
     dt: f64,
     sampled: bool,
+    watch: Option<Watch>,
 }
 
 impl Links {
@@ -256,6 +320,9 @@ fn run_from(
             // the suggestion of a stable step is made on the paper's exact values
             sys.set_received(None);
             return Err(sampler.diverged(sys, &next, t));
+        }
+        if let Some(w) = links.watch.as_mut() {
+            w.step((&y, &next), x * h, h);
         }
         stage = std::mem::replace(&mut y, next);
         with_received(sys, |s, r| {

@@ -11,7 +11,8 @@ use crate::trajectory::Trajectory;
 
 fn run(sc: &Scenario, opts: &SimOptions, comm: &Communication) -> crate::Result<Trajectory> {
     let prepared = Prepared::new(sc)?;
-    simulate_communicating(sc, &prepared, opts, comm, None, &mut |_| true)
+    simulate_communicating(sc, &prepared, opts, comm, &[], None, &mut |_| true)
+        .map(|r| r.trajectory)
 }
 
 /// A schedule that switches nothing: the communicating path with every value exact.

@@ -21,10 +21,10 @@ pub(super) trait Dense {
 
 /// Where the positions sit in the state and what turns the state into positions and
 /// position errors.
-pub(super) struct Shape {
+pub(crate) struct Shape {
     /// The closed loop's state layout.
     layout: Layout,
-    pub(super) followers: Vec<usize>,
+    pub(crate) followers: Vec<usize>,
     leaders: Vec<usize>,
     leader_pos0: Vec<f64>,
     target0: Vec<f64>,
@@ -34,7 +34,7 @@ pub(super) struct Shape {
 }
 
 impl Shape {
-    pub(super) fn new(sc: &Scenario, prepared: &Prepared, layout: Layout) -> Result<Self> {
+    pub(crate) fn new(sc: &Scenario, prepared: &Prepared, layout: Layout) -> Result<Self> {
         let fm = &sc.formation;
         let (d, w) = (layout.d, layout.w);
         let f = sc.leader.f();
@@ -50,7 +50,7 @@ impl Shape {
     }
 
     /// Room for the curves of a step.
-    pub(super) fn empty(&self) -> Curves {
+    pub(crate) fn empty(&self) -> Curves {
         let d = self.layout.d;
         Curves {
             d,
@@ -66,7 +66,7 @@ impl Shape {
     }
 
     /// The curves of a step that stays at `y` (the initial state's values).
-    pub(super) fn constant(&self, y: &[f64]) -> Curves {
+    pub(crate) fn constant(&self, y: &[f64]) -> Curves {
         let mut out = self.empty();
         self.curves(
             |e, _| {
@@ -215,21 +215,25 @@ impl Dense for Hermite {
     }
 
     fn curves(&mut self, shape: &Shape, out: &mut Curves) {
-        // the positions' rates are in the state (velocities, and F eta for the leaders)
-        let (y0, y1, h) = (&self.y0, &self.y1, self.h);
-        let poly = |e, rate| {
-            let (v0, v1) = match rate {
-                Rate::Entry(v) => (y0[v], y1[v]),
-                Rate::Leader(p) => (shape.leader_velocity(y0, p), shape.leader_velocity(y1, p)),
-            };
-            Self::cubic(y0[e], v0, y1[e], v1, h)
-        };
-        shape.curves(poly, out);
+        hermite_curves(shape, (&self.y0, &self.y1), self.h, out);
     }
 
     fn end_state(&self) -> &[f64] {
         &self.y1
     }
+}
+
+/// The positions' cubic Hermite curves over a step of `h` from `y0` to `y1`: their rates are
+/// in the state (the velocities, and `F eta` for the leaders), so no evaluation is needed.
+pub(crate) fn hermite_curves(shape: &Shape, (y0, y1): (&[f64], &[f64]), h: f64, out: &mut Curves) {
+    let poly = |e, rate| {
+        let (v0, v1) = match rate {
+            Rate::Entry(v) => (y0[v], y1[v]),
+            Rate::Leader(p) => (shape.leader_velocity(y0, p), shape.leader_velocity(y1, p)),
+        };
+        Hermite::cubic(y0[e], v0, y1[e], v1, h)
+    };
+    shape.curves(poly, out);
 }
 
 /// Dormand-Prince's continuous extension over the step just accepted.
