@@ -61,7 +61,8 @@ class Study:
     def __init__(self, folder: pathlib.Path, name: str):
         self.name = name
         self.column, self.label, self.scale = STUDIES[name]
-        header = json.loads((folder / "runs.jsonl").open().readline())
+        with (folder / "runs.jsonl").open() as runs:
+            header = json.loads(runs.readline())
         spec = header["spec"]
         self.tolerance = float(spec["tolerance"])
         self.base = spec["bases"][0]
