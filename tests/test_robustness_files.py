@@ -84,7 +84,6 @@ def _figures_module():
 
 def test_the_delay_study_runs_at_a_short_horizon(tmp_path):
     require("pandas", 'the sweep extra: pip install ".[sweep]"')
-    require("matplotlib", 'the plot extra: pip install ".[plot]"')
     doc = tomllib.loads((ROOT / "scenarios" / "robustness_delay.toml").read_text())
     (base,) = _bases(ROOT / "scenarios" / "robustness_delay.toml")
     # the shipped file, with its base found from elsewhere, a 1 s horizon and four delays
