@@ -4,6 +4,7 @@ NumPy reference, mode by mode, is in test_communication_reference.py."""
 
 from __future__ import annotations
 
+import pathlib
 import pickle
 import re
 
@@ -13,6 +14,7 @@ import pytest
 import bearingrs as br
 
 T, DT, EVERY = 3.0, 1e-3, 50
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -256,3 +258,17 @@ def test_events_are_located_in_a_communicating_run_as_in_any_other():
     # watching changes nothing in the run
     plain = sc.simulate(T, DT, 1, progress=False)
     assert np.array_equal(plain.q, res.q)
+
+
+def test_a_communicating_loop_that_goes_unstable_says_a_smaller_step_need_not_help():
+    # a hold of 0.5 s destabilises the certified example whatever the step (the divergence
+    # comes at about the same time at dt / 2: docs/robustness.md)
+    sc = br.Scenario.load(ROOT / "scenarios" / "seed_example_certified.toml")
+    linked = sc.replace(communication=br.Communication(period=0.5))
+    times = []
+    for dt in (1e-3, 5e-4):
+        with pytest.raises(br.SimulationDiverged, match="itself can be unstable") as info:
+            linked.simulate(20.0, dt, 100, progress=False)
+        assert info.value.result is not None and len(info.value.result.t) > 1
+        times.append(info.value.time)
+    assert abs(times[0] - times[1]) < 2.0, times

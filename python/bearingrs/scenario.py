@@ -485,6 +485,15 @@ def simulate(
         except (SimulationDiverged, SimulationInterrupted) as exc:
             if exc.partial is not None:
                 exc.result = Result(exc.partial, scenario)
+            if linked is not None and isinstance(exc, SimulationDiverged) and exc.args:
+                # the suggested step is the ideal loop's: with communication the loop itself
+                # can be unstable, whatever the step (docs/robustness.md)
+                exc.args = (
+                    f"{exc.args[0]} with the ideal links; with {communication!r} the closed "
+                    "loop itself can be unstable, and a smaller dt need not help "
+                    "(docs/robustness.md)",
+                    *exc.args[1:],
+                )
             raise
         result = Result(data, scenario)
         result.events = occurrences(data["events"], with_events)
