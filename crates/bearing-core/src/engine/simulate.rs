@@ -100,24 +100,46 @@ fn run_from(
             return Err(sampler.diverged(sys, &next, t));
         }
         std::mem::swap(&mut y, &mut next);
-        if step % opts.sample_every == 0 || step == n_steps {
-            sampler.sample(sys, &y, t)?;
-        }
-        if step % report_every == 0
-            && !progress(Progress {
-                step,
-                total: n_steps,
-            })
-        {
-            return Err(CoreError::Interrupted {
-                time: t,
-                partial: Box::new(sampler.take()),
-            });
-        }
+        end_of_step(
+            sys,
+            sampler,
+            &y,
+            (step, n_steps, t),
+            (opts, report_every),
+            progress,
+        )?;
     }
     progress(Progress {
         step: n_steps,
         total: n_steps,
     });
     Ok(sampler.take())
+}
+
+/// What a fixed-step time loop does at the end of step `step` of `n_steps` (time `t`, state
+/// `y`): records the sample when one is due, and every `report_every` steps reports progress,
+/// ending the run with [`CoreError::Interrupted`] when asked to stop.
+pub(crate) fn end_of_step(
+    sys: &mut ClosedLoop,
+    sampler: &mut Sampler<'_>,
+    y: &[f64],
+    (step, n_steps, t): (usize, usize, f64),
+    (opts, report_every): (&SimOptions, usize),
+    progress: &mut dyn FnMut(Progress) -> bool,
+) -> Result<()> {
+    if step % opts.sample_every == 0 || step == n_steps {
+        sampler.sample(sys, y, t)?;
+    }
+    if step % report_every == 0
+        && !progress(Progress {
+            step,
+            total: n_steps,
+        })
+    {
+        return Err(CoreError::Interrupted {
+            time: t,
+            partial: Box::new(sampler.take()),
+        });
+    }
+    Ok(())
 }

@@ -12,7 +12,7 @@ use crate::engine::events::{Curves, Event, EventHit, Watcher};
 use crate::engine::prepared::Prepared;
 use crate::engine::run_metrics::RunMetrics;
 use crate::engine::sampler::Sampler;
-use crate::engine::simulate::{Progress, SimOptions};
+use crate::engine::simulate::{end_of_step, Progress, SimOptions};
 use crate::error::{CoreError, Result};
 use crate::limits::record_len;
 use crate::paper::scenario::Scenario;
@@ -336,20 +336,14 @@ fn run_from(
                 links.continuous(s, step as f64, &y, r);
             }
         });
-        if step % opts.sample_every == 0 || step == n_steps {
-            sampler.sample(sys, &y, t)?;
-        }
-        if step % report_every == 0
-            && !progress(Progress {
-                step,
-                total: n_steps,
-            })
-        {
-            return Err(CoreError::Interrupted {
-                time: t,
-                partial: Box::new(sampler.take()),
-            });
-        }
+        end_of_step(
+            sys,
+            sampler,
+            &y,
+            (step, n_steps, t),
+            (opts, report_every),
+            progress,
+        )?;
     }
     progress(Progress {
         step: n_steps,
