@@ -11,9 +11,9 @@ from conftest import build_docs
 NOTEBOOKS = build_docs.notebooks()
 
 
-def test_the_examples_are_the_three_of_the_site():
+def test_the_examples_are_the_four_of_the_site():
     names = {path.stem for path in NOTEBOOKS}
-    assert names == {"paper_example", "networkx_and_control", "campaign"}
+    assert names == {"paper_example", "networkx_and_control", "campaign", "communication"}
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
