@@ -103,6 +103,20 @@ impl Communication {
     }
 }
 
+/// `f(start, chunk)` over consecutive chunks of `out` (`start` the chunk's first index),
+/// split over the threads for long states: elementwise passes, so the result does not
+/// depend on the split.
+pub(crate) fn elementwise(out: &mut [f64], f: impl Fn(usize, &mut [f64]) + Sync) {
+    use crate::engine::dopri5::{CHUNK, PARALLEL_LEN};
+    use rayon::prelude::*;
+    let one = |(c, chunk): (usize, &mut [f64])| f(c * CHUNK, chunk);
+    if out.len() >= PARALLEL_LEN {
+        out.par_chunks_mut(CHUNK).enumerate().for_each(one);
+    } else {
+        out.chunks_mut(CHUNK).enumerate().for_each(one);
+    }
+}
+
 /// The purposes of the keyed draws (`docs/communication.md`).
 pub(crate) mod purpose {
     pub const LOSS: u64 = 1;

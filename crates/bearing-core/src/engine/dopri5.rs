@@ -79,9 +79,9 @@ const BETA: f64 = 0.04;
 
 /// Entries per chunk of a pass: the unit of the work split over threads and of the error
 /// norm's fixed summation order.
-const CHUNK: usize = 4096;
+pub(crate) const CHUNK: usize = 4096;
 /// States shorter than this are swept on one thread.
-const PARALLEL_LEN: usize = 1 << 15;
+pub(crate) const PARALLEL_LEN: usize = 1 << 15;
 
 /// What a run took: accepted and rejected steps and evaluations of the right-hand side.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

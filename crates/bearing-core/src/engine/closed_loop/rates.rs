@@ -24,29 +24,7 @@ impl ClosedLoop {
         let mut agents = std::mem::take(&mut self.rk4.agents_a);
         agents.resize(self.agents_len(), 0.0);
         let parallel = super::splits_over_threads(l.nf);
-        if parallel {
-            // the records too are written block by block on the pool
-            let (d, w) = (l.d, l.w);
-            let stride = record_len(d, w);
-            let (followers, leaders) = agents.split_at_mut(l.nf * stride);
-            followers
-                .par_chunks_mut(BLOCK * stride)
-                .enumerate()
-                .for_each(|(b, records)| {
-                    let (lo, hi) = (b * BLOCK, b * BLOCK + records.len() / stride);
-                    pack(
-                        Runtime(d),
-                        Runtime(w),
-                        &y[l.q + lo * d..l.q + hi * d],
-                        &y[l.qd + lo * d..l.qd + hi * d],
-                        &y[l.eta_hat + lo * w..l.eta_hat + hi * w],
-                        records,
-                    );
-                });
-            self.pack_leaders(y, leaders);
-        } else {
-            self.pack_all(y, &mut agents);
-        }
+        self.pack_split(y, &mut agents, parallel);
         self.leader_rates(y, dy);
         let (head, theta_dot) = dy.split_at_mut(l.theta_hat);
         let (head, eta_hat_dot) = head.split_at_mut(l.eta_hat);
@@ -68,6 +46,36 @@ impl ClosedLoop {
         };
         dispatch(&self.models, l.d, l.w, all);
         self.rk4.agents_a = agents;
+    }
+}
+
+impl ClosedLoop {
+    /// Packs every agent of `y` into `agents` (of [`ClosedLoop::agents_len`]): with
+    /// `parallel`, the followers' records block by block on the pool.
+    pub(super) fn pack_split(&self, y: &[f64], agents: &mut [f64], parallel: bool) {
+        if !parallel {
+            self.pack_all(y, agents);
+            return;
+        }
+        let l = self.layout;
+        let (d, w) = (l.d, l.w);
+        let stride = record_len(d, w);
+        let (followers, leaders) = agents.split_at_mut(l.nf * stride);
+        followers
+            .par_chunks_mut(BLOCK * stride)
+            .enumerate()
+            .for_each(|(b, records)| {
+                let (lo, hi) = (b * BLOCK, b * BLOCK + records.len() / stride);
+                pack(
+                    Runtime(d),
+                    Runtime(w),
+                    &y[l.q + lo * d..l.q + hi * d],
+                    &y[l.qd + lo * d..l.qd + hi * d],
+                    &y[l.eta_hat + lo * w..l.eta_hat + hi * w],
+                    records,
+                );
+            });
+        self.pack_leaders(y, leaders);
     }
 }
 

@@ -8,7 +8,9 @@
 
 use super::law::{Dim, NeighbourSums, Own};
 use super::ClosedLoop;
+use crate::engine::dopri5::PARALLEL_LEN;
 use crate::limits::{record_len, MAX_DIM, MAX_LEADER_STATE};
+use rayon::prelude::*;
 
 /// The received records of every neighbour entry (in the order of the neighbour lists, so
 /// follower `i`'s are its span of them): `q_i - q_j`, `qd_i - qd_j`, then `eta_hat_j`
@@ -56,32 +58,50 @@ impl ClosedLoop {
         self.received.take()
     }
 
-    /// Writes the exact records of the entries `which` from the packed agents of one state
-    /// (as [`ClosedLoop::pack_agents`] gives them) into `received`.
-    pub fn exact_into(
-        &self,
-        agents: &[f64],
-        which: impl Iterator<Item = usize>,
-        received: &mut Received,
-    ) {
-        let (d, w) = (self.layout.d, self.layout.w);
-        let stride = record_len(d, w);
-        for e in which {
-            let entry = self.entries[e];
-            let me = &agents[entry.follower * stride..][..stride];
-            let other = &agents[entry.slot * stride..][..stride];
-            let rec = &mut received.records[e * stride..][..stride];
-            for p in 0..2 * d {
-                rec[p] = me[p] - other[p];
-            }
-            rec[2 * d..].copy_from_slice(&other[2 * d..]);
+    /// Writes the exact records of the entries `which` (ascending) from the packed agents of
+    /// one state (as [`ClosedLoop::pack_agents`] gives them) into `received`; a run of
+    /// consecutive entries long enough is split over the pool.
+    pub fn exact_into(&self, agents: &[f64], which: &[usize], received: &mut Received) {
+        let stride = record_len(self.layout.d, self.layout.w);
+        let consecutive = which
+            .first()
+            .is_some_and(|&a| which.last() == Some(&(a + which.len() - 1)));
+        if consecutive && which.len() * stride >= PARALLEL_LEN {
+            let lo = which[0];
+            let records = &mut received.records[lo * stride..(lo + which.len()) * stride];
+            records
+                .par_chunks_mut(stride * 256)
+                .enumerate()
+                .for_each(|(c, chunk)| {
+                    for (k, rec) in chunk.chunks_exact_mut(stride).enumerate() {
+                        self.exact_record(agents, lo + c * 256 + k, rec);
+                    }
+                });
+            return;
         }
+        for &e in which {
+            let rec = &mut received.records[e * stride..][..stride];
+            self.exact_record(agents, e, rec);
+        }
+    }
+
+    /// The exact record of entry `e` into `rec`: `q_i - q_j`, `qd_i - qd_j`, `eta_hat_j`.
+    fn exact_record(&self, agents: &[f64], e: usize, rec: &mut [f64]) {
+        let d = self.layout.d;
+        let stride = rec.len();
+        let entry = self.entries[e];
+        let me = &agents[entry.follower * stride..][..stride];
+        let other = &agents[entry.slot * stride..][..stride];
+        for p in 0..2 * d {
+            rec[p] = me[p] - other[p];
+        }
+        rec[2 * d..].copy_from_slice(&other[2 * d..]);
     }
 
     /// Packs every agent of state `y` (followers, then leaders) into `agents`, resized.
     pub fn pack_agents(&self, y: &[f64], agents: &mut Vec<f64>) {
         agents.resize(self.agents_len(), 0.0);
-        self.pack_all(y, agents);
+        self.pack_split(y, agents, super::splits_over_threads(self.layout.nf));
     }
 }
 

@@ -89,9 +89,13 @@ impl History {
         let h10 = theta * s * s * dt;
         let h01 = theta * theta * (3.0 - 2.0 * theta);
         let h11 = theta * theta * (theta - 1.0) * dt;
-        for c in 0..self.len {
-            out[c] = h00 * ya[c] + h10 * fa[c] + h01 * yb[c] + h11 * fb[c];
-        }
+        super::elementwise(out, |start, chunk| {
+            let r = start..start + chunk.len();
+            let (ya, fa, yb, fb) = (&ya[r.clone()], &fa[r.clone()], &yb[r.clone()], &fb[r]);
+            for c in 0..chunk.len() {
+                chunk[c] = h00 * ya[c] + h10 * fa[c] + h01 * yb[c] + h11 * fb[c];
+            }
+        });
     }
 
     /// Where step end `m` is stored; step 0 is stored like any other (its rate is known

@@ -93,7 +93,8 @@ pub fn simulate_communicating(
     };
     // before any sample arrives the held values are the exact ones at t = 0
     sys.pack_agents(&y0, &mut links.agents);
-    sys.exact_into(&links.agents, 0..entries, &mut received);
+    let all: Vec<usize> = (0..entries).collect();
+    sys.exact_into(&links.agents, &all, &mut received);
     sys.set_received(Some(received));
     let outcome = run_from(&mut sys, &mut links, &mut sampler, y0, opts, progress);
     if let (Some(m), Some(folded)) = (metrics, sampler.metrics()) {
@@ -204,7 +205,7 @@ impl Links {
                     v[..w].copy_from_slice(&received.records[e * stride + 2 * d..][..w]);
                     v
                 };
-                sys.exact_into(&self.agents, std::iter::once(e), received);
+                sys.exact_into(&self.agents, &[e], received);
                 let rec = &mut received.records[e * stride..][..stride];
                 let noise = self.plan.noise;
                 if self.plan.position_noise > 0.0 {
@@ -240,7 +241,7 @@ impl Links {
                 h.at(x - tau, self.dt, &mut self.scratch);
                 sys.pack_agents(&self.scratch, &mut self.agents);
             }
-            sys.exact_into(&self.agents, which.iter().copied(), received);
+            sys.exact_into(&self.agents, which, received);
         }
     }
 }
@@ -300,9 +301,12 @@ fn run_from(
             }
         }
         let mut stage_rates = |kin: &[f64], c: f64, weight: f64, kout: &mut [f64]| {
-            for i in 0..len {
-                stage[i] = y[i] + weight * kin[i];
-            }
+            super::elementwise(&mut stage, |start, chunk| {
+                let (y, kin) = (&y[start..], &kin[start..]);
+                for i in 0..chunk.len() {
+                    chunk[i] = y[i] + weight * kin[i];
+                }
+            });
             if !links.sampled {
                 with_received(sys, |s, r| links.continuous(s, x + c, &stage, r));
             }
@@ -312,9 +316,14 @@ fn run_from(
         stage_rates(&k2, 0.5, 0.5 * h, &mut k3);
         stage_rates(&k3, 1.0, h, &mut k4);
         let mut next = stage;
-        for i in 0..len {
-            next[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        super::elementwise(&mut next, |start, chunk| {
+            let r = start..start + chunk.len();
+            let (y, k1, k2) = (&y[r.clone()], &k1[r.clone()], &k2[r.clone()]);
+            let (k3, k4) = (&k3[r.clone()], &k4[r]);
+            for i in 0..chunk.len() {
+                chunk[i] = y[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        });
         let t = step as f64 * h;
         if next.iter().any(|v| !v.is_finite()) {
             // the suggestion of a stable step is made on the paper's exact values

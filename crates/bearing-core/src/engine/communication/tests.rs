@@ -90,8 +90,9 @@ fn a_follower_cut_off_from_every_link_runs_its_observer_open_loop() {
 
 #[test]
 fn a_sampled_lossy_noisy_run_is_the_same_on_one_two_and_four_threads_and_follows_its_seed() {
-    // 24 x 24: 576 followers, above PARALLEL_FOLLOWERS, so the rates are split over threads
-    let sc = planar_lattice(24, 24, 5).expect("lattice");
+    // 64 x 64: the rates, the state's passes and the received records are all long enough
+    // to be split over threads
+    let sc = planar_lattice(64, 64, 5).expect("lattice");
     let opts = SimOptions::new(0.02, 1e-3, 5);
     let comm = |seed| Communication {
         period: Some(3e-3),
@@ -120,7 +121,7 @@ fn a_sampled_lossy_noisy_run_is_the_same_on_one_two_and_four_threads_and_follows
 
 #[test]
 fn a_continuous_delay_is_read_off_the_history_the_same_on_any_thread_count() {
-    let sc = planar_lattice(24, 24, 5).expect("lattice");
+    let sc = planar_lattice(64, 64, 5).expect("lattice");
     let opts = SimOptions::new(0.01, 1e-3, 5);
     let comm = Communication {
         delay: Delay::Uniform(2.5e-3),
