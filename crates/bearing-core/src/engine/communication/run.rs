@@ -15,6 +15,7 @@ use crate::engine::sampler::Sampler;
 use crate::engine::simulate::{end_of_step, Progress, SimOptions};
 use crate::error::{CoreError, Result};
 use crate::limits::record_len;
+use crate::memory::try_filled;
 use crate::paper::scenario::Scenario;
 use crate::trajectory::Trajectory;
 
@@ -87,9 +88,11 @@ pub fn simulate_communicating(
     };
     let stride = record_len(sys.layout().d, sys.layout().w);
     let entries = sys.entries().len();
+    // one record per neighbour entry, as large as the state's own records: refused, not
+    // aborted, when it cannot be had
     let mut received = Received {
-        records: vec![0.0; entries * stride],
-        up: vec![true; entries],
+        records: try_filled(entries.saturating_mul(stride), 0.0, "communication")?,
+        up: try_filled(entries, true, "communication")?,
     };
     // before any sample arrives the held values are the exact ones at t = 0
     sys.pack_agents(&y0, &mut links.agents);
