@@ -272,3 +272,26 @@ def test_a_communicating_loop_that_goes_unstable_says_a_smaller_step_need_not_he
         assert info.value.result is not None and len(info.value.result.t) > 1
         times.append(info.value.time)
     assert abs(times[0] - times[1]) < 2.0, times
+
+
+def test_a_search_for_the_worst_case_runs_under_communication_too():
+    pytest.importorskip("cma")
+    from bearingrs._falsify_eval import member_metrics
+
+    sc = br.scenarios.seed_example_certified().replace(settings=br.Settings(10.0, DT, 50))
+    # a member's metrics read off its samples are the ensemble's (the same definitions)
+    ens = sc.simulate_ensemble(
+        [sc.initial], t_final=10.0, dt=DT, sample_every=50, metrics_only=True
+    )
+    for key, value in member_metrics(sc.simulate(progress=False), 1.0).items():
+        assert value == float(ens.columns[key][0]), key
+    linked = sc.replace(communication=br.Communication(period=0.05, position_noise=0.01))
+    over = {"initial.follower_positions": br.sets.Box(-1, 1, around="target")}
+    found = br.falsify(linked, over=over, budget=16, seed=1)
+    again = br.falsify(linked, over=over, budget=16, seed=1)
+    assert found.value == again.value
+    # the worst case is a scenario with the same communication, and rerunning it gives it
+    assert found.scenario.communication == linked.communication
+    assert found.value == found.scenario.simulate(progress=False).min_distance.min()
+    # the certificate claims nothing here, so no member is checked against it
+    assert found.history["certified_bound"].isna().all()

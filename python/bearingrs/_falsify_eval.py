@@ -10,9 +10,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._sweep_metrics import build_document
+from ._sweep_metrics import build_document, trajectory_metrics
 from .ensemble import ENSEMBLE_METRICS
-from .errors import BearingError
+from .errors import BearingError, SimulationDiverged
 
 #: The fields of ``[initial]`` a search may vary (``models.<k>.theta`` too).
 FIELDS = (
@@ -61,6 +61,20 @@ def evaluate_members(
         except BearingError as exc:
             status[k] = f"error: {exc}"
     vary_models = any(key.startswith("models.") for ov in overrides for key in ov)
+    if built and not built[0][1].communication.ideal:
+        # the ensemble engine runs the ideal links: with communication, one run a member
+        for k, s in built:
+            try:
+                result = s.simulate(run[0], run[1], run[2], progress=False)
+            except SimulationDiverged as exc:
+                status[k] = "diverged"
+                result = exc.result
+            if result is not None and len(result.t):
+                for key, value in member_metrics(result, tolerance).items():
+                    metrics[key][k] = value
+            if check_certificate:
+                metrics["certified_bound"][k] = certified_bound(s)
+        built = []
     if built:
         base = built[0][1]
         ens = base.simulate_ensemble(
@@ -82,4 +96,24 @@ def evaluate_members(
                 metrics["certified_bound"][k] = certified_bound(s)
     out: dict[str, Any] = {key: value for key, value in metrics.items()}
     out["status"] = status
+    return out
+
+
+def member_metrics(result: Any, tolerance: float) -> dict[str, float]:
+    """:data:`ENSEMBLE_METRICS` of one run, read off its samples as the ensemble folds them."""
+    out = trajectory_metrics(
+        result,
+        (
+            "min_distance",
+            "final_position_error",
+            "max_position_error",
+            "max_formation_error",
+            "convergence_time",
+        ),
+        tolerance,
+    )
+    v1 = np.asarray(result.V1, dtype=float)
+    rise = v1 - np.minimum.accumulate(v1)
+    out["v1_max_rise"] = float(max(rise.max(), 0.0)) if v1.size else float("nan")
+    out["t_last"] = float(result.t[-1])
     return out
