@@ -6,7 +6,10 @@ Fields are named by their paths in the scenario document (:mod:`bearingrs.campai
 ``initial.follower_positions``, ``initial.s``, ``initial.eta_tilde``, ``models.0.theta``
 and the other drawn fields of ``[initial]``. Every member of a generation differs from the
 scenario only there, so a generation is one ensemble (:mod:`bearingrs.ensemble`), and each
-member's numbers are those of the member run alone, wherever it ran.
+member's numbers are those of the member run alone, wherever it ran. A scenario with
+communication (:class:`~bearingrs.Communication`) runs its members one at a time, with the
+same metrics read off their samples; its certificate claims nothing, so no member is checked
+against it.
 """
 
 from __future__ import annotations
