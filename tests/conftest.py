@@ -37,6 +37,29 @@ def seed():
     return br.scenarios.seed_example()
 
 
+def run_cli(*args, cwd=None, env=None):
+    """``bearingrs ARGS`` in a subprocess (``python -m bearingrs.cli``), its output kept."""
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, "-m", "bearingrs.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=cwd,
+        env=env,
+    )
+
+
+def one_line(stderr: str) -> str:
+    """The single error line of a failed command (no traceback, nothing else)."""
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr and lines[0].startswith("bearingrs"), stderr
+    return lines[0]
+
+
 def require(module: str, hint: str) -> None:
     """Skips a test whose tool is not installed; in CI, where the test command installs it,
     the test fails instead, so that a missing install step cannot pass as a skip."""

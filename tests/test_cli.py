@@ -17,30 +17,14 @@ import pytest
 import bearingrs as br
 from bearingrs import _cli_commands, cli
 
+from conftest import one_line
+from conftest import run_cli as run
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 SEED_TOML = ROOT / "scenarios" / "seed_example.toml"
 CORRECTED_TOML = ROOT / "scenarios" / "seed_example_corrected.toml"
 CERTIFIED_TOML = ROOT / "scenarios" / "seed_example_certified.toml"
 SWEEP_TOML = ROOT / "scenarios" / "conservativeness.toml"
-
-
-def run(*args, cwd=None, env=None):
-    return subprocess.run(
-        [sys.executable, "-m", "bearingrs.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        cwd=cwd,
-        env=env,
-    )
-
-
-def one_line(stderr: str) -> str:
-    """The single error line of a failed command (no traceback, nothing else)."""
-    lines = stderr.strip().splitlines()
-    assert len(lines) == 1, stderr
-    assert "Traceback" not in stderr and lines[0].startswith("bearingrs"), stderr
-    return lines[0]
 
 
 def test_demo_writes_every_output_and_runs_the_certified_example_third(tmp_path):

@@ -7,8 +7,6 @@ from __future__ import annotations
 import itertools
 import json
 import pathlib
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,27 +14,13 @@ import pytest
 import bearingrs as br
 from bearingrs import _falsify_eval, cli
 
+from conftest import one_line
+from conftest import run_cli as run
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CERTIFIED_TOML = ROOT / "scenarios" / "seed_example_certified.toml"
 SWEEP_TOML = ROOT / "scenarios" / "conservativeness.toml"
 pytest.importorskip("cma", reason="pip install 'bearingrs[falsify]'")
-
-
-def run(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "bearingrs.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        cwd=cwd,
-    )
-
-
-def one_line(stderr: str) -> str:
-    lines = stderr.strip().splitlines()
-    assert len(lines) == 1, stderr
-    assert "Traceback" not in stderr and lines[0].startswith("bearingrs"), stderr
-    return lines[0]
 
 
 def test_falsify_writes_the_worst_scenario_which_reruns_to_its_value(tmp_path):

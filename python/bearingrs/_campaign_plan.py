@@ -28,16 +28,9 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python < 3.11
     import tomli as tomllib
 
-_SECTIONS = (
-    "formation",
-    "leader",
-    "models",
-    "controller",
-    "initial",
-    "simulation",
-    "certificate",
-    "communication",
-)
+# a campaign's field paths start with a section of a scenario file holding fields (the
+# [[events]] list holds none)
+_SECTIONS = tuple(s for s in _scenario_reader.TOP_LEVEL if s != "events")
 _DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std")}
 _FORMAT = "bearingrs-sweep/1"
 #: The most runs a campaign may have, and the largest master seed (a TOML integer).

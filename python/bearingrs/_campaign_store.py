@@ -9,18 +9,16 @@ from typing import Iterable
 
 from . import _runs_file as _runs_file_io
 from ._campaign_plan import _FORMAT, Campaign
+from ._optional import optional
 from .errors import InvalidFile, InvalidInput, OutputError
 
 
 def _require_pandas():
-    try:
-        import pandas
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "bearingrs.sweep() returns a pandas DataFrame: pip install 'bearingrs[sweep]' "
-            "(or 'bearingrs[dask]' to run on a Dask cluster too)"
-        ) from exc
-    return pandas
+    return optional(
+        "pandas",
+        "bearingrs.sweep() returns a pandas DataFrame: pip install 'bearingrs[sweep]' "
+        "(or 'bearingrs[dask]' to run on a Dask cluster too)",
+    )
 
 
 def _runs_file(out: str | os.PathLike) -> pathlib.Path:

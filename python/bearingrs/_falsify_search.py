@@ -15,6 +15,8 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from ._optional import optional
+
 #: The search methods of :func:`bearingrs.falsify`.
 METHODS = ("cma", "random")
 
@@ -31,14 +33,11 @@ def default_population(dim: int) -> int:
 
 
 def _require_cma():
-    try:
-        import cma
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "method='cma' needs the cma package, an optional dependency: "
-            "pip install 'bearingrs[falsify]' (or use method='random')"
-        ) from exc
-    return cma
+    return optional(
+        "cma",
+        "method='cma' needs the cma package, an optional dependency: "
+        "pip install 'bearingrs[falsify]' (or use method='random')",
+    )
 
 
 def _finite_losses(losses: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -1,4 +1,4 @@
-"""The NumPy reference of communication as it is (docs/communication.md, issue 22): sampled,
+"""The NumPy reference of communication as it is (docs/communication.md): sampled,
 delayed, lossy and noisy links and switching graphs on the reference's closed loop."""
 
 from __future__ import annotations

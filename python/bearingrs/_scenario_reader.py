@@ -42,6 +42,20 @@ class ScenarioFileError(InvalidInput):
     """A scenario file is malformed; the message names the file and the key."""
 
 
+#: The top-level sections of a scenario file, in the order a file writes them.
+TOP_LEVEL = (
+    "formation",
+    "leader",
+    "models",
+    "controller",
+    "initial",
+    "simulation",
+    "certificate",
+    "events",
+    "communication",
+)
+
+
 def _fail(path: str, key: str, message: str) -> ScenarioFileError:
     return ScenarioFileError(f"{path}: {key}: {message}")
 
@@ -137,22 +151,7 @@ def _from_document(doc: dict, path: str, where: dict[str, str], build: Callable[
     for section in ("formation", "leader", "models", "controller", "initial"):
         if section not in doc:
             raise _fail(path, f"[{section}]", "missing section")
-    _check_keys(
-        doc,
-        {
-            "formation",
-            "leader",
-            "models",
-            "controller",
-            "initial",
-            "simulation",
-            "certificate",
-            "events",
-            "communication",
-        },
-        path,
-        "top level",
-    )
+    _check_keys(doc, set(TOP_LEVEL), path, "top level")
     where["section"] = "formation"
     fm = doc["formation"]
     _check_keys(fm, {"n", "leaders", "edges", "bearings", "positions", "agents"}, path, "formation")

@@ -26,6 +26,7 @@ from . import _falsify_search, scenario_file
 from ._arrays import finite_scalar, integer
 from ._campaign_plan import _plain
 from ._falsify_eval import FIELDS, evaluate_members, member_scenario
+from ._optional import optional
 from ._settings import _resolve_run
 from .ensemble import ENSEMBLE_METRICS
 from .errors import CertificateViolated, InvalidInput
@@ -100,13 +101,7 @@ class Falsification:
 
 
 def _pandas():
-    try:
-        import pandas as pd
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "falsify returns pandas DataFrames: pip install 'bearingrs[falsify]'"
-        ) from exc
-    return pd
+    return optional("pandas", "falsify returns pandas DataFrames: pip install 'bearingrs[falsify]'")
 
 
 def _check_over(sc: Scenario, over: Any) -> dict[str, Any]:

@@ -445,33 +445,15 @@ impl Visitor for Evaluate<'_, '_> {
                 .own(d, me, (lo, hi), &self.stage.theta_hat[start..end]);
             let terms = law::terms_of(dim, model, me);
             let gains = self.law.gains(d, i, (start, end - start));
-            let theta_dot = &mut scratch[..end - start];
-            let rates = match self.received {
-                None => self.law.follower(
-                    (dim, wdim),
-                    (model, gains),
-                    own,
-                    self.stage.agents,
-                    terms,
-                    theta_dot,
-                ),
-                Some(r) => {
-                    let sums = received::received_sums(
-                        (dim, wdim),
-                        own,
-                        &r.records[lo * record..hi * record],
-                        &r.up[lo..hi],
-                    );
-                    self.law.follower_from_sums(
-                        (dim, wdim),
-                        (model, gains),
-                        own,
-                        &sums,
-                        terms,
-                        theta_dot,
-                    )
-                }
-            };
+            let rates = self.law.follower_reading(
+                (dim, wdim),
+                (model, gains),
+                own,
+                (self.stage.agents, self.received),
+                (lo, hi),
+                terms,
+                &mut scratch[..end - start],
+            );
             self.diag.zeta[i * d..(i + 1) * d].copy_from_slice(&rates.zeta[..d]);
             self.diag.s[i * d..(i + 1) * d].copy_from_slice(&rates.s[..d]);
             self.diag.tau[i * d..(i + 1) * d].copy_from_slice(&rates.tau[..d]);

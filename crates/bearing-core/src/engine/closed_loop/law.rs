@@ -383,7 +383,7 @@ fn neighbour_sums<D: Dim, W: Dim>(
 /// `qd` in `pair_i`, `pair_j` and `acc_p`). `axis` is the edge's [`Law::neighbour_axis`]:
 /// the bearing `g`, or in the plane its normal `n` (`P(g) = n n^T`).
 #[inline(always)]
-fn neighbour<D: Dim, W: Dim>(
+pub(super) fn neighbour<D: Dim, W: Dim>(
     dim: D,
     wdim: W,
     pair_i: &[f64],

@@ -9,7 +9,6 @@
 
 use super::followers::{dispatch, Models, Visitor};
 use super::law::{pack, terms_of, Dim, Law, Runtime, Stage};
-use super::received::received_sums;
 use super::{ClosedLoop, Received, BLOCK};
 use crate::limits::{record_len, MAX_PARAMS};
 use crate::paper::models::ElModel;
@@ -47,9 +46,7 @@ impl ClosedLoop {
         dispatch(&self.models, l.d, l.w, all);
         self.rk4.agents_a = agents;
     }
-}
 
-impl ClosedLoop {
     /// Packs every agent of `y` into `agents` (of [`ClosedLoop::agents_len`]): with
     /// `parallel`, the followers' records block by block on the pool.
     pub(super) fn pack_split(&self, y: &[f64], agents: &mut [f64], parallel: bool) {
@@ -176,25 +173,15 @@ impl<M: ElModel + Sync> Work<'_, '_, M> {
             let own = law.own(d, me, (lo, hi), &self.stage.theta_hat[start..end]);
             let terms = terms_of(dim, model, me);
             let gains = law.gains(d, i, (start, end - start));
-            let rates = match self.received {
-                None => law.follower(
-                    (dim, wdim),
-                    (model, gains),
-                    own,
-                    self.stage.agents,
-                    terms,
-                    th,
-                ),
-                Some(r) => {
-                    let sums = received_sums(
-                        (dim, wdim),
-                        own,
-                        &r.records[lo * record..hi * record],
-                        &r.up[lo..hi],
-                    );
-                    law.follower_from_sums((dim, wdim), (model, gains), own, &sums, terms, th)
-                }
-            };
+            let rates = law.follower_reading(
+                (dim, wdim),
+                (model, gains),
+                own,
+                (self.stage.agents, self.received),
+                (lo, hi),
+                terms,
+                th,
+            );
             out.qdd[slot * d..(slot + 1) * d].copy_from_slice(&rates.qdd[..d]);
             out.eta_hat_dot[slot * w..(slot + 1) * w].copy_from_slice(&rates.eta_hat_dot[..w]);
             out.theta_dot[start - base..end - base].copy_from_slice(th);

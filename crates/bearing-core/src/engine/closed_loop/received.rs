@@ -6,10 +6,11 @@
 //! velocity come measured (not as a difference of two states), the observer state as
 //! received, and a link that is down adds nothing and does not count in the degree.
 
-use super::law::{Dim, NeighbourSums, Own};
+use super::law::{neighbour, Dim, FollowerRates, Gains, Law, NeighbourSums, Own};
 use super::ClosedLoop;
 use crate::engine::dopri5::PARALLEL_LEN;
 use crate::limits::{record_len, MAX_DIM, MAX_LEADER_STATE};
+use crate::paper::models::ElModel;
 use rayon::prelude::*;
 
 /// The received records of every neighbour entry (in the order of the neighbour lists, so
@@ -105,10 +106,39 @@ impl ClosedLoop {
     }
 }
 
+impl Law<'_> {
+    /// [`Law::follower`] reading its neighbours' exact records from `agents`, or, when
+    /// `received` is set, what the follower has received and measured of them (its span
+    /// `lo..hi` of the entries): the one place where the two ways in meet.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(super) fn follower_reading<D: Dim, W: Dim, M: ElModel>(
+        &self,
+        dims: (D, W),
+        model_gains: (&M, Gains<'_>),
+        own: Own<'_>,
+        (agents, received): (&[f64], Option<&Received>),
+        (lo, hi): (usize, usize),
+        terms: [f64; 2],
+        theta_dot: &mut [f64],
+    ) -> FollowerRates {
+        match received {
+            None => self.follower(dims, model_gains, own, agents, terms, theta_dot),
+            Some(r) => {
+                let stride = record_len(dims.0.get(), dims.1.get());
+                let records = &r.records[lo * stride..hi * stride];
+                let sums = received_sums(dims, own, records, &r.up[lo..hi]);
+                self.follower_from_sums(dims, model_gains, own, &sums, terms, theta_dot)
+            }
+        }
+    }
+}
+
 /// The neighbour sums of follower `own` from its received records (its span `records`,
-/// `up`): the same projections as the paper's law, of the measured differences.
+/// `up`): the paper's neighbour term with the measured differences `x` in place of
+/// `v_i - v_j` (read as `x - 0`, which is `x` exactly).
 #[inline(always)]
-pub(super) fn received_sums<D: Dim, W: Dim>(
+fn received_sums<D: Dim, W: Dim>(
     (dim, wdim): (D, W),
     own: Own<'_>,
     records: &[f64],
@@ -121,24 +151,22 @@ pub(super) fn received_sums<D: Dim, W: Dim>(
         p: [0.0; 2 * MAX_DIM],
         degree: 0,
     };
+    let zero = [0.0; 2 * MAX_DIM];
     let axes = own.axes.chunks_exact(d);
     for ((rec, g), &is_up) in records.chunks_exact(stride).zip(axes).zip(up) {
         if !is_up {
             continue;
         }
         sums.degree += 1;
-        for a in 0..w {
-            sums.eta[a] += rec[2 * d + a];
-        }
-        for half in 0..2 {
-            let x = &rec[half * d..][..d];
-            let acc = &mut sums.p[half * d..][..d];
-            let gx = (1..d).fold(g[0] * x[0], |s, p| s + g[p] * x[p]);
-            // the plane stores the normal n (P = n n^T), space the bearing g (P = I - g g^T)
-            for p in 0..d {
-                acc[p] += if d == 2 { g[p] * gx } else { x[p] - g[p] * gx };
-            }
-        }
+        let (measured, eta_j) = rec.split_at(2 * d);
+        neighbour(
+            dim,
+            wdim,
+            measured,
+            g,
+            (&zero[..2 * d], eta_j),
+            (&mut sums.eta, &mut sums.p),
+        );
     }
     sums
 }

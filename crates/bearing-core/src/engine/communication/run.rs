@@ -203,29 +203,28 @@ impl Links {
                 let k = (m - o) / p;
                 let (i, j) = self.plan.agents[e];
                 let seed = self.plan.seed;
-                let kept_eta: [f64; crate::limits::MAX_LEADER_STATE] = {
-                    let mut v = [0.0; crate::limits::MAX_LEADER_STATE];
-                    v[..w].copy_from_slice(&received.records[e * stride + 2 * d..][..w]);
-                    v
-                };
+                // a lost transmission keeps the estimate received before
+                let lost = self.plan.loss > 0.0
+                    && super::draw(seed, purpose::LOSS, i, j, k, 0) < self.plan.loss;
+                let mut kept_eta = [0.0; crate::limits::MAX_LEADER_STATE];
+                if lost {
+                    kept_eta[..w].copy_from_slice(&received.records[e * stride + 2 * d..][..w]);
+                }
                 sys.exact_into(&self.agents, &[e], received);
                 let rec = &mut received.records[e * stride..][..stride];
-                let noise = self.plan.noise;
-                if self.plan.position_noise > 0.0 {
-                    for c in 0..d {
-                        let z = standard(noise, (seed, purpose::POSITION, i, j, k), c);
-                        rec[c] += self.plan.position_noise * z;
+                // the measured relative position, then velocity, each with its own noise
+                let levels = [
+                    (purpose::POSITION, self.plan.position_noise),
+                    (purpose::VELOCITY, self.plan.velocity_noise),
+                ];
+                for ((what, sigma), measured) in levels.into_iter().zip(rec.chunks_exact_mut(d)) {
+                    if sigma > 0.0 {
+                        for (c, x) in measured.iter_mut().enumerate() {
+                            *x += sigma * standard(self.plan.noise, (seed, what, i, j, k), c);
+                        }
                     }
                 }
-                if self.plan.velocity_noise > 0.0 {
-                    for c in 0..d {
-                        let z = standard(noise, (seed, purpose::VELOCITY, i, j, k), c);
-                        rec[d + c] += self.plan.velocity_noise * z;
-                    }
-                }
-                if self.plan.loss > 0.0
-                    && super::draw(seed, purpose::LOSS, i, j, k, 0) < self.plan.loss
-                {
+                if lost {
                     rec[2 * d..].copy_from_slice(&kept_eta[..w]);
                 }
             }
